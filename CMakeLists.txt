@@ -1,0 +1,42 @@
+cmake_minimum_required(VERSION 3.18)
+project(spade VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(SPADE_BUILD_TESTS "Build the unit tests" ON)
+option(SPADE_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
+option(SPADE_WITH_OPENCV "Build the OpenCV-based parts (image codecs, stereo); off for LibTorch-only machines" ON)
+option(SPADE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+if(SPADE_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(Torch REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(Threads REQUIRED)
+if(SPADE_WITH_OPENCV)
+  find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d)
+  find_package(OpenEXR CONFIG QUIET)
+endif()
+if(SPADE_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+endif()
+if(SPADE_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+  enable_testing()
+endif()
+
+# The shared folder (fixtures, data) beside the checkout; tests skip when it is absent.
+set(SPADE_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "Folder with fixtures/ and data/")
+
+include(cmake/SpadeModule.cmake)
+add_subdirectory(src/spade)

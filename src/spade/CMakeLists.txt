@@ -1,0 +1,15 @@
+# Modules in dependency layers: a module includes only from the layers above it in this list.
+#   util → core → io → checkpoint → geometry → nn → pipeline → eval → train → exe
+if(SPADE_BUILD_TESTS)
+  add_subdirectory(testing)
+endif()
+add_subdirectory(util)
+add_subdirectory(core)
+add_subdirectory(io)
+add_subdirectory(checkpoint)
+add_subdirectory(geometry)
+add_subdirectory(nn)
+add_subdirectory(pipeline)
+add_subdirectory(eval)
+add_subdirectory(train)
+add_subdirectory(exe)

@@ -1,0 +1,1 @@
+spade_add_module(NAME core DEPS spade_util)

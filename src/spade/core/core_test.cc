@@ -1,0 +1,65 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "spade/core/depth_map.h"
+#include "spade/core/intrinsics.h"
+#include "spade/core/sparse_points.h"
+
+namespace spade {
+namespace {
+
+TEST(SparsePoints, ScaledToKeepsRelativePosition) {
+  SparsePoints p;
+  p.frame = {240, 320};
+  p.points = {{160.0f, 120.0f, 2.0f}, {0.0f, 0.0f, 1.0f}};
+  const auto s = p.ScaledTo({336, 448});
+  EXPECT_EQ(s.frame, (ImageSize{336, 448}));
+  EXPECT_FLOAT_EQ(s.points[0].u, 224.0f);
+  EXPECT_FLOAT_EQ(s.points[0].v, 168.0f);
+  EXPECT_FLOAT_EQ(s.points[0].depth_m, 2.0f);
+}
+
+TEST(SparsePoints, CleanCountsEveryRejection) {
+  SparsePoints p;
+  p.frame = {10, 10};
+  p.points = {{1, 1, 2}, {1, 1, 2}, {NAN, 1, 2}, {1, 1, -1}, {1, 1, 0}, {10, 1, 2}, {1, -0.5f, 2}, {2, 2, 3}};
+  SparseRejections r;
+  const auto c = CleanSparsePoints(p, &r);
+  EXPECT_EQ(c.size(), 2u);
+  EXPECT_EQ(r.duplicates, 1);
+  EXPECT_EQ(r.non_finite, 1);
+  EXPECT_EQ(r.non_positive, 2);
+  EXPECT_EQ(r.outside_frame, 2);
+  EXPECT_NE(r.Summary(p.frame).find("outside the 10x10 frame"), std::string::npos);
+}
+
+TEST(Intrinsics, ScalingKeepsProjectionConsistent) {
+  Intrinsics k;
+  k.fx = 500;
+  k.fy = 400;
+  k.cx = 319.5;
+  k.cy = 239.5;
+  k.size = {480, 640};
+  const auto s = k.ScaledTo({240, 320});
+  EXPECT_DOUBLE_EQ(s.fx, 250);
+  EXPECT_DOUBLE_EQ(s.cx, 159.5);  // image centre stays the centre
+  EXPECT_DOUBLE_EQ(s.cy, 119.5);
+  Intrinsics bad = k;
+  bad.fx = -1;
+  EXPECT_THROW(bad.Check(), Error);
+}
+
+TEST(DepthMap, FromMetresMarksInvalid) {
+  const auto d = DepthMap::FromMetres({1, 4}, {1.0f, 0.0f, NAN, -2.0f});
+  EXPECT_EQ(d.NumValid(), 1);
+  EXPECT_EQ(d.depth_m[2], 0.0f);
+  InverseDepthMap inv({1, 2}, true);
+  inv.values = {0.5f, 0.0f};
+  const auto m = InverseToDepth(inv);
+  EXPECT_FLOAT_EQ(m.depth_m[0], 2.0f);
+  EXPECT_FALSE(m.IsValid(0, 1));
+}
+
+}  // namespace
+}  // namespace spade

@@ -1,0 +1,1 @@
+spade_add_module(NAME eval DEPS spade_pipeline)

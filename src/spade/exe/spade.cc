@@ -1,0 +1,42 @@
+// The `spade` command: a table of sub-commands. Each Run<Name>(argc, argv) parses its options into the
+// library's options struct, checks them, and calls library code.
+#include <cstdio>
+#include <cstring>
+#include <exception>
+#include <string>
+#include <vector>
+
+#include "spade/exe/commands.h"
+#include "spade/util/check.h"
+
+namespace {
+
+void PrintUsage(const std::vector<spade::Command>& commands) {
+  std::printf("SPADE: sparsity-adaptive metric depth for underwater robots.\n\n");
+  std::printf("Usage: spade <command> [options]   (spade <command> --help for its options)\n\nCommands:\n");
+  for (const auto& c : commands) std::printf("  %-22s %s\n", c.name, c.summary);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const std::vector<spade::Command> commands = spade::AllCommands();
+  if (argc < 2 || std::strcmp(argv[1], "--help") == 0 || std::strcmp(argv[1], "-h") == 0 ||
+      std::strcmp(argv[1], "help") == 0) {
+    PrintUsage(commands);
+    return argc < 2 ? 1 : 0;
+  }
+  const std::string name = argv[1];
+  for (const auto& c : commands) {
+    if (name != c.name) continue;
+    try {
+      return c.run(argc - 1, argv + 1);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "spade %s: error: %s\n", c.name, e.what());
+      return 2;
+    }
+  }
+  std::fprintf(stderr, "spade: unknown command '%s'\n\n", name.c_str());
+  PrintUsage(commands);
+  return 1;
+}

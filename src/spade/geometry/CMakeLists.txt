@@ -1,0 +1,1 @@
+spade_add_module(NAME geometry DEPS spade_io ${TORCH_LIBRARIES})

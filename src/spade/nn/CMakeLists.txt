@@ -1,0 +1,1 @@
+spade_add_module(NAME nn DEPS spade_checkpoint spade_geometry ${TORCH_LIBRARIES})

@@ -1,0 +1,51 @@
+#include "spade/testing/testing.h"
+
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <mutex>
+#include <vector>
+
+namespace spade::testing {
+namespace {
+
+std::vector<std::string>& TempDirs() {
+  static std::vector<std::string> dirs;
+  return dirs;
+}
+
+void RemoveTempDirs() {
+  for (const auto& d : TempDirs()) {
+    std::error_code ec;
+    std::filesystem::remove_all(d, ec);
+  }
+}
+
+}  // namespace
+
+std::string SharedDir() {
+  const char* env = std::getenv("SPADE_SHARED_DIR");
+  std::string dir = env != nullptr && *env ? env : SPADE_DEFAULT_SHARED_DIR;
+  if (!std::filesystem::is_directory(std::filesystem::path(dir) / "fixtures")) return "";
+  return dir;
+}
+
+std::string FixturePath(const std::string& name) { return SharedDir() + "/fixtures/" + name; }
+std::string FlseaDir() { return SharedDir() + "/data/flsea"; }
+
+std::string TempDir() {
+  static std::mutex mutex;
+  std::lock_guard<std::mutex> lock(mutex);
+  if (TempDirs().empty()) std::atexit(RemoveTempDirs);
+  std::string pattern =
+      (std::filesystem::temp_directory_path() / "spade_test_XXXXXX").string();
+  std::vector<char> buf(pattern.begin(), pattern.end());
+  buf.push_back('\0');
+  const char* made = ::mkdtemp(buf.data());
+  if (made == nullptr) throw std::runtime_error("cannot create a temporary folder");
+  TempDirs().push_back(made);
+  return made;
+}
+
+}  // namespace spade::testing

@@ -1,0 +1,1 @@
+spade_add_module(NAME train DEPS spade_eval)

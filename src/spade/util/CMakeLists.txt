@@ -1,0 +1,1 @@
+spade_add_module(NAME util DEPS Threads::Threads)

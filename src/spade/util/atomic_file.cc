@@ -1,0 +1,68 @@
+#include "spade/util/atomic_file.h"
+
+#include <unistd.h>
+
+#include <atomic>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+#include "spade/util/check.h"
+
+namespace spade {
+namespace {
+
+std::string TempPathFor(const std::string& path) {
+  static std::atomic<unsigned> counter{0};
+  const std::filesystem::path p(path);
+  const std::string name = "." + p.filename().string() + ".tmp" + std::to_string(::getpid()) + "_" +
+                           std::to_string(counter++);
+  return (p.parent_path() / name).string();
+}
+
+}  // namespace
+
+void WriteFileAtomically(const std::string& path,
+                         const std::function<void(const std::string& temp_path)>& write) {
+  SPADE_CHECK(!path.empty(), "output path is empty");
+  const std::filesystem::path parent = std::filesystem::path(path).parent_path();
+  if (!parent.empty()) {
+    SPADE_CHECK(std::filesystem::is_directory(parent), path, ": cannot write, folder '", parent.string(),
+                "' does not exist");
+  }
+  const std::string temp = TempPathFor(path);
+  try {
+    write(temp);
+  } catch (...) {
+    std::remove(temp.c_str());
+    throw;
+  }
+  if (std::rename(temp.c_str(), path.c_str()) != 0) {
+    const std::string reason = std::strerror(errno);
+    std::remove(temp.c_str());
+    SPADE_THROW(path, ": cannot write (", reason, ")");
+  }
+}
+
+void WriteBytesAtomically(const std::string& path, const std::string& bytes) {
+  WriteFileAtomically(path, [&](const std::string& temp) {
+    std::ofstream out(temp, std::ios::binary | std::ios::trunc);
+    SPADE_CHECK(out.good(), path, ": cannot write (", std::strerror(errno), ")");
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    out.close();
+    SPADE_CHECK(!out.fail(), path, ": write failed (disk full?)");
+  });
+}
+
+void CreateDirectories(const std::string& path) {
+  std::error_code ec;
+  std::filesystem::create_directories(path, ec);
+  SPADE_CHECK(!ec && std::filesystem::is_directory(path), path, ": cannot create folder (", ec.message(), ")");
+}
+
+bool FileExists(const std::string& path) { return std::filesystem::exists(path); }
+bool IsDirectory(const std::string& path) { return std::filesystem::is_directory(path); }
+
+}  // namespace spade

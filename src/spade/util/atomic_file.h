@@ -1,0 +1,23 @@
+// Atomic file output: data goes to a temporary file in the destination's folder, which is renamed over the
+// destination only once it is complete, so an interrupted or failed write never leaves a partial file.
+#pragma once
+
+#include <functional>
+#include <string>
+
+namespace spade {
+
+// Calls write(temp_path) to produce the file, then renames temp_path to path. If write throws or the rename
+// fails, the temporary file is removed and spade::Error names `path` and the reason. The destination folder
+// must exist.
+void WriteFileAtomically(const std::string& path, const std::function<void(const std::string& temp_path)>& write);
+
+// Writes bytes to path atomically.
+void WriteBytesAtomically(const std::string& path, const std::string& bytes);
+
+// Creates the folder and its parents when missing; throws naming the folder when that fails.
+void CreateDirectories(const std::string& path);
+bool FileExists(const std::string& path);
+bool IsDirectory(const std::string& path);
+
+}  // namespace spade

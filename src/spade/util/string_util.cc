@@ -1,0 +1,114 @@
+#include "spade/util/string_util.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cerrno>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+
+#include "spade/util/check.h"
+
+namespace spade {
+
+std::vector<std::string> Split(const std::string& text, char delimiter) {
+  std::vector<std::string> fields;
+  std::string field;
+  for (char c : text) {
+    if (c == delimiter) {
+      fields.push_back(field);
+      field.clear();
+    } else {
+      field.push_back(c);
+    }
+  }
+  fields.push_back(field);
+  return fields;
+}
+
+std::vector<std::string> SplitWhitespace(const std::string& text) {
+  std::vector<std::string> fields;
+  std::string field;
+  for (char c : text) {
+    if (c == ' ' || c == '\t' || c == '\r' || c == '\n') {
+      if (!field.empty()) fields.push_back(field);
+      field.clear();
+    } else {
+      field.push_back(c);
+    }
+  }
+  if (!field.empty()) fields.push_back(field);
+  return fields;
+}
+
+std::string Trim(const std::string& text) {
+  const char* ws = " \t\r\n";
+  const size_t begin = text.find_first_not_of(ws);
+  if (begin == std::string::npos) return "";
+  const size_t end = text.find_last_not_of(ws);
+  return text.substr(begin, end - begin + 1);
+}
+
+std::string ToLower(std::string text) {
+  std::transform(text.begin(), text.end(), text.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return text;
+}
+
+bool StartsWith(const std::string& text, const std::string& prefix) {
+  return text.size() >= prefix.size() && text.compare(0, prefix.size(), prefix) == 0;
+}
+
+bool EndsWith(const std::string& text, const std::string& suffix) {
+  return text.size() >= suffix.size() &&
+         text.compare(text.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+std::string FileExtension(const std::string& path) {
+  const size_t slash = path.find_last_of('/');
+  const size_t dot = path.find_last_of('.');
+  if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return "";
+  return ToLower(path.substr(dot));
+}
+
+double ParseDouble(const std::string& text, const std::string& what) {
+  const std::string t = Trim(text);
+  SPADE_CHECK(!t.empty(), what, ": expected a number, got an empty field");
+  errno = 0;
+  char* end = nullptr;
+  const double value = std::strtod(t.c_str(), &end);
+  SPADE_CHECK(end == t.c_str() + t.size() && errno != ERANGE, what, ": '", t, "' is not a number");
+  return value;
+}
+
+long long ParseInt(const std::string& text, const std::string& what) {
+  const std::string t = Trim(text);
+  SPADE_CHECK(!t.empty(), what, ": expected an integer, got an empty field");
+  errno = 0;
+  char* end = nullptr;
+  const long long value = std::strtoll(t.c_str(), &end, 10);
+  SPADE_CHECK(end == t.c_str() + t.size() && errno != ERANGE, what, ": '", t, "' is not an integer");
+  return value;
+}
+
+std::pair<int, int> ParseHeightWidth(const std::string& text, const std::string& what) {
+  const auto parts = Split(ToLower(Trim(text)), 'x');
+  SPADE_CHECK(parts.size() == 2, what, ": expected HEIGHTxWIDTH such as 336x448, got '", text, "'");
+  const long long h = ParseInt(parts[0], what + " (height)");
+  const long long w = ParseInt(parts[1], what + " (width)");
+  SPADE_CHECK(h > 0 && w > 0 && h < (1 << 20) && w < (1 << 20), what, ": sizes must be positive, got '",
+              text, "'");
+  return {static_cast<int>(h), static_cast<int>(w)};
+}
+
+std::string ReadFileToString(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  SPADE_CHECK(in.good(), path, ": cannot open (", std::strerror(errno), ")");
+  std::ostringstream buffer;
+  buffer << in.rdbuf();
+  SPADE_CHECK(!in.bad(), path, ": read error");
+  return buffer.str();
+}
+
+}  // namespace spade

@@ -1,0 +1,29 @@
+// Small string helpers shared by parsers and the command line.
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace spade {
+
+std::vector<std::string> Split(const std::string& text, char delimiter);
+// Splits on any run of spaces and tabs; empty fields are dropped.
+std::vector<std::string> SplitWhitespace(const std::string& text);
+std::string Trim(const std::string& text);
+std::string ToLower(std::string text);
+bool StartsWith(const std::string& text, const std::string& prefix);
+bool EndsWith(const std::string& text, const std::string& suffix);
+// Lower-case extension with the dot (".tiff"), or "" when there is none.
+std::string FileExtension(const std::string& path);
+
+// Parses a strict decimal number; throws spade::Error naming `what` when `text` is not one.
+double ParseDouble(const std::string& text, const std::string& what);
+long long ParseInt(const std::string& text, const std::string& what);
+
+// "336x448" (height x width) → {336, 448}; throws naming `what` when malformed or non-positive.
+std::pair<int, int> ParseHeightWidth(const std::string& text, const std::string& what);
+
+// Reads a whole file as bytes; throws "<path>: cannot open (<reason>)" when unreadable.
+std::string ReadFileToString(const std::string& path);
+
+}  // namespace spade

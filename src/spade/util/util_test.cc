@@ -1,0 +1,82 @@
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "spade/testing/testing.h"
+#include "spade/util/atomic_file.h"
+#include "spade/util/check.h"
+#include "spade/util/progress.h"
+#include "spade/util/string_util.h"
+
+namespace spade {
+namespace {
+
+TEST(Check, MessageIsConcatenated) {
+  try {
+    const int n = 2;
+    SPADE_CHECK(n >= 3, "need at least 3 sparse points, got ", n);
+    FAIL() << "no throw";
+  } catch (const Error& e) {
+    EXPECT_STREQ(e.what(), "need at least 3 sparse points, got 2");
+  }
+}
+
+TEST(StringUtil, ParseHeightWidth) {
+  EXPECT_EQ(ParseHeightWidth("336x448", "--size"), std::make_pair(336, 448));
+  EXPECT_THROW(ParseHeightWidth("336", "--size"), Error);
+  EXPECT_THROW(ParseHeightWidth("0x448", "--size"), Error);
+  EXPECT_THROW(ParseHeightWidth("axb", "--size"), Error);
+}
+
+TEST(StringUtil, ParseNumbers) {
+  EXPECT_DOUBLE_EQ(ParseDouble(" 1.5 ", "x"), 1.5);
+  EXPECT_THROW(ParseDouble("1.5m", "depth"), Error);
+  EXPECT_THROW(ParseDouble("", "depth"), Error);
+  EXPECT_EQ(ParseInt("42", "n"), 42);
+  EXPECT_THROW(ParseInt("4.2", "n"), Error);
+  EXPECT_EQ(FileExtension("a/b.c/file.TIFF"), ".tiff");
+  EXPECT_EQ(FileExtension("a/b.c/file"), "");
+}
+
+TEST(AtomicFile, WritesAndLeavesNoTempOnFailure) {
+  const std::string dir = testing::TempDir();
+  const std::string path = dir + "/out.bin";
+  WriteBytesAtomically(path, "hello");
+  EXPECT_EQ(ReadFileToString(path), "hello");
+  // A failing writer leaves the old file untouched and no temporary behind.
+  EXPECT_THROW(WriteFileAtomically(path,
+                                   [](const std::string& tmp) {
+                                     std::ofstream(tmp) << "partial";
+                                     throw Error("boom");
+                                   }),
+               Error);
+  EXPECT_EQ(ReadFileToString(path), "hello");
+  int entries = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir)) {
+    (void)e;
+    ++entries;
+  }
+  EXPECT_EQ(entries, 1);
+}
+
+TEST(AtomicFile, MissingFolderIsNamed) {
+  try {
+    WriteBytesAtomically("/nonexistent_folder_xyz/out.bin", "x");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("/nonexistent_folder_xyz"), std::string::npos);
+  }
+}
+
+TEST(Progress, RendersCountRateAndEta) {
+  ProgressBar bar("eval", 10, "frame", nullptr);
+  bar.Advance(5);
+  const std::string line = bar.Render();
+  EXPECT_NE(line.find("5/10"), std::string::npos) << line;
+  EXPECT_NE(line.find("frame/s"), std::string::npos) << line;
+  EXPECT_NE(line.find("ETA"), std::string::npos) << line;
+}
+
+}  // namespace
+}  // namespace spade
