@@ -1,5 +1,5 @@
 # Modules in dependency layers: a module includes only from the layers above it in this list.
-#   util → core → io → checkpoint → geometry → nn → pipeline → eval → train → exe
+#   util → core → io → checkpoint → geometry → stereo → nn → pipeline → eval → train → exe
 if(SPADE_BUILD_TESTS)
   add_subdirectory(testing)
 endif()
@@ -8,6 +8,9 @@ add_subdirectory(core)
 add_subdirectory(io)
 add_subdirectory(checkpoint)
 add_subdirectory(geometry)
+if(SPADE_WITH_OPENCV)
+  add_subdirectory(stereo)
+endif()
 add_subdirectory(nn)
 add_subdirectory(pipeline)
 add_subdirectory(eval)

@@ -7,6 +7,12 @@ namespace spade {
 std::vector<Command> AllCommands() {
   return {
       {"version", "print the version and the build's LibTorch, OpenCV and BLAS", RunVersion},
+      {"infer", "metric depth from an image + sparse points (one frame, a folder list); writes npy/tiff/png, colour, PLY",
+       RunInfer},
+      {"relative", "Depth Anything V2 relative inverse depth of an image (.npy)", RunRelative},
+      {"eval", "evaluate depth methods on a frame list (metrics per range, sparsity sweeps)", RunEval},
+      {"inspect-checkpoint", "list a checkpoint's tensors, parameter count, format and model", RunInspectCheckpoint},
+      {"stereo", "sparse metric depth points (CSV) from a stereo pair or a folder of pairs (SIFT)", RunStereo},
   };
 }
 

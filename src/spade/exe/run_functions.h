@@ -4,5 +4,10 @@
 namespace spade {
 
 int RunVersion(int argc, char** argv);
+int RunEval(int argc, char** argv);
+int RunInfer(int argc, char** argv);
+int RunRelative(int argc, char** argv);
+int RunInspectCheckpoint(int argc, char** argv);
+int RunStereo(int argc, char** argv);
 
 }  // namespace spade

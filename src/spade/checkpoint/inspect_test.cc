@@ -1,0 +1,75 @@
+#include "spade/checkpoint/inspect.h"
+
+#include <ATen/ATen.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "spade/checkpoint/hashinit.h"
+#include "spade/checkpoint/safetensors.h"
+#include "spade/checkpoint/torch_checkpoint.h"
+#include "spade/testing/testing.h"
+#include "spade/util/string_util.h"
+
+namespace spade {
+namespace {
+
+TEST(Inspect, RecognisesSpadeDaV2AndRefinementOnly) {
+  SPADE_REQUIRE_SHARED();
+  const StateDict spade = MakeHashinitStateDict(ReadKeyTable(testing::FixturePath("spade_keys.tsv")));
+  const CheckpointSummary s = SummarizeStateDict(spade);
+  EXPECT_EQ(s.model, "SPADE (refinement network + Depth Anything V2 Small)");
+  EXPECT_EQ(s.tensors.size(), 583u);
+  EXPECT_EQ(s.num_aliases, 17);
+  EXPECT_EQ(s.refinement_parameters, 29356547);
+  EXPECT_EQ(s.dav2_parameters, 24785089);
+  EXPECT_EQ(s.parameter_values, 54141636);
+  EXPECT_EQ(s.buffer_values, 3724);
+  EXPECT_EQ(s.tensors[0].alias_of, "");
+  bool found_alias = false;
+  for (const auto& t : s.tensors)
+    if (t.key == "scale_map_learner.encoder.big_blocks.0.1.0.weight") {
+      EXPECT_EQ(t.alias_of, "scale_map_learner.encoder.patch_proj.0.weight");
+      found_alias = true;
+    }
+  EXPECT_TRUE(found_alias);
+
+  StateDict dav2, refinement;
+  for (const auto& [k, t] : spade.items) (StartsWith(k, "scale_map_learner.") ? refinement : dav2).Add(k, t);
+  EXPECT_EQ(SummarizeStateDict(dav2).model, "Depth Anything V2 Small");
+  EXPECT_EQ(SummarizeStateDict(refinement).model, "SPADE refinement network only");
+  StateDict stripped;  // refinement keys without their prefix
+  for (const auto& [k, t] : refinement.items) stripped.Add(k.substr(18), t);
+  EXPECT_EQ(SummarizeStateDict(stripped).model, "SPADE refinement network only");
+  dav2.items.pop_back();
+  EXPECT_EQ(SummarizeStateDict(dav2).model, "unknown");
+}
+
+TEST(Inspect, ReportsFormatAndStructure) {
+  SPADE_REQUIRE_SHARED();
+  const CheckpointSummary w = InspectCheckpoint(testing::FixturePath("tiny_wrapped_checkpoint.pt"));
+  EXPECT_EQ(w.format, "torch-zip");
+  EXPECT_EQ(w.structure, "dict['model']");
+  EXPECT_EQ(w.stripped_prefix, "module.");
+  EXPECT_EQ(w.parameter_values, 6);
+  EXPECT_EQ(w.model, "unknown");
+  const std::string text = FormatSummaryText(w);
+  EXPECT_NE(text.find("encoder.weight  float32  2x2"), std::string::npos) << text;
+  EXPECT_NE(text.find("prefix 'module.' stripped"), std::string::npos) << text;
+
+  const CheckpointSummary t = InspectCheckpoint(testing::FixturePath("tiny_state_dict.pth"));
+  EXPECT_EQ(t.num_aliases, 0);  // views with other shapes are not aliases of a key
+  EXPECT_EQ(t.parameter_values, 20 + 6 + 20 + 7);  // float tensors; views count their own elements
+  const auto j = nlohmann::json::parse(FormatSummaryJson(t));
+  EXPECT_EQ(j["format"], "torch-zip");
+  EXPECT_EQ(j["structure"], "OrderedDict");
+  EXPECT_EQ(j["tensors"].size(), 6u);
+  EXPECT_EQ(j["tensors"][5]["key"], "bn.num_batches_tracked");
+  EXPECT_EQ(j["tensors"][5]["shape"].size(), 0u);
+
+  const CheckpointSummary st = InspectCheckpoint(testing::FixturePath("tiny.safetensors"));
+  EXPECT_EQ(st.format, "safetensors");
+  EXPECT_EQ(st.metadata.at("producer"), "fixture generator");
+}
+
+}  // namespace
+}  // namespace spade

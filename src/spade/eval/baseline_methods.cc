@@ -1,0 +1,74 @@
+// The weight-free baselines of geometry/baselines.h as DepthMethods: "nn" (nearest neighbour), "linear"
+// (Delaunay linear interpolation) and "guided" (image-guided geodesic propagation). Each rasterises the frame's
+// sparse points into MethodOptions::network_size (as SPADE's input path does, sparse_raster.h), densifies there,
+// and leaves the upsampling to the ground-truth size to the harness, like a network method.
+#include <ATen/ATen.h>
+
+#include <map>
+#include <string>
+
+#include "spade/eval/methods.h"
+#include "spade/eval/resize.h"
+#include "spade/geometry/baselines.h"
+#include "spade/geometry/sparse_raster.h"
+
+namespace spade {
+namespace {
+
+enum class Baseline { kNearest, kLinear, kGuided };
+
+class BaselineMethod : public DepthMethod {
+ public:
+  BaselineMethod(Baseline kind, const MethodOptions& options) : kind_(kind), size_(options.network_size) {
+    nn_.Check();
+    linear_.Check();
+    guided_.Check();
+  }
+  std::string Name() const override {
+    switch (kind_) {
+      case Baseline::kNearest: return "nn";
+      case Baseline::kLinear: return "linear";
+      case Baseline::kGuided: return "guided";
+    }
+    return "";
+  }
+  DepthMap Predict(const EvalFrame& frame) override {
+    const at::Tensor sparse = RasterizeSparse(frame.sparse, size_, nullptr);
+    at::Tensor depth;
+    switch (kind_) {
+      case Baseline::kNearest: depth = NearestNeighbourDepth(sparse, nn_); break;
+      case Baseline::kLinear: depth = DelaunayLinearDepth(sparse, linear_); break;
+      case Baseline::kGuided: {
+        SPADE_CHECK(!frame.rgb.Empty(), "method guided: frame ", frame.id, " has no RGB image");
+        ImageF guide = ResizeBilinearAlignCorners(ToFloatImage(frame.rgb), size_);
+        const at::Tensor g = at::from_blob(guide.data.data(), {1, size_.height, size_.width, guide.channels},
+                                           at::kFloat)
+                                 .permute({0, 3, 1, 2})
+                                 .contiguous();
+        depth = GuidedPropagationDepth(sparse, g, guided_);
+        break;
+      }
+    }
+    return DepthMapFromTensor(depth);
+  }
+
+ private:
+  Baseline kind_;
+  ImageSize size_;
+  NearestNeighbourOptions nn_;
+  DelaunayInterpolationOptions linear_;
+  GuidedPropagationOptions guided_;
+};
+
+}  // namespace
+
+namespace internal {
+
+void RegisterBuiltinBaselines(std::map<std::string, DepthMethodFactory>& factories) {
+  factories["nn"] = [](const MethodOptions& o) { return std::make_unique<BaselineMethod>(Baseline::kNearest, o); };
+  factories["linear"] = [](const MethodOptions& o) { return std::make_unique<BaselineMethod>(Baseline::kLinear, o); };
+  factories["guided"] = [](const MethodOptions& o) { return std::make_unique<BaselineMethod>(Baseline::kGuided, o); };
+}
+
+}  // namespace internal
+}  // namespace spade

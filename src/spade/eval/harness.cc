@@ -1,0 +1,368 @@
+#include "spade/eval/harness.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <iomanip>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "spade/eval/sampling.h"
+#include "spade/eval/sweep_plot.h"
+#include "spade/io/depth_io.h"
+#include "spade/io/frame_list.h"
+#include "spade/io/image_io.h"
+#include "spade/io/sparse_io.h"
+#include "spade/util/atomic_file.h"
+#include "spade/util/check.h"
+
+namespace spade {
+
+std::string SparseSampling::Label() const {
+  if (!pattern.empty()) return "pattern " + pattern;
+  if (points > 0) return std::to_string(points) + " points";
+  return "all points";
+}
+
+void EvalOptions::Check() const {
+  SPADE_CHECK(!list.empty(), "EvalOptions.list is empty: give the frame list (--list)");
+  SPADE_CHECK(!sparse_frame.Empty(), "EvalOptions.sparse_frame must be positive, got ", sparse_frame.ToString());
+  SPADE_CHECK(!methods.empty(), "EvalOptions.methods is empty: choose at least one method (--method)");
+  for (const MethodOptions& m : methods) m.Check();
+  metrics.Check();
+  SPADE_CHECK(sampling.points >= 0, "EvalOptions.sampling.points must be >= 0, got ", sampling.points);
+  SPADE_CHECK(sampling.points == 0 || sampling.pattern.empty(),
+              "EvalOptions.sampling: give either a point count or a pattern, not both");
+  if (!sampling.pattern.empty()) CheckPatternName(sampling.pattern);
+  SPADE_CHECK(sweep.empty() || sweep == "points" || sweep == "patterns", "EvalOptions.sweep must be '', 'points' or ",
+              "'patterns', got '", sweep, "'");
+  if (sweep == "points") {
+    SPADE_CHECK(!sweep_points.empty(), "EvalOptions.sweep_points is empty");
+    for (int n : sweep_points) SPADE_CHECK(n > 0, "EvalOptions.sweep_points must be > 0, got ", n);
+  }
+  if (sweep == "patterns") {
+    SPADE_CHECK(!sweep_patterns.empty(), "EvalOptions.sweep_patterns is empty");
+    for (const std::string& p : sweep_patterns) CheckPatternName(p);
+  }
+  SPADE_CHECK(sweep.empty() || (sampling.points == 0 && sampling.pattern.empty()),
+              "EvalOptions: a sweep chooses the sampling itself; drop --points / --pattern");
+  SPADE_CHECK(sparse_min_m >= 0 && sparse_max_m > sparse_min_m, "EvalOptions.sparse_min_m/sparse_max_m: need ",
+              "0 <= min < max, got [", sparse_min_m, ", ", sparse_max_m, "]");
+  SPADE_CHECK(gt_min_m >= 0 && gt_max_m > gt_min_m, "EvalOptions.gt_min_m/gt_max_m: need 0 <= min < max, got [",
+              gt_min_m, ", ", gt_max_m, "]");
+  SPADE_CHECK(max_frames >= 0, "EvalOptions.max_frames must be >= 0, got ", max_frames);
+}
+
+std::vector<SparseSampling> EvalOptions::Samplings() const {
+  std::vector<SparseSampling> out;
+  if (sweep == "points") {
+    for (int n : sweep_points) out.push_back(SparseSampling{n, ""});
+  } else if (sweep == "patterns") {
+    for (const std::string& p : sweep_patterns) out.push_back(SparseSampling{0, p});
+  } else {
+    out.push_back(sampling);
+  }
+  return out;
+}
+
+namespace {
+
+std::string Range(double lo, double hi) {
+  std::ostringstream s;
+  s << "[" << lo << ", " << hi << "] m";
+  return s.str();
+}
+
+long long CountInRange(const SparsePoints& points, double lo, double hi) {
+  long long n = 0;
+  for (const SparsePoint& p : points.points) n += p.depth_m >= lo && p.depth_m <= hi;
+  return n;
+}
+
+long long CountGtInRange(const DepthMap& gt, double lo, double hi) {
+  long long n = 0;
+  for (size_t i = 0; i < gt.depth_m.size(); ++i) n += gt.valid[i] && gt.depth_m[i] >= lo && gt.depth_m[i] <= hi;
+  return n;
+}
+
+}  // namespace
+
+EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback& progress) {
+  options.Check();
+  std::vector<FrameEntry> entries = ReadFrameList(options.list, options.root);
+  if (options.max_frames > 0 && static_cast<long long>(entries.size()) > options.max_frames) {
+    entries.resize(options.max_frames);
+  }
+  std::vector<std::unique_ptr<DepthMethod>> methods;
+  for (const MethodOptions& m : options.methods) methods.push_back(MakeDepthMethod(m));
+  const std::vector<SparseSampling> samplings = options.Samplings();
+
+  EvalResult result;
+  result.frames_listed = static_cast<long long>(entries.size());
+  for (const SparseSampling& s : samplings) {
+    for (const auto& m : methods) {
+      EvalRun run;
+      run.method = m->Name();
+      run.sampling = s;
+      result.runs.push_back(std::move(run));
+    }
+  }
+  auto skip_all = [&](const std::string& id, const std::string& reason) {
+    for (EvalRun& run : result.runs) run.skipped.push_back({id, reason});
+  };
+
+  long long done = 0;
+  for (const FrameEntry& entry : entries) {
+    SPADE_CHECK(!entry.gt.empty(), options.list, ": frame ", entry.id, " lists no ground truth");
+    SPADE_CHECK(FileExists(entry.rgb), entry.rgb, ": RGB image of frame ", entry.id, " does not exist");
+    SPADE_CHECK(FileExists(entry.gt), entry.gt, ": ground truth of frame ", entry.id, " does not exist");
+    EvalFrame frame;
+    frame.id = entry.id;
+    frame.rgb = ReadRgbImage(entry.rgb);
+    std::string skip_reason;
+    try {
+      frame.gt = ReadDepth(entry.gt);
+    } catch (const Error& e) {
+      skip_reason = std::string("ground truth unusable: ") + e.what();
+    }
+    if (skip_reason.empty() && CountGtInRange(frame.gt, options.gt_min_m, options.gt_max_m) == 0) {
+      skip_reason = "no ground truth in " + Range(options.gt_min_m, options.gt_max_m);
+    }
+    SparsePoints file_points;
+    file_points.frame = options.sparse_frame;
+    std::string sparse_problem;  // only matters for samplings that use the file's points
+    if (entry.sparse.empty()) {
+      sparse_problem = "no sparse file listed";
+    } else {
+      SPADE_CHECK(FileExists(entry.sparse), entry.sparse, ": sparse points of frame ", entry.id, " do not exist");
+      try {
+        file_points = ReadSparsePoints(entry.sparse, options.sparse_frame);
+      } catch (const Error& e) {
+        sparse_problem = std::string("sparse points unusable: ") + e.what();
+      }
+    }
+    if (!skip_reason.empty()) {
+      skip_all(entry.id, skip_reason);
+    } else {
+      size_t run_index = 0;
+      for (const SparseSampling& s : samplings) {
+        std::string reason;
+        SparsePoints sampled;
+        if (s.pattern.empty() && !sparse_problem.empty()) {
+          reason = sparse_problem;
+        } else {
+          sampled = SampleSparsePoints(file_points, frame.gt, s, entry.id, &reason);
+        }
+        if (reason.empty() && CountInRange(sampled, options.sparse_min_m, options.sparse_max_m) == 0) {
+          reason = "no sparse point in " + Range(options.sparse_min_m, options.sparse_max_m) + " (of " +
+                   std::to_string(sampled.size()) + ")";
+        }
+        for (auto& method : methods) {
+          EvalRun& run = result.runs[run_index++];
+          if (!reason.empty()) {
+            run.skipped.push_back({entry.id, reason});
+            continue;
+          }
+          frame.sparse = sampled;
+          const auto t0 = std::chrono::steady_clock::now();
+          const DepthMap pred = method->Predict(frame);
+          run.predict_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+          run.frames.push_back(ComputeFrameMetrics(frame.gt, pred, options.metrics, entry.id));
+          run.frame_points.push_back(static_cast<long long>(sampled.size()));
+        }
+      }
+    }
+    ++done;
+    if (progress) progress(done, result.frames_listed, entry.id);
+  }
+  for (EvalRun& run : result.runs) run.summary = AverageOverFrames(run.frames, options.metrics);
+  if (!options.out_dir.empty()) result.files_written = WriteEvaluationOutputs(options, result);
+  return result;
+}
+
+const std::vector<std::string>& PaperTableMetrics() {
+  static const std::vector<std::string> keys = {"mae", "rmse", "abs_rel", "silog", "imae", "delta1"};
+  return keys;
+}
+
+namespace {
+
+std::string Fixed(double v, int digits) {
+  std::ostringstream s;
+  s << std::fixed << std::setprecision(digits) << v;
+  return s.str();
+}
+
+std::string RangeKey(double r) {
+  std::ostringstream s;
+  s << r;
+  return s.str();
+}
+
+nlohmann::json OptionsJson(const EvalOptions& o) {
+  nlohmann::json j;
+  j["list"] = o.list;
+  j["root"] = o.root;
+  j["sparse_frame"] = o.sparse_frame.ToString();
+  j["ranges_m"] = o.metrics.ranges_m;
+  j["min_depth_m"] = o.metrics.min_depth_m;
+  j["points"] = o.sampling.points;
+  j["pattern"] = o.sampling.pattern;
+  j["sweep"] = o.sweep;
+  if (o.sweep == "points") j["sweep_points"] = o.sweep_points;
+  if (o.sweep == "patterns") j["sweep_patterns"] = o.sweep_patterns;
+  j["sparse_range_m"] = {o.sparse_min_m, o.sparse_max_m};
+  j["gt_range_m"] = {o.gt_min_m, o.gt_max_m};
+  j["max_frames"] = o.max_frames;
+  nlohmann::json methods = nlohmann::json::array();
+  for (const MethodOptions& m : o.methods) {
+    nlohmann::json mj;
+    mj["name"] = m.name;
+    if (!m.backbone.empty()) mj["backbone"] = m.backbone;
+    if (!m.weights.empty()) mj["weights"] = m.weights;
+    if (!m.pred_dir.empty()) {
+      mj["pred_dir"] = m.pred_dir;
+      mj["pred_encoding"] = DepthEncodingName(m.pred_read.encoding);
+      mj["pred_scale"] = m.pred_read.scale;
+    }
+    mj["device"] = m.device;
+    methods.push_back(mj);
+  }
+  j["methods"] = methods;
+  return j;
+}
+
+std::string MetricsJson(const EvalOptions& options, const EvalResult& result) {
+  nlohmann::json j;
+  j["options"] = OptionsJson(options);
+  j["frames_listed"] = result.frames_listed;
+  nlohmann::json units;
+  for (const MetricInfo& m : AllMetrics()) units[m.key] = m.unit;
+  j["units"] = units;
+  j["aggregation"] = "per frame, then averaged over the frames evaluated in each range";
+  nlohmann::json runs = nlohmann::json::array();
+  for (const EvalRun& run : result.runs) {
+    nlohmann::json rj;
+    rj["method"] = run.method;
+    rj["sampling"] = run.sampling.Label();
+    rj["points"] = run.sampling.points;
+    rj["pattern"] = run.sampling.pattern;
+    rj["frames_used"] = run.frames.size();
+    rj["predict_seconds"] = run.predict_seconds;
+    nlohmann::json skipped = nlohmann::json::array();
+    for (const SkippedFrame& s : run.skipped) skipped.push_back({{"id", s.id}, {"reason", s.reason}});
+    rj["frames_skipped"] = skipped;
+    nlohmann::json ranges;
+    for (const RangeSummary& s : run.summary) {
+      nlohmann::json r;
+      r["frames"] = s.frames;
+      r["pixels"] = s.mean.num_pixels;
+      for (const MetricInfo& m : AllMetrics()) r[m.key] = s.mean.*(m.field);
+      ranges[RangeKey(s.range_m)] = r;
+    }
+    rj["ranges"] = ranges;
+    runs.push_back(rj);
+  }
+  j["runs"] = runs;
+  return j.dump(1) + "\n";
+}
+
+std::string FramesCsv(const EvalResult& result) {
+  std::ostringstream s;
+  s << "method,sampling,frame,points,range_m,pixels";
+  for (const MetricInfo& m : AllMetrics()) s << "," << m.key;
+  s << "\n";
+  s << std::setprecision(10);
+  for (const EvalRun& run : result.runs) {
+    for (size_t f = 0; f < run.frames.size(); ++f) {
+      for (const RangeErrors& r : run.frames[f].ranges) {
+        if (!r.evaluated) continue;
+        s << run.method << "," << run.sampling.Label() << "," << run.frames[f].id << "," << run.frame_points[f] << ","
+          << r.range_m << "," << r.errors.num_pixels;
+        for (const MetricInfo& m : AllMetrics()) s << "," << r.errors.*(m.field);
+        s << "\n";
+      }
+    }
+  }
+  return s.str();
+}
+
+}  // namespace
+
+std::string FormatMetricsTable(const EvalResult& result, double range_m) {
+  std::ostringstream s;
+  std::vector<double> ranges;
+  if (!result.runs.empty()) {
+    for (const RangeSummary& r : result.runs[0].summary) {
+      if (range_m < 0 || r.range_m == range_m) ranges.push_back(r.range_m);
+    }
+  }
+  for (double r : ranges) {
+    s << "Range <= " << r << " m (per frame, then averaged over frames)\n\n";
+    s << "| method | sparse | frames |";
+    for (const std::string& k : PaperTableMetrics()) {
+      const MetricInfo& m = FindMetric(k);
+      s << " " << m.label << (m.unit[0] ? std::string(" (") + m.unit + ")" : std::string()) << " |";
+    }
+    s << "\n|---|---|---:|";
+    for (size_t i = 0; i < PaperTableMetrics().size(); ++i) s << "---:|";
+    s << "\n";
+    for (const EvalRun& run : result.runs) {
+      for (const RangeSummary& sum : run.summary) {
+        if (sum.range_m != r) continue;
+        s << "| " << run.method << " | " << run.sampling.Label() << " | " << sum.frames << " |";
+        for (const std::string& k : PaperTableMetrics()) {
+          s << " " << (sum.frames > 0 ? Fixed(sum.mean.*(FindMetric(k).field), 3) : std::string("-")) << " |";
+        }
+        s << "\n";
+      }
+    }
+    s << "\n";
+  }
+  return s.str();
+}
+
+std::vector<std::string> WriteEvaluationOutputs(const EvalOptions& options, const EvalResult& result) {
+  SPADE_CHECK(!options.out_dir.empty(), "WriteEvaluationOutputs: no output folder (EvalOptions.out_dir)");
+  CreateDirectories(options.out_dir);
+  std::vector<std::string> written;
+  const std::string json_path = options.out_dir + "/metrics.json";
+  WriteBytesAtomically(json_path, MetricsJson(options, result));
+  written.push_back(json_path);
+  const std::string md_path = options.out_dir + "/metrics.md";
+  WriteBytesAtomically(md_path, FormatMetricsTable(result));
+  written.push_back(md_path);
+  const std::string csv_path = options.out_dir + "/frames.csv";
+  WriteBytesAtomically(csv_path, FramesCsv(result));
+  written.push_back(csv_path);
+  if (!options.sweep.empty() && SweepPlotAvailable() && !result.runs.empty() &&
+      !result.runs[0].summary.empty()) {
+    const std::string png_path = options.out_dir + "/sweep.png";
+    SweepPlotData plot;
+    plot.x_label = options.sweep == "points" ? "sparse points per frame" : "sparse pattern";
+    const MetricInfo& mae = FindMetric("mae");
+    plot.y_label = std::string(mae.label) + " (" + mae.unit + "), range <= " + RangeKey(options.metrics.ranges_m[0]) +
+                   " m";
+    for (const SparseSampling& s : options.Samplings()) {
+      plot.x_ticks.push_back(options.sweep == "points" ? std::to_string(s.points) : s.pattern);
+    }
+    for (size_t i = 0; i < result.runs.size(); ++i) {
+      const EvalRun& run = result.runs[i];
+      auto it = std::find_if(plot.series.begin(), plot.series.end(),
+                             [&](const SweepSeries& s) { return s.name == run.method; });
+      if (it == plot.series.end()) {
+        plot.series.push_back({run.method, {}});
+        it = plot.series.end() - 1;
+      }
+      const RangeSummary& first = run.summary[0];
+      it->values.push_back(first.frames > 0 ? first.mean.mae : std::nan(""));
+    }
+    DrawSweepPlot(png_path, plot);
+    written.push_back(png_path);
+  }
+  return written;
+}
+
+}  // namespace spade

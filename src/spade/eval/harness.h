@@ -1,0 +1,101 @@
+// The evaluation harness: runs depth methods over a frame list and scores them with the SPADE protocol
+// (SPEC §7; metrics.h).
+//
+// For each listed frame (rgb, gt, sparse): read the RGB image, the ground truth (metres) and the sparse points
+// (text coordinates in `sparse_frame`); skip the frame, with the reason recorded, when no ground-truth pixel lies
+// in [gt_min_m, gt_max_m]. Then for each sparse sampling (the file's points, a seeded random subset of N points,
+// or a spatial pattern drawn from the ground truth; a sweep runs several) and each method: skip the frame for
+// that run when no sampled point lies in [sparse_min_m, sparse_max_m] (or the pattern cannot be placed), else
+// call the method and compute the frame's metrics per range. Results are averaged per frame, then over frames.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "spade/core/image.h"
+#include "spade/eval/methods.h"
+#include "spade/eval/metrics.h"
+
+namespace spade {
+
+// How the sparse points handed to a method are chosen for one run.
+struct SparseSampling {
+  int points = 0;       // > 0: a random subset of this many of the file's points, seeded by the frame id and
+                        //   the count (fewer: keep all)
+  std::string pattern;  // non-empty: grid | sonar | dvl | laser, drawn from the ground truth instead of the file
+  // "all points", "200 points", "pattern grid".
+  std::string Label() const;
+};
+
+struct EvalOptions {
+  std::string list;                      // frame list, one "rgb gt sparse" line per frame
+  std::string root;                      // folder the list's relative paths refer to ("" = the list's folder)
+  ImageSize sparse_frame{240, 320};      // pixel frame of the sparse text files (height x width)
+  std::vector<MethodOptions> methods;    // methods to run, in order (results keep this order)
+  MetricsOptions metrics;                // range caps and minimum depth of the metrics
+  SparseSampling sampling;               // the sampling when `sweep` is empty
+  std::string sweep;                     // "" (one sampling), "points" (sweep_points) or "patterns"
+  std::vector<int> sweep_points = {200, 100, 50, 10};                        // point counts of a points sweep
+  std::vector<std::string> sweep_patterns = {"grid", "sonar", "dvl", "laser"};  // patterns of a patterns sweep
+  double sparse_min_m = 0.1;             // a frame needs a sparse point with depth in [min, max] (m), as the
+  double sparse_max_m = 18.0;            //   authors' evaluation (config min_depth / max_depth)
+  double gt_min_m = 0.1;                 // ... and a ground-truth pixel in [min, max] (m)
+  double gt_max_m = 18.0;
+  int max_frames = 0;                    // evaluate only the first N listed frames (0 = all)
+  std::string out_dir;                   // where to write metrics.json, metrics.md, frames.csv (and the sweep
+                                         //   plot sweep.png); "" = write nothing
+
+  // Throws naming the bad field.
+  void Check() const;
+  // The samplings one run of the harness goes through: {sampling}, or one per sweep entry.
+  std::vector<SparseSampling> Samplings() const;
+};
+
+struct SkippedFrame {
+  std::string id;
+  std::string reason;  // "no ground truth in [0.1, 18] m", "no sparse point in [0.1, 18] m (of 0)", ...
+};
+
+// One (method, sampling) pair over the data set.
+struct EvalRun {
+  std::string method;                   // DepthMethod::Name()
+  SparseSampling sampling;
+  std::vector<FrameMetrics> frames;     // the frames used, in list order
+  std::vector<long long> frame_points;  // sparse points handed to the method, one per used frame
+  std::vector<SkippedFrame> skipped;    // frames not used, with the reason
+  std::vector<RangeSummary> summary;    // per range: metrics averaged over the used frames
+  double predict_seconds = 0;           // time spent in DepthMethod::Predict, all frames
+};
+
+struct EvalResult {
+  long long frames_listed = 0;            // frames read from the list (after max_frames)
+  std::vector<EvalRun> runs;              // samplings outer, methods inner
+  std::vector<std::string> files_written;  // paths written to out_dir
+};
+
+// Called after each frame: (frames done, frames total, id of the frame just done).
+using EvalProgressCallback = std::function<void(long long done, long long total, const std::string& frame_id)>;
+
+// Runs the evaluation; writes the outputs when options.out_dir is set (WriteEvaluationOutputs). Throws on bad
+// options, an unreadable list, a listed file that does not exist, or what a method throws.
+EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback& progress = {});
+
+// Writes, atomically, into options.out_dir (created when missing):
+//   metrics.json  options, and per run: method, sampling, frames used / skipped (with reasons), per range the
+//                 number of frames and pixels and every metric (metrics.h keys, units in the "units" table);
+//   metrics.md    the paper's table: MAE, RMSE, AbsRel, SILog, iMAE, δ<1.25 per range, one row per run;
+//   frames.csv    one row per (run, used frame, range) with every metric;
+//   sweep.png     for a sweep: the first range's MAE versus points (or pattern), one line per method (needs
+//                 OpenCV; omitted in builds without it).
+// Returns the paths written.
+std::vector<std::string> WriteEvaluationOutputs(const EvalOptions& options, const EvalResult& result);
+
+// The metrics.md table (Markdown), e.g. for printing. `range_m` < 0: every range; otherwise only that range.
+std::string FormatMetricsTable(const EvalResult& result, double range_m = -1);
+
+// The metric keys of the paper's table, in order.
+const std::vector<std::string>& PaperTableMetrics();
+
+}  // namespace spade

@@ -1,0 +1,268 @@
+#include "spade/eval/harness.h"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <nlohmann/json.hpp>
+
+#include "spade/eval/sampling.h"
+#include "spade/eval/sweep_plot.h"
+#include "spade/io/depth_io.h"
+#include "spade/io/sparse_io.h"
+#include "spade/testing/testing.h"
+#include "spade/util/atomic_file.h"
+#include "spade/util/string_util.h"
+
+namespace spade {
+namespace {
+
+// A test-only method: nearest sparse point (brute force) on a coarse 60x80 grid, which the harness then
+// upsamples to the ground-truth size. It stands in for the geometry baselines to exercise the harness.
+class CoarseNearest : public DepthMethod {
+ public:
+  std::string Name() const override { return "test_nn"; }
+  DepthMap Predict(const EvalFrame& frame) override {
+    const ImageSize size{60, 80};
+    const SparsePoints pts = frame.sparse.ScaledTo(size);
+    DepthMap out(size);
+    for (int r = 0; r < size.height; ++r) {
+      for (int c = 0; c < size.width; ++c) {
+        double best = std::numeric_limits<double>::infinity();
+        float depth = 0;
+        for (const SparsePoint& p : pts.points) {
+          const double du = p.u - (c + 0.5), dv = p.v - (r + 0.5);
+          const double d2 = du * du + dv * dv;
+          if (d2 < best) best = d2, depth = p.depth_m;
+        }
+        out.Set(r, c, depth);
+      }
+    }
+    last_ = out;
+    return out;
+  }
+  static DepthMap last_;
+};
+DepthMap CoarseNearest::last_;
+
+// Writes each prediction of the wrapped method to <dir>/<id>.npy.
+class Recording : public DepthMethod {
+ public:
+  explicit Recording(std::string dir) : dir_(std::move(dir)) {}
+  std::string Name() const override { return "test_nn"; }
+  DepthMap Predict(const EvalFrame& frame) override {
+    DepthMap d = inner_.Predict(frame);
+    WriteDepth(dir_ + "/" + frame.id + ".npy", d);
+    return d;
+  }
+
+ private:
+  CoarseNearest inner_;
+  std::string dir_;
+};
+
+void RegisterTestMethods(const std::string& record_dir) {
+  RegisterDepthMethod("test_nn", [](const MethodOptions&) { return std::make_unique<CoarseNearest>(); });
+  RegisterDepthMethod("test_nn_record",
+                      [record_dir](const MethodOptions&) { return std::make_unique<Recording>(record_dir); });
+}
+
+EvalOptions FlseaOptions(const std::string& method) {
+  EvalOptions o;
+  o.list = testing::FlseaDir() + "/list.txt";
+  o.sparse_frame = ImageSize{240, 320};
+  MethodOptions m;
+  m.name = method;
+  o.methods = {m};
+  return o;
+}
+
+TEST(Harness, FlseaNearestNeighbourUsesAllFifteenFramesAndWritesOutputs) {
+  SPADE_REQUIRE_SHARED();
+  const std::string tmp = testing::TempDir();
+  RegisterTestMethods(tmp);
+  EvalOptions o = FlseaOptions("test_nn");
+  o.out_dir = tmp + "/out";
+  long long calls = 0;
+  const EvalResult r = RunEvaluation(o, [&](long long done, long long total, const std::string&) {
+    ++calls;
+    EXPECT_EQ(total, 15);
+    EXPECT_EQ(done, calls);
+  });
+  EXPECT_EQ(calls, 15);
+  ASSERT_EQ(r.runs.size(), 1u);
+  EXPECT_EQ(r.runs[0].frames.size(), 15u);
+  EXPECT_TRUE(r.runs[0].skipped.empty());
+  ASSERT_EQ(r.runs[0].summary.size(), 3u);
+  EXPECT_EQ(r.runs[0].summary[0].frames, 15);
+  for (const MetricInfo& m : AllMetrics()) EXPECT_TRUE(std::isfinite(r.runs[0].summary[0].mean.*(m.field))) << m.key;
+  // Nearest-neighbour from the ground-truth-sampled points is a coarse but real estimate.
+  EXPECT_GT(r.runs[0].summary[0].mean.mae, 0.01);
+  EXPECT_LT(r.runs[0].summary[0].mean.mae, 2.0);
+
+  std::ifstream in(o.out_dir + "/metrics.json");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_EQ(j.at("frames_listed"), 15);
+  const nlohmann::json& run = j.at("runs").at(0);
+  EXPECT_EQ(run.at("method"), "test_nn");
+  EXPECT_EQ(run.at("frames_used"), 15);
+  EXPECT_TRUE(run.at("frames_skipped").empty());
+  for (const char* range : {"10", "5", "2"}) {
+    const nlohmann::json& rj = run.at("ranges").at(range);
+    for (const MetricInfo& m : AllMetrics()) EXPECT_TRUE(std::isfinite(rj.at(m.key).get<double>())) << m.key;
+  }
+  EXPECT_DOUBLE_EQ(run.at("ranges").at("10").at("mae").get<double>(), r.runs[0].summary[0].mean.mae);
+  const std::string md = ReadFileToString(o.out_dir + "/metrics.md");
+  EXPECT_NE(md.find("| test_nn | all points | 15 |"), std::string::npos) << md;
+  const std::string csv = ReadFileToString(o.out_dir + "/frames.csv");
+  // Header + one row per (frame, range) evaluated; some frames have no ground truth under 2 m.
+  size_t evaluated = 0;
+  for (const FrameMetrics& fm : r.runs[0].frames)
+    for (const RangeErrors& re : fm.ranges) evaluated += re.evaluated;
+  EXPECT_EQ(r.runs[0].summary[2].frames, static_cast<long long>(evaluated) - 30);
+  EXPECT_EQ(Split(Trim(csv), '\n').size(), 1u + evaluated);
+}
+
+TEST(Harness, FilesMethodReproducesTheMethodItRead) {
+  SPADE_REQUIRE_SHARED();
+  const std::string tmp = testing::TempDir();
+  const std::string pred_dir = tmp + "/pred";
+  CreateDirectories(pred_dir);
+  RegisterTestMethods(pred_dir);
+  EvalOptions o = FlseaOptions("test_nn_record");
+  o.max_frames = 5;
+  const EvalResult direct = RunEvaluation(o);
+  EvalOptions f = FlseaOptions("files");
+  f.max_frames = 5;
+  f.methods[0].pred_dir = pred_dir;
+  const EvalResult read = RunEvaluation(f);
+  ASSERT_EQ(read.runs[0].frames.size(), 5u);
+  for (size_t r = 0; r < 3; ++r) {
+    for (const MetricInfo& m : AllMetrics()) {
+      EXPECT_EQ(read.runs[0].summary[r].mean.*(m.field), direct.runs[0].summary[r].mean.*(m.field)) << m.key;
+    }
+  }
+  EXPECT_EQ(read.runs[0].method, "files");
+  // A frame without a prediction file is an error naming the folder and the frame.
+  f.max_frames = 6;
+  try {
+    RunEvaluation(f);
+    FAIL() << "expected a missing-prediction error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("no prediction for frame"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Harness, SkippedFramesRecordTheirReason) {
+  SPADE_REQUIRE_SHARED();
+  const std::string tmp = testing::TempDir();
+  RegisterTestMethods(tmp);
+  const std::string id = "16233044541765633";
+  const std::string rgb = testing::FlseaDir() + "/rgb/" + id + ".tiff";
+  const std::string gt = testing::FlseaDir() + "/gt_depth/" + id + "_SeaErra_abs_depth.tif";
+  const std::string csv = testing::FlseaDir() + "/sparse_csv/" + id + "_features.csv";
+  // Sparse points all deeper than 18 m; ground truth all 30 m; ground truth all zero (unreadable).
+  WriteBytesAtomically(tmp + "/deep.csv", "row,column,depth\n10,10,25\n20,30,40\n");
+  WriteDepth(tmp + "/far.npy", DepthMap::FromMetres(ImageSize{4, 4}, std::vector<float>(16, 30.0f)));
+  WriteFloatMapNpy(tmp + "/zero.npy", ImageSize{4, 4}, std::vector<float>(16, 0.0f));
+  std::filesystem::create_directories(tmp + "/a");
+  std::filesystem::create_directories(tmp + "/b");
+  std::filesystem::create_directories(tmp + "/c");
+  std::filesystem::copy_file(rgb, tmp + "/a/deep_sparse.tiff");
+  std::filesystem::copy_file(rgb, tmp + "/b/far_gt.tiff");
+  std::filesystem::copy_file(rgb, tmp + "/c/zero_gt.tiff");
+  WriteBytesAtomically(tmp + "/list.txt", rgb + " " + gt + " " + csv + "\n" +                         //
+                                              "a/deep_sparse.tiff " + gt + " deep.csv\n" +              //
+                                              "b/far_gt.tiff far.npy " + csv + "\n" +                   //
+                                              "c/zero_gt.tiff zero.npy " + csv + "\n");
+  EvalOptions o;
+  o.list = tmp + "/list.txt";
+  MethodOptions m;
+  m.name = "test_nn";
+  o.methods = {m};
+  o.out_dir = tmp + "/out";
+  const EvalResult r = RunEvaluation(o);
+  ASSERT_EQ(r.runs[0].frames.size(), 1u);
+  ASSERT_EQ(r.runs[0].skipped.size(), 3u);
+  EXPECT_EQ(r.runs[0].skipped[0].id, "deep_sparse");
+  EXPECT_NE(r.runs[0].skipped[0].reason.find("no sparse point in [0.1, 18] m (of 2)"), std::string::npos)
+      << r.runs[0].skipped[0].reason;
+  EXPECT_EQ(r.runs[0].skipped[1].id, "far_gt");
+  EXPECT_NE(r.runs[0].skipped[1].reason.find("no ground truth in [0.1, 18] m"), std::string::npos)
+      << r.runs[0].skipped[1].reason;
+  EXPECT_EQ(r.runs[0].skipped[2].id, "zero_gt");
+  EXPECT_NE(r.runs[0].skipped[2].reason.find("ground truth unusable"), std::string::npos) << r.runs[0].skipped[2].reason;
+  std::ifstream in(o.out_dir + "/metrics.json");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_EQ(j.at("runs").at(0).at("frames_used"), 1);
+  EXPECT_EQ(j.at("runs").at(0).at("frames_skipped").size(), 3u);
+  EXPECT_EQ(j.at("runs").at(0).at("frames_skipped").at(1).at("id"), "far_gt");
+}
+
+TEST(Harness, PointSweepSubsetsAreSeededAndPlotted) {
+  SPADE_REQUIRE_SHARED();
+  const std::string csv = testing::FlseaDir() + "/sparse_csv/16233044541765633_features.csv";
+  const SparsePoints all = ReadSparsePoints(csv, ImageSize{240, 320});
+  SparseSampling s{50, ""};
+  std::string reason;
+  const SparsePoints a = SampleSparsePoints(all, DepthMap(), s, "f", &reason);
+  const SparsePoints b = SampleSparsePoints(all, DepthMap(), s, "f", &reason);
+  const SparsePoints c = SampleSparsePoints(all, DepthMap(), s, "g", &reason);
+  ASSERT_EQ(a.size(), 50u);
+  EXPECT_TRUE(reason.empty());
+  bool same = true, differs = false;
+  for (size_t i = 0; i < a.size(); ++i) {
+    same &= a.points[i].u == b.points[i].u && a.points[i].v == b.points[i].v;
+    differs |= a.points[i].u != c.points[i].u;
+  }
+  EXPECT_TRUE(same);     // same seed and frame: same subset
+  EXPECT_TRUE(differs);  // another frame id: another subset
+  EXPECT_EQ(SampleSparsePoints(all, DepthMap(), SparseSampling{100000, ""}, "f", &reason).size(), all.size());
+
+  const std::string tmp = testing::TempDir();
+  RegisterTestMethods(tmp);
+  EvalOptions o = FlseaOptions("test_nn");
+  o.max_frames = 2;
+  o.sweep = "points";
+  o.out_dir = tmp + "/sweep";
+  const EvalResult r = RunEvaluation(o);
+  ASSERT_EQ(r.runs.size(), 4u);
+  for (size_t i = 0; i < 4; ++i) {
+    EXPECT_EQ(r.runs[i].sampling.points, o.sweep_points[i]);
+    for (long long n : r.runs[i].frame_points) EXPECT_LE(n, o.sweep_points[i]);
+  }
+  EXPECT_EQ(r.runs[3].frame_points[0], 10);
+  if (SweepPlotAvailable()) {
+    EXPECT_TRUE(FileExists(o.out_dir + "/sweep.png"));
+    EXPECT_GT(ReadFileToString(o.out_dir + "/sweep.png").size(), 1000u);
+  }
+}
+
+TEST(Harness, OptionsCheckNamesTheField) {
+  EvalOptions o;
+  auto message = [](const EvalOptions& opt) {
+    try {
+      opt.Check();
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_NE(message(o).find("EvalOptions.list"), std::string::npos);
+  o.list = "x.txt";
+  EXPECT_NE(message(o).find("EvalOptions.methods"), std::string::npos);
+  MethodOptions files;
+  files.name = "files";
+  o.methods = {files};
+  EXPECT_NE(message(o).find("MethodOptions.pred_dir"), std::string::npos);
+  o.methods[0].name = "test_nn";
+  o.sweep = "bogus";
+  EXPECT_NE(message(o).find("EvalOptions.sweep"), std::string::npos);
+  o.sweep = "";
+  o.sampling.pattern = "spiral";
+  EXPECT_NE(message(o).find("unknown sparse pattern"), std::string::npos);
+  EXPECT_THROW(MakeDepthMethod(MethodOptions{"no_such_method"}), Error);
+}
+
+}  // namespace
+}  // namespace spade

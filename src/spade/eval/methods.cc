@@ -1,0 +1,117 @@
+#include "spade/eval/methods.h"
+
+#include <algorithm>
+#include <map>
+#include <mutex>
+
+#include "spade/util/atomic_file.h"
+#include "spade/util/check.h"
+
+namespace spade {
+namespace internal {
+// The geometry baselines, defined in baseline_methods.cc.
+void RegisterBuiltinBaselines(std::map<std::string, DepthMethodFactory>& factories);
+}  // namespace internal
+
+void MethodOptions::Check() const {
+  SPADE_CHECK(!name.empty(), "MethodOptions.name is empty: choose a method (", [] {
+    std::string names;
+    for (const std::string& n : RegisteredDepthMethods()) names += (names.empty() ? "" : ", ") + n;
+    return names;
+  }(), ")");
+  SPADE_CHECK(network_size.height > 0 && network_size.width > 0, "MethodOptions.network_size must be positive, got ",
+              network_size.ToString());
+  if (name == "files") {
+    SPADE_CHECK(!pred_dir.empty(), "MethodOptions.pred_dir: method 'files' needs the prediction folder (--pred)");
+    SPADE_CHECK(IsDirectory(pred_dir), "MethodOptions.pred_dir: '", pred_dir, "' is not a folder");
+  }
+  pred_read.Check();
+}
+
+std::string FindPredictionFile(const std::string& pred_dir, const std::string& id) {
+  static const char* const kExtensions[] = {".npy", ".tif", ".tiff", ".png", ".pfm", ".exr"};
+  std::vector<std::string> found;
+  for (const char* ext : kExtensions) {
+    const std::string path = pred_dir + "/" + id + ext;
+    if (FileExists(path)) found.push_back(path);
+  }
+  SPADE_CHECK(!found.empty(), pred_dir, ": no prediction for frame ", id, " (looked for ", id,
+              ".npy/.tif/.tiff/.png/.pfm/.exr)");
+  SPADE_CHECK(found.size() == 1, pred_dir, ": several predictions for frame ", id, " (", found[0], ", ", found[1],
+              "); keep one");
+  return found[0];
+}
+
+namespace {
+
+class FilesMethod : public DepthMethod {
+ public:
+  explicit FilesMethod(const MethodOptions& options) : dir_(options.pred_dir), read_(options.pred_read) {}
+  std::string Name() const override { return "files"; }
+  DepthMap Predict(const EvalFrame& frame) override { return ReadDepth(FindPredictionFile(dir_, frame.id), read_); }
+
+ private:
+  std::string dir_;
+  DepthReadOptions read_;
+};
+
+struct Registry {
+  std::mutex mutex;
+  std::map<std::string, DepthMethodFactory> factories;
+};
+
+Registry& GetRegistry() {
+  static Registry* registry = [] {
+    auto* r = new Registry;
+    r->factories["files"] = [](const MethodOptions& o) { return MakeFilesMethod(o); };
+    internal::RegisterBuiltinBaselines(r->factories);
+    return r;
+  }();
+  return *registry;
+}
+
+}  // namespace
+
+std::unique_ptr<DepthMethod> MakeFilesMethod(const MethodOptions& options) {
+  MethodOptions o = options;
+  o.name = "files";
+  o.Check();
+  return std::make_unique<FilesMethod>(o);
+}
+
+void RegisterDepthMethod(const std::string& name, DepthMethodFactory factory) {
+  SPADE_CHECK(!name.empty(), "RegisterDepthMethod: empty method name");
+  SPADE_CHECK(static_cast<bool>(factory), "RegisterDepthMethod: no factory for '", name, "'");
+  Registry& r = GetRegistry();
+  std::lock_guard<std::mutex> lock(r.mutex);
+  r.factories[name] = std::move(factory);
+}
+
+std::vector<std::string> RegisteredDepthMethods() {
+  Registry& r = GetRegistry();
+  std::lock_guard<std::mutex> lock(r.mutex);
+  std::vector<std::string> names;
+  for (const auto& [name, factory] : r.factories) names.push_back(name);
+  return names;
+}
+
+std::unique_ptr<DepthMethod> MakeDepthMethod(const MethodOptions& options) {
+  options.Check();
+  DepthMethodFactory factory;
+  {
+    Registry& r = GetRegistry();
+    std::lock_guard<std::mutex> lock(r.mutex);
+    auto it = r.factories.find(options.name);
+    if (it != r.factories.end()) factory = it->second;
+  }
+  if (!factory) {
+    std::string names;
+    for (const std::string& n : RegisteredDepthMethods()) names += (names.empty() ? "" : ", ") + n;
+    SPADE_THROW("unknown method '", options.name, "'; available: ", names);
+  }
+  std::unique_ptr<DepthMethod> method = factory(options);
+  SPADE_CHECK(method != nullptr, "the factory of method '", options.name, "' returned nothing");
+  return method;
+}
+
+}  // namespace spade

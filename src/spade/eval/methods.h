@@ -1,0 +1,71 @@
+// Depth methods the evaluation harness can run, behind one interface, and a registry of them by name.
+//
+// Built in: the weight-free baselines of geometry/baselines.h ("nn", "linear", "guided") and "files" (reads
+// predictions another tool wrote). Methods that need a network (DA V2 + GA, SPADE) are registered by the code
+// that owns the network with RegisterDepthMethod, so this module does not depend on how they are built.
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "spade/core/depth_map.h"
+#include "spade/core/image.h"
+#include "spade/core/sparse_points.h"
+#include "spade/io/depth_io.h"
+
+namespace spade {
+
+// One frame as the harness hands it to a method.
+struct EvalFrame {
+  std::string id;        // frame id (the RGB file name without folder and extension)
+  ImageU8 rgb;           // RGB image, HWC
+  DepthMap gt;           // ground truth (metres); methods must not read it except for its size
+  SparsePoints sparse;   // sparse points after the harness's subsampling / pattern, in their source frame
+                         // (FLSea: 240x320; patterns: the ground-truth frame)
+};
+
+class DepthMethod {
+ public:
+  virtual ~DepthMethod() = default;
+  // The name results are reported under ("nn", "files", "spade", ...).
+  virtual std::string Name() const = 0;
+  // Dense metric depth for the frame (metres), any size: the harness resizes it to the ground-truth size
+  // (bilinear, align_corners = true) when it differs. Invalid pixels count as NaN in the metrics (→ 0.01 m).
+  // Throws spade::Error for a frame it cannot handle (missing prediction file, ...).
+  virtual DepthMap Predict(const EvalFrame& frame) = 0;
+};
+
+// Everything any method may need; each method reads the fields it uses.
+struct MethodOptions {
+  std::string name;                  // registered method name: nn | linear | guided | files | (network methods)
+  std::string backbone;              // network methods: relative-depth backbone weights (.pth / .safetensors)
+  std::string weights;               // network methods: refinement / full-model weights
+  std::string device = "cpu";        // network methods: "cpu", "cuda", "cuda:1"
+  ImageSize network_size{336, 448};  // network methods: input size (height x width, pixels)
+  std::string pred_dir;              // files: folder with one depth file per frame, named <id>.<ext>
+  DepthReadOptions pred_read;        // files: unit convention (16-bit PNGs need mm or kitti; float = metres)
+
+  // Throws naming the bad field (empty name; "files" without pred_dir; ...).
+  void Check() const;
+};
+
+using DepthMethodFactory = std::function<std::unique_ptr<DepthMethod>(const MethodOptions&)>;
+
+// Registers (or replaces) a factory under `name`. Thread-safe. Throws when the name is empty.
+void RegisterDepthMethod(const std::string& name, DepthMethodFactory factory);
+// Builds the method named options.name. Throws listing the registered names when it is unknown, or what the
+// factory throws (missing weights, bad folder, ...).
+std::unique_ptr<DepthMethod> MakeDepthMethod(const MethodOptions& options);
+// Registered names, sorted (the built-in ones included).
+std::vector<std::string> RegisteredDepthMethods();
+
+// The "files" method on its own (also reachable as MakeDepthMethod with name "files"): reads
+// <pred_dir>/<id>.<ext> for the first existing ext of .npy, .tif, .tiff, .png, .pfm, .exr (several existing is
+// an error: ambiguous), with ReadDepth and `pred_read`.
+std::unique_ptr<DepthMethod> MakeFilesMethod(const MethodOptions& options);
+// The path "files" would read for this frame id; throws naming the folder when none or several exist.
+std::string FindPredictionFile(const std::string& pred_dir, const std::string& id);
+
+}  // namespace spade

@@ -1,0 +1,97 @@
+// `spade eval`: score depth methods on a frame list with the SPADE protocol (eval/harness.h).
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "spade/eval/harness.h"
+#include "spade/exe/run_functions.h"
+#include "spade/io/depth_io.h"
+#include "spade/io/frame_list.h"
+#include "spade/util/progress.h"
+#include "spade/util/string_util.h"
+
+namespace spade {
+
+int RunEval(int argc, char** argv) {
+  EvalOptions options;
+  MethodOptions method;
+  std::string methods_text, sparse_frame = options.sparse_frame.ToString(), ranges_text = "10,5,2";
+  std::string network_size = method.network_size.ToString(), pred_encoding = "auto";
+  CLI::App app{"Evaluate depth methods on a frame list (SPADE protocol: per frame, then averaged over frames)",
+               "spade eval"};
+  app.add_option("--list", options.list, "frame list, one 'rgb gt sparse' line per frame")->required();
+  app.add_option("--root", options.root, "folder the list's relative paths refer to (default: the list's folder)");
+  app.add_option("--sparse-frame", sparse_frame, "pixel frame HEIGHTxWIDTH of the sparse text files")
+      ->capture_default_str();
+  app.add_option("--method", methods_text,
+                 "method(s), comma-separated: nn, linear, guided, files, or a registered network method")
+      ->required();
+  app.add_option("--backbone", method.backbone, "network methods: relative-depth backbone weights");
+  app.add_option("--weights", method.weights, "network methods: refinement / model weights");
+  app.add_option("--device", method.device, "network methods: cpu, cuda, cuda:N")->capture_default_str();
+  app.add_option("--size", network_size, "network input / baseline working size HEIGHTxWIDTH (pixels)")
+      ->capture_default_str();
+  app.add_option("--pred", method.pred_dir, "method files: folder with one depth file per frame, <id>.<ext>");
+  app.add_option("--pred-unit", pred_encoding,
+                 "method files: unit of integer files: mm, kitti (1/256 m), m16 (whole m); float files are metres")
+      ->capture_default_str();
+  app.add_option("--pred-scale", method.pred_read.scale, "method files: multiplies the read depths")
+      ->capture_default_str();
+  app.add_option("--ranges", ranges_text, "range caps in metres, comma-separated (valid GT: 0.01 < d < cap)")
+      ->capture_default_str();
+  auto* points = app.add_option("--points", options.sampling.points,
+                                "keep a random subset of N sparse points per frame (seeded by the frame id; 0 = all)");
+  auto* pattern = app.add_option("--pattern", options.sampling.pattern,
+                                 "replace the sparse points by a pattern drawn from GT: grid, sonar, dvl, laser");
+  points->excludes(pattern);
+  app.add_option("--sweep", options.sweep, "sweep 'points' (200,100,50,10) or 'patterns' (grid,sonar,dvl,laser)")
+      ->excludes(points)
+      ->excludes(pattern);
+  app.add_option("--max-frames", options.max_frames, "evaluate only the first N frames (0 = all)")
+      ->capture_default_str();
+  app.add_option("--out", options.out_dir, "output folder: metrics.json, metrics.md, frames.csv (sweep.png)")
+      ->required();
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+
+  const auto [fh, fw] = ParseHeightWidth(sparse_frame, "--sparse-frame");
+  options.sparse_frame = ImageSize{fh, fw};
+  const auto [nh, nw] = ParseHeightWidth(network_size, "--size");
+  method.network_size = ImageSize{nh, nw};
+  method.pred_read.encoding = ParseDepthEncoding(pred_encoding);
+  options.metrics.ranges_m.clear();
+  for (const std::string& r : Split(ranges_text, ',')) options.metrics.ranges_m.push_back(ParseDouble(Trim(r), "--ranges"));
+  for (const std::string& name : Split(methods_text, ',')) {
+    MethodOptions m = method;
+    m.name = Trim(name);
+    options.methods.push_back(m);
+  }
+  options.Check();
+
+  long long total = static_cast<long long>(ReadFrameList(options.list, options.root).size());
+  if (options.max_frames > 0 && total > options.max_frames) total = options.max_frames;
+  ProgressBar bar("eval", total, "frame");
+  const EvalResult result = RunEvaluation(options, [&](long long done, long long total, const std::string& id) {
+    (void)done;
+    (void)total;
+    bar.SetSuffix(id);
+    bar.Advance();
+  });
+  bar.Finish();
+  std::printf("%s", FormatMetricsTable(result).c_str());
+  for (const EvalRun& run : result.runs) {
+    if (!run.skipped.empty()) {
+      std::printf("%s / %s: %zu frame(s) skipped, first: %s (%s)\n", run.method.c_str(), run.sampling.Label().c_str(),
+                  run.skipped.size(), run.skipped[0].id.c_str(), run.skipped[0].reason.c_str());
+    }
+  }
+  for (const std::string& f : result.files_written) std::printf("wrote %s\n", f.c_str());
+  return 0;
+}
+
+}  // namespace spade

@@ -1,0 +1,190 @@
+// `spade stereo`: sparse metric depth points from a stereo pair (SIFT, SPEC §8), one pair or a folder of pairs.
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <string>
+
+#include "spade/exe/run_functions.h"
+#include "spade/util/check.h"
+
+#ifdef SPADE_HAVE_OPENCV
+#include <algorithm>
+#include <filesystem>
+#include <vector>
+
+#include "spade/io/image_io.h"
+#include "spade/io/sparse_io.h"
+#include "spade/stereo/sparse_overlay.h"
+#include "spade/stereo/stereo_calibration.h"
+#include "spade/stereo/stereo_sparse.h"
+#include "spade/util/atomic_file.h"
+#include "spade/util/progress.h"
+#include "spade/util/string_util.h"
+#endif
+
+namespace spade {
+
+#ifndef SPADE_HAVE_OPENCV
+int RunStereo(int, char**) {
+  std::fprintf(stderr, "spade stereo: this build has no OpenCV (SPADE_WITH_OPENCV=OFF)\n");
+  return 1;
+}
+#else
+namespace {
+
+bool IsImageFile(const std::filesystem::path& p) {
+  const std::string e = FileExtension(p.string());
+  return e == ".png" || e == ".jpg" || e == ".jpeg" || e == ".tif" || e == ".tiff" || e == ".bmp";
+}
+
+void PrintResult(const std::string& name, const StereoSparseResult& r) {
+  std::printf("%s: %s; %.1f ms (detect %.1f, match %.1f, filter %.1f)%s%s\n", name.c_str(),
+              r.counts.Summary().c_str(), r.timings.total_ms, r.timings.detect_ms, r.timings.match_ms,
+              r.timings.filter_ms, r.too_few_matches ? "; " : "", r.message.c_str());
+}
+
+}  // namespace
+
+int RunStereo(int argc, char** argv) {
+  CLI::App app{
+      "Sparse metric depth points from a stereo pair: SIFT on both (rectified) images, ratio test, cross-check,\n"
+      "|dy| <= --epipolar-px, disparity > 0, optional RANSAC (essential matrix) and sub-pixel refinement;\n"
+      "depth = f*B/(d + doffs) in metres. Points are in the LEFT RECTIFIED image's frame (row,column,depth CSV,\n"
+      "corner-origin pixels: column = x_opencv + 0.5). A pair with fewer than --min-matches points is skipped."};
+  std::string left, right, calib, out, overlay, left_dir, right_dir, out_dir, overlay_dir;
+  double focal = 0, baseline = 0, cx = -1, cy = -1, doffs = 0, t_unit = 1.0;
+  StereoSparseOptions o;
+  app.add_option("--left", left, "left image (PNG, JPEG, TIFF)");
+  app.add_option("--right", right, "right image");
+  app.add_option("--left-dir", left_dir, "folder of left images (pairs matched by file name in --right-dir)");
+  app.add_option("--right-dir", right_dir, "folder of right images");
+  app.add_option("--calib", calib,
+                 "stereo calibration: OpenCV YAML/XML (K1 D1 K2 D2 R T + size, or focal/baseline) or Middlebury "
+                 "calib.txt");
+  app.add_option("--t-unit", t_unit, "metres per unit of T in --calib (0.001 for mm)")->capture_default_str();
+  app.add_option("--focal", focal, "rectified pair: focal length f, pixels");
+  app.add_option("--baseline", baseline, "rectified pair: baseline B, metres");
+  app.add_option("--cx", cx, "rectified pair: left principal point x, pixels (OpenCV centre convention; default "
+                             "image centre)");
+  app.add_option("--cy", cy, "rectified pair: principal point y, pixels (default image centre)");
+  app.add_option("--doffs", doffs, "rectified pair: cx_right - cx_left, pixels (Middlebury doffs)")
+      ->capture_default_str();
+  app.add_option("--out", out, "output CSV (row,column,depth in metres), written atomically");
+  app.add_option("--out-dir", out_dir, "folder mode: output folder, <name>.csv per pair");
+  app.add_option("--overlay", overlay, "also write the points coloured by depth (turbo) over the left image, PNG");
+  app.add_option("--overlay-dir", overlay_dir, "folder mode: overlays as <name>.png");
+  app.add_option("--min-depth", o.min_depth_m, "keep depths >= this, metres")->capture_default_str();
+  app.add_option("--max-depth", o.max_depth_m, "keep depths <= this, metres")->capture_default_str();
+  app.add_option("--ratio", o.ratio, "Lowe's ratio test threshold")->capture_default_str();
+  app.add_option("--epipolar-px", o.epipolar_px, "max |y_left - y_right|, pixels")->capture_default_str();
+  app.add_flag("--ransac", o.ransac, "RANSAC on the essential matrix (p 0.999, 1 px)");
+  app.add_option("--ransac-px", o.ransac_threshold_px, "RANSAC inlier threshold, pixels")->capture_default_str();
+  app.add_flag("--subpixel", o.subpixel, "sub-pixel disparity (ZNCC + parabola along the row)");
+  app.add_option("--features", o.sift.max_features, "SIFT features per image (0 = all)")->capture_default_str();
+  app.add_option("--contrast", o.sift.contrast_threshold, "SIFT contrast threshold")->capture_default_str();
+  app.add_option("--min-matches", o.min_matches, "fewer points: the pair is reported as too few and skipped")
+      ->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+
+  const bool folder = !left_dir.empty() || !right_dir.empty();
+  if (folder) {
+    SPADE_CHECK(!left_dir.empty() && !right_dir.empty() && !out_dir.empty(),
+                "folder mode needs --left-dir, --right-dir and --out-dir");
+    SPADE_CHECK(left.empty() && right.empty() && out.empty(), "use either --left/--right/--out or the folder options");
+  } else {
+    SPADE_CHECK(!left.empty() && !right.empty() && !out.empty(), "need --left, --right and --out (or --left-dir ...)");
+  }
+  SPADE_CHECK(calib.empty() != (focal == 0 && baseline == 0), "give either --calib or --focal and --baseline");
+  o.Check();
+
+  // The image size is needed for a rectified rig given on the command line: take it from the first left image.
+  std::vector<std::string> names;
+  if (folder) {
+    SPADE_CHECK(IsDirectory(left_dir), left_dir, ": not a folder");
+    SPADE_CHECK(IsDirectory(right_dir), right_dir, ": not a folder");
+    for (const auto& e : std::filesystem::directory_iterator(left_dir))
+      if (e.is_regular_file() && IsImageFile(e.path())) names.push_back(e.path().filename().string());
+    std::sort(names.begin(), names.end());
+    SPADE_CHECK(!names.empty(), left_dir, ": no images");
+    CreateDirectories(out_dir);
+    if (!overlay_dir.empty()) CreateDirectories(overlay_dir);
+  }
+  const std::string first_left = folder ? left_dir + "/" + names.front() : left;
+  StereoCalibration calibration;
+  if (!calib.empty()) {
+    StereoCalibrationReadOptions ro;
+    ro.translation_unit_m = t_unit;
+    calibration = ReadStereoCalibration(calib, ro);
+  } else {
+    calibration = StereoCalibration::FromRectified(ReadRgbImage(first_left).size, focal, baseline, cx, cy, doffs);
+    calibration.Check();
+  }
+  const StereoRectifier rig(calibration);
+  std::printf("calibration: %s\n", rig.rectified().Summary().c_str());
+
+  if (!folder) {
+    const StereoSparseResult r = ComputeStereoSparse(ReadRgbImage(left), ReadRgbImage(right), rig, o);
+    PrintResult(left, r);
+    if (r.too_few_matches) {
+      std::fprintf(stderr, "spade stereo: %s; %s not written\n", r.message.c_str(), out.c_str());
+      return 3;
+    }
+    WriteSparsePointsCsv(out, r.points);
+    std::printf("wrote %s (%zu points, frame %s)\n", out.c_str(), r.points.size(),
+                r.points.frame.ToString().c_str());
+    if (!overlay.empty()) {
+      ImageU8 l, rr;
+      rig.Rectify(ReadRgbImage(left), ReadRgbImage(right), &l, &rr);
+      WriteRgbImage(overlay, DrawSparseOverlay(l, r.points));
+      std::printf("wrote %s\n", overlay.c_str());
+    }
+    return 0;
+  }
+
+  long long skipped = 0, missing = 0, failed = 0, points = 0;
+  ProgressBar bar("stereo", static_cast<long long>(names.size()), "pair");
+  for (const std::string& name : names) {
+    const std::string l = left_dir + "/" + name, r = right_dir + "/" + name;
+    const std::string stem = std::filesystem::path(name).stem().string();
+    if (!FileExists(r)) {
+      ++missing;
+      bar.Advance();
+      continue;
+    }
+    ImageU8 li, ri;
+    StereoSparseResult res;
+    try {
+      li = ReadRgbImage(l);
+      ri = ReadRgbImage(r);
+      res = ComputeStereoSparse(li, ri, rig, o);
+    } catch (const Error& e) {  // one bad pair (unreadable, wrong size) does not stop the folder
+      std::fprintf(stderr, "\nspade stereo: %s: %s\n", name.c_str(), e.what());
+      ++failed;
+      bar.Advance();
+      continue;
+    }
+    if (res.too_few_matches) {
+      ++skipped;
+    } else {
+      WriteSparsePointsCsv(out_dir + "/" + stem + ".csv", res.points);
+      points += static_cast<long long>(res.points.size());
+      if (!overlay_dir.empty()) {
+        ImageU8 lr, rr;
+        rig.Rectify(li, ri, &lr, &rr);
+        WriteRgbImage(overlay_dir + "/" + stem + ".png", DrawSparseOverlay(lr, res.points));
+      }
+    }
+    bar.SetSuffix(name + ": " + res.counts.Summary());
+    bar.Advance();
+  }
+  bar.Finish();
+  std::printf("%zu pairs: %lld written to %s (%lld points), %lld skipped with too few matches, %lld without a right "
+              "image, %lld failed\n",
+              names.size(), static_cast<long long>(names.size()) - skipped - missing - failed, out_dir.c_str(), points,
+              skipped, missing, failed);
+  if (failed > 0) return 2;
+  return 0;
+}
+#endif
+
+}  // namespace spade

@@ -1,0 +1,155 @@
+#include "spade/geometry/patterns.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <set>
+
+namespace spade {
+namespace {
+
+DepthMap Flat(ImageSize size, float metres) { return DepthMap::FromMetres(size, std::vector<float>(size.NumPixels(), metres)); }
+
+SparsePoints Numbered(int n) {
+  SparsePoints p;
+  p.frame = {240, 320};
+  for (int i = 0; i < n; ++i) p.points.push_back({static_cast<float>(i % 320), static_cast<float>(i % 240), 1.0f + i});
+  return p;
+}
+
+TEST(Subsample, DeterministicPerFrameAndCount) {
+  const SparsePoints all = Numbered(458);
+  const SparsePoints a = SubsamplePoints(all, 100, "16233044541765633");
+  const SparsePoints b = SubsamplePoints(all, 100, "16233044541765633");
+  ASSERT_EQ(a.size(), 100u);
+  EXPECT_EQ(a.frame, all.frame);
+  std::vector<float> da, db;
+  for (const auto& p : a.points) da.push_back(p.depth_m);
+  for (const auto& p : b.points) db.push_back(p.depth_m);
+  EXPECT_EQ(da, db);
+  // Original order kept, no repeats (depth = 1 + index).
+  EXPECT_TRUE(std::is_sorted(da.begin(), da.end()));
+  EXPECT_EQ(std::set<float>(da.begin(), da.end()).size(), 100u);
+  // Another frame or another count gives another subset.
+  std::vector<float> dc;
+  for (const auto& p : SubsamplePoints(all, 100, "16233045060717111").points) dc.push_back(p.depth_m);
+  EXPECT_NE(da, dc);
+  const SparsePoints fifty = SubsamplePoints(all, 50, "16233044541765633");
+  EXPECT_EQ(fifty.size(), 50u);
+  // Fewer points than asked: all kept.
+  EXPECT_EQ(SubsamplePoints(Numbered(7), 10, "x").size(), 7u);
+  EXPECT_THROW(SubsamplePoints(all, 0, "x"), Error);
+  // Pinned indices guard against silent changes of the generator (published sweeps must be reproducible).
+  std::vector<int> picked;
+  for (const auto& p : SubsamplePoints(all, 10, "16233044541765633").points) picked.push_back(static_cast<int>(p.depth_m) - 1);
+  EXPECT_EQ(picked, (std::vector<int>{6, 28, 45, 81, 101, 114, 273, 291, 333, 431}));
+}
+
+TEST(UniformGrid, SeededPositionInsideFrameAndGtRule) {
+  const DepthMap gt = Flat({608, 968}, 3.0f);
+  const PatternResult a = UniformGridPattern(gt, "f1", {});
+  const PatternResult b = UniformGridPattern(gt, "f1", {});
+  ASSERT_TRUE(a.kept) << a.reason;
+  ASSERT_EQ(a.points.size(), 64u);
+  EXPECT_EQ(a.points.frame, gt.size);
+  for (size_t i = 0; i < 64; ++i) {
+    EXPECT_EQ(a.points.points[i].u, b.points.points[i].u);
+    EXPECT_EQ(a.points.points[i].v, b.points.points[i].v);
+  }
+  // 32 px spacing, inside the frame.
+  EXPECT_FLOAT_EQ(a.points.points[1].u - a.points.points[0].u, 32.0f);
+  EXPECT_FLOAT_EQ(a.points.points[8].v - a.points.points[0].v, 32.0f);
+  EXPECT_LT(a.points.points[63].u, 968.0f);
+  EXPECT_LT(a.points.points[63].v, 608.0f);
+  // Different frames land elsewhere (almost surely for these two ids).
+  bool moved = false;
+  for (const char* id : {"f2", "f3", "f4"}) {
+    const PatternResult c = UniformGridPattern(gt, id, {});
+    moved |= c.points.points[0].u != a.points.points[0].u || c.points.points[0].v != a.points.points[0].v;
+  }
+  EXPECT_TRUE(moved);
+  // Samples without GT are dropped; no GT at all → frame skipped.
+  DepthMap holed = gt;
+  const int r0 = static_cast<int>(a.points.points[0].v), c0 = static_cast<int>(a.points.points[0].u);
+  holed.valid[static_cast<size_t>(r0) * 968 + c0] = 0;
+  holed.depth_m[static_cast<size_t>(r0) * 968 + c0] = 0;
+  EXPECT_EQ(UniformGridPattern(holed, "f1", {}).points.size(), 63u);
+  EXPECT_FALSE(UniformGridPattern(DepthMap({608, 968}), "f1", {}).kept);
+}
+
+TEST(Sonar, ColumnsAndRowNoise) {
+  const DepthMap gt = Flat({608, 968}, 5.0f);
+  const PatternResult s = SonarPattern(gt, "f1", {});
+  ASSERT_TRUE(s.kept);
+  ASSERT_EQ(s.points.size(), 31u);  // columns 0, 32, ..., 960
+  double mean = 0, var = 0;
+  for (size_t i = 0; i < s.points.size(); ++i) {
+    EXPECT_FLOAT_EQ(s.points.points[i].u, 32.0f * i + 0.5f);
+    mean += s.points.points[i].v - 0.5;
+  }
+  mean /= 31;
+  for (const auto& p : s.points.points) var += (p.v - 0.5 - mean) * (p.v - 0.5 - mean);
+  EXPECT_NEAR(mean, 304.0, 4.0);           // 3σ/√31 ≈ 2.7 px
+  EXPECT_GT(std::sqrt(var / 30), 2.0);     // σ = 5 px
+  EXPECT_LT(std::sqrt(var / 30), 9.0);
+  // Deterministic; the noise of a column does not depend on GT holes elsewhere.
+  DepthMap holed = gt;
+  for (int r = 0; r < 608; ++r) holed.valid[static_cast<size_t>(r) * 968 + 0] = 0;
+  const PatternResult h = SonarPattern(holed, "f1", {});
+  ASSERT_EQ(h.points.size(), 30u);
+  EXPECT_EQ(h.points.points[0].v, s.points.points[1].v);
+  // Generic frame size: 240x320 gives columns 0..288 (10) around row 120.
+  SparsityPatternOptions small;
+  small.sonar_row_sigma_px = 0;
+  const PatternResult q = SonarPattern(Flat({240, 320}, 2.0f), "f1", small);
+  EXPECT_EQ(q.points.size(), 10u);
+  EXPECT_FLOAT_EQ(q.points.points[3].v, 120.5f);
+}
+
+TEST(Dvl, FourCornersOrSkipped) {
+  DepthMap gt = Flat({608, 968}, 4.0f);
+  const PatternResult d = DvlPattern(gt, {});
+  ASSERT_TRUE(d.kept);
+  ASSERT_EQ(d.points.size(), 4u);
+  EXPECT_FLOAT_EQ(d.points.points[0].v, 179.5f);
+  EXPECT_FLOAT_EQ(d.points.points[0].u, 359.5f);
+  EXPECT_FLOAT_EQ(d.points.points[3].v, 429.5f);
+  EXPECT_FLOAT_EQ(d.points.points[3].u, 609.5f);
+  gt.valid[static_cast<size_t>(429) * 968 + 609] = 0;
+  const PatternResult skipped = DvlPattern(gt, {});
+  EXPECT_FALSE(skipped.kept);
+  EXPECT_TRUE(skipped.points.points.empty());
+  EXPECT_NE(skipped.reason.find("429"), std::string::npos);
+}
+
+TEST(Laser, SpotsTenCentimetresApartWithinRange) {
+  Intrinsics k;
+  k.fx = k.fy = 800;
+  k.cx = 483.5;
+  k.cy = 303.5;
+  k.size = {608, 968};
+  const PatternResult l = LaserPattern(Flat({608, 968}, 2.0f), k, {});
+  ASSERT_TRUE(l.kept) << l.reason;
+  ASSERT_EQ(l.points.size(), 2u);
+  // Lateral positions X = (c − cx)·D/fx differ by the 0.10 m baseline, to within a pixel's worth (D/fx).
+  const double x1 = (l.points.points[0].u - 0.5 - k.cx) * 2.0 / k.fx;
+  const double x2 = (l.points.points[1].u - 0.5 - k.cx) * 2.0 / k.fx;
+  EXPECT_NEAR(x2 - x1, 0.10, 2 * 2.0 / k.fx);
+  EXPECT_FLOAT_EQ(l.points.points[0].v, 304.5f);
+  // Beyond 3 m: skipped.
+  const PatternResult far = LaserPattern(Flat({608, 968}, 4.0f), k, {});
+  EXPECT_FALSE(far.kept);
+  EXPECT_NE(far.reason.find("beyond"), std::string::npos);
+  // No GT where a beam hits: skipped.
+  DepthMap holed = Flat({608, 968}, 2.0f);
+  for (int c = 0; c < 484; ++c) holed.valid[static_cast<size_t>(304) * 968 + c] = 0;
+  EXPECT_FALSE(LaserPattern(holed, k, {}).kept);
+  // Spots expressed in the 336x448 frame for the laser alignment.
+  const LaserSpots s = LaserSpotsIn(l.points, {336, 448});
+  EXPECT_NEAR(s.u1, l.points.points[0].u * 448.0 / 968.0, 1e-4);
+  EXPECT_NEAR(s.v2, 304.5 * 336.0 / 608.0, 1e-4);
+  EXPECT_THROW(GeneratePattern(SparsePattern::kLaser, holed, "f", {}, nullptr), Error);
+}
+
+}  // namespace
+}  // namespace spade

@@ -1,0 +1,22 @@
+// Colour image files (PNG, JPEG, TIFF and whatever else OpenCV decodes), as 8-bit RGB.
+#pragma once
+
+#include <string>
+
+#include "spade/core/image.h"
+
+namespace spade {
+
+// Reads an image as 8-bit RGB (HWC, R first). Conversions: grey → RGB (replicated), BGRA/grey+alpha → RGB
+// (alpha dropped), 16-bit → 8-bit by value·255/65535 rounded; JPEG EXIF orientation is applied. FLSea's LZW
+// TIFFs with horizontal predictor are supported. Throws spade::Error naming the file when it is missing,
+// empty, truncated (JPEG without end marker, PNG/TIFF the decoder rejects), not an image, or a float image
+// (use ReadDepth for depth maps).
+ImageU8 ReadRgbImage(const std::string& path);
+
+// Writes an 8-bit image with 3 channels (RGB) or 1 channel (grey) atomically; the format follows the
+// extension: .png, .jpg/.jpeg (quality jpeg_quality, 0..100), .tif/.tiff (LZW). Throws naming the file on an
+// unknown extension, a bad image or a failed write.
+void WriteRgbImage(const std::string& path, const ImageU8& image, int jpeg_quality = 95);
+
+}  // namespace spade

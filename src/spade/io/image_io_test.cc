@@ -1,0 +1,146 @@
+#include "spade/io/image_io.h"
+
+#include <gtest/gtest.h>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include <cmath>
+#include <fstream>
+
+#include "spade/testing/testing.h"
+#include "spade/util/check.h"
+#include "spade/util/string_util.h"
+
+namespace spade {
+namespace {
+
+void WriteRaw(const std::string& path, const std::string& bytes) {
+  std::ofstream out(path, std::ios::binary);
+  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+}
+
+void ExpectReadError(const std::string& path, const std::string& problem) {
+  try {
+    ReadRgbImage(path);
+    FAIL() << "ReadRgbImage(" << path << ") did not throw";
+  } catch (const Error& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find(path), std::string::npos) << message;
+    EXPECT_NE(message.find(problem), std::string::npos) << "expected '" << problem << "' in: " << message;
+  }
+}
+
+ImageU8 Gradient(ImageSize size) {
+  ImageU8 image(size, 3);
+  for (int r = 0; r < size.height; ++r)
+    for (int c = 0; c < size.width; ++c) {
+      image.at(r, c, 0) = static_cast<uint8_t>(r * 7);
+      image.at(r, c, 1) = static_cast<uint8_t>(c * 5);
+      image.at(r, c, 2) = static_cast<uint8_t>(200 - r - c);
+    }
+  return image;
+}
+
+TEST(ImageIo, LosslessRoundTripsKeepRgbOrder) {
+  const ImageU8 image = Gradient({13, 17});
+  const std::string dir = testing::TempDir();
+  for (const char* ext : {".png", ".tif", ".tiff"}) {
+    const std::string path = dir + "/g" + ext;
+    WriteRgbImage(path, image);
+    const ImageU8 back = ReadRgbImage(path);
+    EXPECT_EQ(back.size, image.size) << ext;
+    EXPECT_EQ(back.channels, 3);
+    EXPECT_EQ(back.data, image.data) << ext;
+  }
+  // The file on disk is BGR, as OpenCV expects: red channel of pixel (1, 0) is 7.
+  const cv::Mat bgr = cv::imread(dir + "/g.png", cv::IMREAD_UNCHANGED);
+  ASSERT_FALSE(bgr.empty());
+  EXPECT_EQ(bgr.at<cv::Vec3b>(1, 0)[2], 7);
+  EXPECT_EQ(bgr.at<cv::Vec3b>(1, 0)[0], 199);
+}
+
+TEST(ImageIo, JpegRoundTripIsClose) {
+  ImageU8 flat({16, 16}, 3);
+  for (int i = 0; i < 16 * 16; ++i) { flat.data[3 * i] = 200; flat.data[3 * i + 1] = 40; flat.data[3 * i + 2] = 90; }
+  const std::string path = testing::TempDir() + "/f.jpg";
+  WriteRgbImage(path, flat, 98);
+  const ImageU8 back = ReadRgbImage(path);
+  ASSERT_EQ(back.size, flat.size);
+  for (size_t i = 0; i < back.data.size(); ++i) EXPECT_NEAR(back.data[i], flat.data[i], 3) << i;
+}
+
+TEST(ImageIo, GreyAlphaAnd16BitAreConverted) {
+  const std::string dir = testing::TempDir();
+  cv::Mat grey(2, 3, CV_8UC1, cv::Scalar(77));
+  cv::imwrite(dir + "/grey.png", grey);
+  ImageU8 g = ReadRgbImage(dir + "/grey.png");
+  EXPECT_EQ(g.channels, 3);
+  EXPECT_EQ(g.at(1, 2, 0), 77);
+  EXPECT_EQ(g.at(1, 2, 2), 77);
+
+  cv::Mat bgra(2, 2, CV_8UC4, cv::Scalar(10, 20, 30, 0));  // B G R A, fully transparent
+  cv::imwrite(dir + "/alpha.png", bgra);
+  ImageU8 a = ReadRgbImage(dir + "/alpha.png");
+  EXPECT_EQ(a.channels, 3);
+  EXPECT_EQ(a.at(0, 0, 0), 30);
+  EXPECT_EQ(a.at(0, 0, 2), 10);
+
+  cv::Mat deep(1, 3, CV_16UC3, cv::Scalar(0, 32896, 65535));
+  cv::imwrite(dir + "/deep.png", deep);
+  ImageU8 d = ReadRgbImage(dir + "/deep.png");
+  EXPECT_EQ(d.at(0, 0, 0), 255);  // R = 65535
+  EXPECT_EQ(d.at(0, 0, 1), 128);  // 32896 · 255 / 65535 = 128
+  EXPECT_EQ(d.at(0, 0, 2), 0);
+}
+
+TEST(ImageIo, ReadsFlseaLzwTiff) {
+  SPADE_REQUIRE_SHARED();
+  const ImageU8 image = ReadRgbImage(testing::FlseaDir() + "/rgb/16233044541765633.tiff");
+  EXPECT_EQ(image.size, (ImageSize{608, 968}));
+  EXPECT_EQ(image.channels, 3);
+  // Same pixels as OpenCV's own decoder, channel order swapped.
+  const cv::Mat bgr = cv::imread(testing::FlseaDir() + "/rgb/16233044541765633.tiff", cv::IMREAD_COLOR);
+  for (int r : {0, 300, 607})
+    for (int c : {0, 500, 967}) {
+      EXPECT_EQ(image.at(r, c, 0), bgr.at<cv::Vec3b>(r, c)[2]);
+      EXPECT_EQ(image.at(r, c, 2), bgr.at<cv::Vec3b>(r, c)[0]);
+    }
+}
+
+TEST(ImageIo, RejectsBadFilesNamingFileAndProblem) {
+  const std::string dir = testing::TempDir();
+  ExpectReadError(dir + "/missing.png", "cannot open");
+  WriteRaw(dir + "/empty.png", "");
+  ExpectReadError(dir + "/empty.png", "empty file");
+  WriteRaw(dir + "/text.png", "row,column,depth\n1,2,3\n");
+  ExpectReadError(dir + "/text.png", "not a readable image");
+
+  const ImageU8 image = Gradient({40, 40});
+  WriteRgbImage(dir + "/whole.png", image);
+  const std::string png = ReadFileToString(dir + "/whole.png");
+  WriteRaw(dir + "/cut.png", png.substr(0, png.size() / 2));
+  ExpectReadError(dir + "/cut.png", "not a readable image");
+
+  WriteRgbImage(dir + "/whole.jpg", image);
+  const std::string jpg = ReadFileToString(dir + "/whole.jpg");
+  WriteRaw(dir + "/cut.jpg", jpg.substr(0, jpg.size() / 2));
+  ExpectReadError(dir + "/cut.jpg", "truncated JPEG");
+
+  cv::Mat depth(4, 4, CV_32FC1, cv::Scalar(std::nanf("")));  // a float (NaN) depth map is not a colour image
+  cv::imwrite(dir + "/depth.tiff", depth);
+  ExpectReadError(dir + "/depth.tiff", "float image");
+}
+
+TEST(ImageIo, WriteRejectsBadArguments) {
+  const std::string dir = testing::TempDir();
+  const ImageU8 image = Gradient({4, 4});
+  EXPECT_THROW(WriteRgbImage(dir + "/x.bmpx", image), Error);
+  EXPECT_THROW(WriteRgbImage(dir + "/no_such_folder/x.png", image), Error);
+  ImageU8 two({2, 2}, 2);
+  EXPECT_THROW(WriteRgbImage(dir + "/two.png", two), Error);
+  EXPECT_THROW(WriteRgbImage(dir + "/q.jpg", image, 101), Error);
+}
+
+}  // namespace
+}  // namespace spade

@@ -1,0 +1,197 @@
+#include "spade/io/intrinsics_io.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+#include <vector>
+
+#include "spade/util/atomic_file.h"
+#include "spade/util/check.h"
+#include "spade/util/string_util.h"
+
+namespace spade {
+namespace internal {
+// intrinsics_io_opencv.cc (or the stub below without OpenCV).
+Intrinsics ReadIntrinsicsOpenCvXml(const std::string& path);
+}  // namespace internal
+
+namespace {
+
+// Fills fx, fy, cx, cy from a row-major 3x3 K after checking its pinhole form.
+void SetFromMatrix(const std::vector<double>& k, const std::string& where, Intrinsics* out) {
+  SPADE_CHECK(k.size() == 9, where, ": camera matrix needs 9 values, got ", k.size());
+  for (double v : k) SPADE_CHECK(std::isfinite(v), where, ": camera matrix has a non-finite value");
+  SPADE_CHECK(k[1] == 0, where, ": camera matrix skew K[0][1] = ", k[1], " is not supported (must be 0)");
+  SPADE_CHECK(k[3] == 0 && k[6] == 0 && k[7] == 0 && k[8] == 1, where,
+              ": camera matrix must be [fx 0 cx; 0 fy cy; 0 0 1]");
+  out->fx = k[0];
+  out->cx = k[2];
+  out->fy = k[4];
+  out->cy = k[5];
+}
+
+// Validates the assembled intrinsics, naming the file.
+Intrinsics Finish(const std::string& path, Intrinsics k) {
+  try {
+    k.Check();
+  } catch (const Error& e) {
+    SPADE_THROW(path, ": ", e.what());
+  }
+  SPADE_CHECK(k.size.height >= 0 && k.size.width >= 0 && (k.size.height > 0) == (k.size.width > 0), path,
+              ": image size ", k.size.width, "x", k.size.height, " (width x height) is invalid");
+  return k;
+}
+
+std::vector<double> YamlNumbers(const YAML::Node& node, const std::string& where) {
+  std::vector<double> values;
+  const YAML::Node list = node.IsMap() ? node["data"] : node;
+  SPADE_CHECK(list && list.IsSequence(), where, " must be a list of numbers or a map with 'data'");
+  for (const auto& item : list) {
+    if (item.IsSequence()) {  // nested 3x3
+      for (const auto& v : item) values.push_back(v.as<double>());
+    } else {
+      values.push_back(item.as<double>());
+    }
+  }
+  if (node.IsMap() && node["rows"] && node["cols"]) {
+    const long long n = node["rows"].as<long long>() * node["cols"].as<long long>();
+    SPADE_CHECK(n == static_cast<long long>(values.size()), where, ": rows x cols = ", n, " but data has ",
+                values.size(), " values");
+  }
+  return values;
+}
+
+// The first of `names` present in root; false when none is.
+bool FirstKey(const YAML::Node& root, std::initializer_list<const char*> names, std::string* found,
+              YAML::Node* value) {
+  for (const char* n : names) {
+    const YAML::Node v = root[n];
+    if (v.IsDefined()) {
+      *found = n;
+      *value = v;
+      return true;
+    }
+  }
+  return false;
+}
+
+Intrinsics ReadYaml(const std::string& path) {
+  std::string text = ReadFileToString(path);
+  SPADE_CHECK(!Trim(text).empty(), path, ": empty file, no intrinsics");
+  // OpenCV writes "%YAML:1.0", which is not a valid YAML directive for yaml-cpp.
+  if (StartsWith(text, "%YAML:")) text = text.substr(std::min(text.size(), text.find('\n')));
+  YAML::Node loaded;
+  try {
+    loaded = YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    SPADE_THROW(path, ": malformed YAML (", e.what(), ")");
+  }
+  const YAML::Node root = loaded;
+  SPADE_CHECK(root.IsMap(), path, ": expected a YAML map with camera_matrix / K or fx, fy, cx, cy");
+  Intrinsics k;
+  std::string field;
+  try {
+    YAML::Node matrix, dist, w, h;
+    if (FirstKey(root, {"camera_matrix", "K", "k", "cameraMatrix", "intrinsics"}, &field, &matrix)) {
+      SetFromMatrix(YamlNumbers(matrix, path + ": field '" + field + "'"), path + ": field '" + field + "'", &k);
+    } else {
+      for (const char* name : {"fx", "fy", "cx", "cy"})
+        SPADE_CHECK(root[name].IsDefined(), path, ": no camera_matrix, K or ", name, " field");
+      k.fx = root["fx"].as<double>();
+      k.fy = root["fy"].as<double>();
+      k.cx = root["cx"].as<double>();
+      k.cy = root["cy"].as<double>();
+    }
+    if (FirstKey(root, {"distortion_coefficients", "D", "d", "dist_coeffs", "distortion"}, &field, &dist) &&
+        !dist.IsNull())
+      k.distortion = YamlNumbers(dist, path + ": field '" + field + "'");
+    const bool has_w = FirstKey(root, {"image_width", "width"}, &field, &w);
+    const bool has_h = FirstKey(root, {"image_height", "height"}, &field, &h);
+    SPADE_CHECK(has_w == has_h, path, ": give both image width and height or neither");
+    if (has_w) {
+      field = "image_width";
+      k.size.width = w.as<int>();
+      field = "image_height";
+      k.size.height = h.as<int>();
+    }
+  } catch (const YAML::Exception& e) {
+    SPADE_THROW(path, ": field '", field, "' is not a number or list of numbers (", e.what(), ")");
+  }
+  return k;
+}
+
+Intrinsics ReadText(const std::string& path) {
+  const std::string text = ReadFileToString(path);
+  SPADE_CHECK(!Trim(text).empty(), path, ": empty file, no intrinsics");
+  std::istringstream lines(text);
+  std::string line;
+  std::vector<std::vector<double>> rows;
+  int number = 0;
+  while (std::getline(lines, line)) {
+    ++number;
+    std::string t = Trim(line);
+    if (t.empty() || t[0] == '#') continue;
+    for (char& c : t)
+      if (c == ',' || c == ';' || c == '[' || c == ']') c = ' ';
+    std::vector<double> row;
+    for (const auto& field : SplitWhitespace(t)) {
+      try {
+        row.push_back(ParseDouble(field, "value"));
+      } catch (const Error&) {
+        SPADE_THROW(path, ": line ", number, ": '", field, "' is not a number (expected a 3x3 matrix)");
+      }
+    }
+    if (!row.empty()) rows.push_back(row);
+  }
+  std::vector<double> values;
+  size_t used = 0;
+  while (used < rows.size() && values.size() < 9) values.insert(values.end(), rows[used].begin(), rows[used].end()), ++used;
+  Intrinsics k;
+  SetFromMatrix(values, path, &k);
+  if (used < rows.size()) {
+    SPADE_CHECK(used + 1 == rows.size() && rows[used].size() == 2, path,
+                ": after the 3x3 matrix expected one line 'width height'");
+    SPADE_CHECK(rows[used][0] == std::floor(rows[used][0]) && rows[used][1] == std::floor(rows[used][1]) &&
+                    rows[used][0] > 0 && rows[used][1] > 0,
+                path, ": width and height must be positive integers");
+    k.size = {static_cast<int>(rows[used][1]), static_cast<int>(rows[used][0])};
+  }
+  return k;
+}
+
+}  // namespace
+
+Intrinsics ReadIntrinsics(const std::string& path) {
+  const std::string ext = FileExtension(path);
+  if (ext == ".yaml" || ext == ".yml" || ext == ".json") return Finish(path, ReadYaml(path));
+  if (ext == ".xml") return Finish(path, internal::ReadIntrinsicsOpenCvXml(path));
+  return Finish(path, ReadText(path));
+}
+
+void WriteIntrinsicsYaml(const std::string& path, const Intrinsics& k) {
+  k.Check();
+  std::ostringstream out;
+  out.precision(17);
+  out << "%YAML:1.0\n---\n";
+  if (!k.size.Empty()) out << "image_width: " << k.size.width << "\nimage_height: " << k.size.height << "\n";
+  out << "camera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ " << k.fx << ", 0., " << k.cx
+      << ", 0., " << k.fy << ", " << k.cy << ", 0., 0., 1. ]\n";
+  out << "distortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: " << k.distortion.size()
+      << "\n   dt: d\n   data: [";
+  for (size_t i = 0; i < k.distortion.size(); ++i) out << (i ? ", " : " ") << k.distortion[i];
+  out << " ]\n";
+  WriteBytesAtomically(path, out.str());
+}
+
+#ifndef SPADE_HAVE_OPENCV
+namespace internal {
+Intrinsics ReadIntrinsicsOpenCvXml(const std::string& path) {
+  SPADE_THROW(path, ": XML intrinsics need a build with OpenCV (SPADE_WITH_OPENCV); use YAML or K.txt");
+}
+}  // namespace internal
+#endif
+
+}  // namespace spade

@@ -1,0 +1,131 @@
+#include "spade/io/intrinsics_io.h"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "spade/testing/testing.h"
+#include "spade/util/check.h"
+
+namespace spade {
+namespace {
+
+void WriteRaw(const std::string& path, const std::string& bytes) {
+  std::ofstream out(path, std::ios::binary);
+  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+}
+
+void ExpectError(const std::string& path, const std::string& problem) {
+  try {
+    ReadIntrinsics(path);
+    FAIL() << "ReadIntrinsics(" << path << ") did not throw";
+  } catch (const Error& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find(path), std::string::npos) << message;
+    EXPECT_NE(message.find(problem), std::string::npos) << "expected '" << problem << "' in: " << message;
+  }
+}
+
+void ExpectCamera(const Intrinsics& k, ImageSize size, size_t num_distortion) {
+  EXPECT_DOUBLE_EQ(k.fx, 525.5);
+  EXPECT_DOUBLE_EQ(k.fy, 524.25);
+  EXPECT_DOUBLE_EQ(k.cx, 319.75);
+  EXPECT_DOUBLE_EQ(k.cy, 239.5);
+  EXPECT_EQ(k.size, size);
+  EXPECT_EQ(k.distortion.size(), num_distortion);
+}
+
+TEST(IntrinsicsIo, OpenCvYaml) {
+  const std::string path = testing::TempDir() + "/calib.yaml";
+  WriteRaw(path,
+           "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\ncamera_matrix: !!opencv-matrix\n   rows: 3\n"
+           "   cols: 3\n   dt: d\n   data: [ 525.5, 0., 319.75, 0., 524.25, 239.5, 0., 0., 1. ]\n"
+           "distortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: 5\n   dt: d\n"
+           "   data: [ -0.1, 0.01, 0., 0., 0.001 ]\n");
+  const Intrinsics k = ReadIntrinsics(path);
+  ExpectCamera(k, {480, 640}, 5);
+  EXPECT_DOUBLE_EQ(k.distortion[0], -0.1);
+}
+
+TEST(IntrinsicsIo, RosCameraInfoYamlBothForms) {
+  const std::string dir = testing::TempDir();
+  WriteRaw(dir + "/ros.yaml",
+           "image_width: 640\nimage_height: 480\ncamera_name: cam\ncamera_matrix:\n  rows: 3\n  cols: 3\n"
+           "  data: [525.5, 0, 319.75, 0, 524.25, 239.5, 0, 0, 1]\ndistortion_model: plumb_bob\n"
+           "distortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [0, 0, 0, 0, 0]\n");
+  ExpectCamera(ReadIntrinsics(dir + "/ros.yaml"), {480, 640}, 5);
+  WriteRaw(dir + "/msg.yml",
+           "height: 480\nwidth: 640\ndistortion_model: plumb_bob\nD: [0.1, 0.2, 0.0, 0.0]\n"
+           "K: [525.5, 0.0, 319.75, 0.0, 524.25, 239.5, 0.0, 0.0, 1.0]\n");
+  ExpectCamera(ReadIntrinsics(dir + "/msg.yml"), {480, 640}, 4);
+  WriteRaw(dir + "/plain.json", "{\"fx\": 525.5, \"fy\": 524.25, \"cx\": 319.75, \"cy\": 239.5}");
+  ExpectCamera(ReadIntrinsics(dir + "/plain.json"), {0, 0}, 0);
+}
+
+#ifdef SPADE_HAVE_OPENCV
+TEST(IntrinsicsIo, OpenCvXml) {
+  const std::string path = testing::TempDir() + "/calib.xml";
+  WriteRaw(path,
+           "<?xml version=\"1.0\"?>\n<opencv_storage>\n<image_width>640</image_width>\n"
+           "<image_height>480</image_height>\n<camera_matrix type_id=\"opencv-matrix\">\n  <rows>3</rows>\n"
+           "  <cols>3</cols>\n  <dt>d</dt>\n  <data>525.5 0. 319.75 0. 524.25 239.5 0. 0. 1.</data></camera_matrix>\n"
+           "<distortion_coefficients type_id=\"opencv-matrix\">\n  <rows>5</rows>\n  <cols>1</cols>\n  <dt>d</dt>\n"
+           "  <data>0. 0. 0. 0. 0.</data></distortion_coefficients>\n</opencv_storage>\n");
+  ExpectCamera(ReadIntrinsics(path), {480, 640}, 5);
+}
+#endif
+
+TEST(IntrinsicsIo, KTxtWithOptionalSize) {
+  const std::string dir = testing::TempDir();
+  WriteRaw(dir + "/K.txt", "525.5 0 319.75\n0 524.25 239.5\n0 0 1\n");
+  ExpectCamera(ReadIntrinsics(dir + "/K.txt"), {0, 0}, 0);
+  WriteRaw(dir + "/K_size.txt", "# camera\n525.5, 0, 319.75\r\n0, 524.25, 239.5\r\n0, 0, 1\r\n640 480\r\n");
+  ExpectCamera(ReadIntrinsics(dir + "/K_size.txt"), {480, 640}, 0);
+}
+
+TEST(IntrinsicsIo, YamlRoundTrip) {
+  const std::string path = testing::TempDir() + "/out.yaml";
+  Intrinsics k;
+  k.fx = 525.5;
+  k.fy = 524.25;
+  k.cx = 319.75;
+  k.cy = 239.5;
+  k.size = {480, 640};
+  k.distortion = {0.125, -0.5};
+  WriteIntrinsicsYaml(path, k);
+  const Intrinsics back = ReadIntrinsics(path);
+  ExpectCamera(back, {480, 640}, 2);
+  EXPECT_EQ(back.distortion, k.distortion);
+}
+
+TEST(IntrinsicsIo, RejectsBadFilesNamingFileAndField) {
+  const std::string dir = testing::TempDir();
+  ExpectError(dir + "/missing.yaml", "cannot open");
+  WriteRaw(dir + "/empty.yaml", "");
+  ExpectError(dir + "/empty.yaml", "empty file");
+  WriteRaw(dir + "/empty.txt", "\n");
+  ExpectError(dir + "/empty.txt", "empty file");
+  WriteRaw(dir + "/short.txt", "525 0 320\n0 525 240\n");
+  ExpectError(dir + "/short.txt", "needs 9 values, got 6");
+  WriteRaw(dir + "/nan.txt", "nan 0 320\n0 525 240\n0 0 1\n");
+  ExpectError(dir + "/nan.txt", "non-finite");
+  WriteRaw(dir + "/word.txt", "525 0 abc\n0 525 240\n0 0 1\n");
+  ExpectError(dir + "/word.txt", "line 1: 'abc' is not a number");
+  WriteRaw(dir + "/skew.txt", "525 1 320\n0 525 240\n0 0 1\n");
+  ExpectError(dir + "/skew.txt", "skew");
+  WriteRaw(dir + "/negative.txt", "-525 0 320\n0 525 240\n0 0 1\n");
+  ExpectError(dir + "/negative.txt", "fx must be a positive");
+  WriteRaw(dir + "/nokey.yaml", "foo: 1\n");
+  ExpectError(dir + "/nokey.yaml", "no camera_matrix, K or fx field");
+  WriteRaw(dir + "/bad.yaml", "K: [1, 2\n");
+  ExpectError(dir + "/bad.yaml", "malformed YAML");
+  WriteRaw(dir + "/text_k.yaml", "K: [a, 0, 1, 0, 1, 1, 0, 0, 1]\n");
+  ExpectError(dir + "/text_k.yaml", "field 'K'");
+  WriteRaw(dir + "/rows.yaml", "camera_matrix: {rows: 3, cols: 3, data: [1, 0, 1, 0, 1, 1, 0, 0]}\n");
+  ExpectError(dir + "/rows.yaml", "field 'camera_matrix': rows x cols = 9 but data has 8 values");
+  WriteRaw(dir + "/half_size.yaml", "width: 640\nK: [525.5, 0, 319.75, 0, 524.25, 239.5, 0, 0, 1]\n");
+  ExpectError(dir + "/half_size.yaml", "both image width and height");
+}
+
+}  // namespace
+}  // namespace spade

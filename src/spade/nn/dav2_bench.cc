@@ -1,0 +1,39 @@
+// Forward pass of Depth Anything V2 Small on CPU at SPADE's 336x448 and the official 518x826, float32 and
+// bfloat16 (weights and activations cast; oneDNN kernels). Weights are random: speed does not depend on values.
+//   build/src/spade/nn/nn_dav2_bench --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+#include <benchmark/benchmark.h>
+#include <torch/torch.h>
+
+#include "spade/nn/dav2.h"
+
+namespace {
+
+void BM_DepthAnything(benchmark::State& state) {
+  const int64_t h = state.range(0), w = state.range(1);
+  const bool bf16 = state.range(2) != 0;
+  torch::NoGradGuard no_grad;
+  spade::DepthAnythingV2 model;
+  model->eval();
+  const auto dtype = bf16 ? torch::kBFloat16 : torch::kFloat32;
+  model->to(dtype);
+  auto x = torch::randn({1, 3, h, w}).to(dtype);
+  model->forward(x);  // warm-up: oneDNN primitive creation, position-embedding cache
+  for (auto _ : state) {
+    auto y = model->forward(x);
+    benchmark::DoNotOptimize(y.data_ptr());
+  }
+  state.SetLabel(std::string(bf16 ? "bf16 " : "fp32 ") + std::to_string(h) + "x" + std::to_string(w) +
+                 " threads=" + std::to_string(torch::get_num_threads()));
+}
+
+BENCHMARK(BM_DepthAnything)
+    ->Args({336, 448, 0})
+    ->Args({336, 448, 1})
+    ->Args({518, 826, 0})
+    ->Args({518, 826, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
+}  // namespace
+
+BENCHMARK_MAIN();

@@ -1,0 +1,147 @@
+// Parity of the LibTorch Depth Anything V2 Small with the official Python code on deterministic weights
+// (fixtures/README.md §3). CPU, float32, eval mode.
+#include "spade/nn/dav2.h"
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <cstdio>
+#include <set>
+
+#include "spade/checkpoint/hashinit.h"
+#include "spade/checkpoint/load.h"
+#include "spade/io/image_io.h"
+#include "spade/io/npy.h"
+#include "spade/nn/preprocess.h"
+#include "spade/nn/tensor_io.h"
+#include "spade/testing/testing.h"
+
+namespace spade {
+namespace {
+
+constexpr char kFrame[] = "16233044541765633";
+
+
+
+at::Tensor Fixture(const std::string& name) { return NpyToTensor(ReadNpy(testing::FixturePath(name))); }
+
+// max |a − b| / max |b|: the relative error measure used for network maps.
+double RelativeMaxError(const at::Tensor& a, const at::Tensor& b) {
+  return (a - b).abs().max().item<double>() / b.abs().max().item<double>();
+}
+
+class DepthAnythingParity : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    if (testing::SharedDir().empty()) return;
+    torch::set_num_threads(2);
+    model_ = new DepthAnythingV2();
+    const auto table = ReadKeyTable(testing::FixturePath("dav2_vits_keys.tsv"));
+    LoadStrict(**model_, MakeHashinitStateDict(table));
+    (*model_)->eval();
+  }
+  static void TearDownTestSuite() {
+    delete model_;
+    model_ = nullptr;
+  }
+  void SetUp() override { SPADE_REQUIRE_SHARED(); }
+  static DepthAnythingV2* model_;
+};
+DepthAnythingV2* DepthAnythingParity::model_ = nullptr;
+
+TEST(DepthAnything, ParameterNamesAndShapesMatchTheOfficialStateDict) {
+  SPADE_REQUIRE_SHARED();
+  DepthAnythingV2 model;
+  const auto table = ReadKeyTable(testing::FixturePath("dav2_vits_keys.tsv"));
+  ASSERT_EQ(table.size(), 239u);
+  std::map<std::string, std::vector<int64_t>> expected;
+  for (const auto& e : table) expected[e.key] = e.shape;
+  int64_t count = 0;
+  std::set<std::string> seen;
+  for (const auto& p : model->named_parameters()) {
+    ASSERT_TRUE(expected.count(p.key())) << "unexpected parameter " << p.key();
+    EXPECT_EQ(p.value().sizes().vec(), expected[p.key()]) << p.key();
+    seen.insert(p.key());
+    count += p.value().numel();
+  }
+  EXPECT_EQ(seen.size(), 239u);
+  EXPECT_EQ(count, 24785089);
+}
+
+TEST(DepthAnything, OfficialNetworkSize) {
+  EXPECT_EQ(OfficialNetworkSize({608, 968}, 518, 14), (ImageSize{518, 826}));
+  EXPECT_EQ(OfficialNetworkSize({518, 518}, 518, 14), (ImageSize{518, 518}));
+  // Short side below the bound after rounding is rounded up instead: 480x640 → 518x(690.6→686 ≥ 518).
+  EXPECT_EQ(OfficialNetworkSize({480, 640}, 518, 14), (ImageSize{518, 686}));
+  EXPECT_EQ(OfficialNetworkSize({1000, 500}, 518, 14), (ImageSize{1036, 518}));
+}
+
+// Tolerance: 1e-4 of the map's maximum (float32 on another BLAS/thread count agrees to rounding, SPEC).
+TEST_F(DepthAnythingParity, At336x448RelativeDepthAndRnMaps) {
+  torch::NoGradGuard no_grad;
+  const auto out = (*model_)->Forward(Fixture("spade_image_336x448.npy"));
+  const auto expected = Fixture("dav2_rel_336x448.npy");
+  ASSERT_EQ(out.relative.sizes(), expected.sizes());
+  const double err = RelativeMaxError(out.relative, expected);
+  EXPECT_LT(err, 1e-4) << "relative depth max error / max";
+  std::printf("relative depth 336x448: max |error| / max = %.3g\n", err);
+  for (int i = 0; i < 4; ++i) {
+    const auto rn = Fixture("dav2_rn" + std::to_string(i + 1) + "_336x448.npy");
+    ASSERT_EQ(out.layers_rn[i].sizes(), rn.sizes()) << "layer" << i + 1 << "_rn";
+    // The fixture maps are stored as float16 (rounding up to 4.9e-4): 1e-3 absolute.
+    const double rn_err = (out.layers_rn[i] - rn).abs().max().item<double>();
+    std::printf("layer%d_rn: max |error| = %.3g (fixture is float16)\n", i + 1, rn_err);
+    EXPECT_LT(rn_err, 1e-3) << "layer" << i + 1 << "_rn";
+  }
+}
+
+TEST_F(DepthAnythingParity, OfficialPathAt518) {
+  torch::NoGradGuard no_grad;
+  const auto rgb = ReadRgbImage(testing::FlseaDir() + "/rgb/" + kFrame + ".tiff");
+  PreprocessOptions pre;
+  pre.mode = PreprocessMode::kOfficial;
+  const auto input = PreprocessImage(rgb, pre);
+  const auto expected_input = Fixture("dav2_input_518.npy");
+  ASSERT_EQ(input.sizes(), expected_input.sizes());
+  // Bicubic resize on float64 as OpenCV does: agreement to float32 rounding of values up to ~2.6.
+  const double input_err = (input - expected_input).abs().max().item<double>();
+  std::printf("official preprocessing 518x826: max |error| = %.3g\n", input_err);
+  EXPECT_LT(input_err, 1e-4) << "preprocessed input";
+
+  const auto relative = (*model_)->forward(expected_input);
+  const auto expected = Fixture("dav2_rel_net.npy");
+  ASSERT_EQ(relative.sizes(), expected.sizes());
+  const double net_err = RelativeMaxError(relative, expected);
+  std::printf("network output 518x826: max |error| / max = %.3g\n", net_err);
+  EXPECT_LT(net_err, 1e-4) << "network output at 518x826";
+
+  const auto full = ResizeAlignCorners(relative, rgb.size);
+  const auto expected_full = Fixture("dav2_rel_full.npy");
+  EXPECT_LT(RelativeMaxError(full.squeeze(0), expected_full), 1e-4) << "output at image resolution";
+}
+
+TEST_F(DepthAnythingParity, SpadeFixedPathPreprocessing) {
+  const auto rgb = ReadRgbImage(testing::FlseaDir() + "/rgb/" + kFrame + ".tiff");
+  const auto input = PreprocessImage(rgb, PreprocessOptions());
+  const auto expected = Fixture("spade_image_336x448.npy");
+  ASSERT_EQ(input.sizes(), expected.sizes());
+  EXPECT_LT((input - expected).abs().max().item<double>(), 1e-5);
+}
+
+TEST_F(DepthAnythingParity, BatchOfTwoEqualsTwoSingles) {
+  torch::NoGradGuard no_grad;
+  auto a = Fixture("spade_image_336x448.npy").slice(2, 0, 112).slice(3, 0, 154);
+  auto b = a.flip({3}).contiguous();
+  const auto both = (*model_)->forward(torch::cat({a, b}, 0));
+  EXPECT_LT((both[0] - (*model_)->forward(a)[0]).abs().max().item<double>(), 1e-5);
+  EXPECT_LT((both[1] - (*model_)->forward(b)[0]).abs().max().item<double>(), 1e-5);
+}
+
+TEST(DepthAnything, RejectsBadInput) {
+  DepthAnythingV2 model;
+  EXPECT_THROW(model->forward(torch::zeros({1, 1, 28, 28})), Error);
+  EXPECT_THROW(model->forward(torch::zeros({1, 3, 10, 28})), Error);
+}
+
+}  // namespace
+}  // namespace spade

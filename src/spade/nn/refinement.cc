@@ -1,0 +1,588 @@
+#include "spade/nn/refinement.h"
+
+#include <torch/torch.h>
+
+#include <cmath>
+#include <array>
+#include <map>
+#include <mutex>
+#include <numeric>
+#include <tuple>
+#include <unordered_set>
+#include <utility>
+
+#include "spade/nn/dav2.h"
+#include "spade/util/check.h"
+
+namespace spade {
+
+void RefinementOptions::Check() const {
+  SPADE_CHECK(input_height >= 32 && input_width >= 32, "RefinementOptions.input_height/input_width must be >= 32, got ",
+              input_height, "x", input_width);
+  SPADE_CHECK(dino_channels > 0, "RefinementOptions.dino_channels must be positive");
+  SPADE_CHECK(dino_num_maps >= 1, "RefinementOptions.dino_num_maps must be >= 1");
+  SPADE_CHECK(dino_fused_channels > 0, "RefinementOptions.dino_fused_channels must be positive");
+  SPADE_CHECK(embed_channels > 0, "RefinementOptions.embed_channels must be positive");
+  SPADE_CHECK(stem_channels > 0, "RefinementOptions.stem_channels must be positive");
+  SPADE_CHECK(patch_size >= 2 && patch_size % 2 == 0, "RefinementOptions.patch_size must be even and >= 2");
+  SPADE_CHECK(dims.size() == 4, "RefinementOptions.dims must have 4 entries (the decoder has 4 levels), got ",
+              dims.size());
+  const size_t n = dims.size();
+  SPADE_CHECK(conv_depths.size() == n, "RefinementOptions.conv_depths must have ", n, " entries");
+  SPADE_CHECK(transformer_depths.size() == n, "RefinementOptions.transformer_depths must have ", n, " entries");
+  SPADE_CHECK(heads.size() == n, "RefinementOptions.heads must have ", n, " entries");
+  SPADE_CHECK(groups.size() == n, "RefinementOptions.groups must have ", n, " entries");
+  SPADE_CHECK(kv_strides.size() == n, "RefinementOptions.kv_strides must have ", n, " entries");
+  SPADE_CHECK(offset_kernels.size() == n, "RefinementOptions.offset_kernels must have ", n, " entries");
+  for (size_t i = 0; i < n; ++i) {
+    SPADE_CHECK(dims[i] > 0, "RefinementOptions.dims[", i, "] must be positive");
+    SPADE_CHECK(conv_depths[i] >= 0, "RefinementOptions.conv_depths[", i, "] must be >= 0");
+    SPADE_CHECK(transformer_depths[i] >= 1, "RefinementOptions.transformer_depths[", i, "] must be >= 1");
+    SPADE_CHECK(heads[i] > 0 && dims[i] % heads[i] == 0, "RefinementOptions.heads[", i,
+                "] must be positive and divide dims[", i, "] = ", dims[i]);
+    SPADE_CHECK(groups[i] > 0 && heads[i] % groups[i] == 0, "RefinementOptions.groups[", i,
+                "] must be positive and divide heads[", i, "] = ", heads[i]);
+    SPADE_CHECK(kv_strides[i] > 0, "RefinementOptions.kv_strides[", i, "] must be positive");
+    SPADE_CHECK(offset_kernels[i] > 0, "RefinementOptions.offset_kernels[", i, "] must be positive");
+    const int64_t prev = i == 0 ? stem_channels : dims[i - 1];
+    SPADE_CHECK(prev % cbam_ratio == 0 || conv_depths[i] == 0, "RefinementOptions.cbam_ratio must divide the ",
+                "conv-block width ", prev, " of stage ", i);
+  }
+  SPADE_CHECK(stem_channels == 2 * embed_channels + dino_fused_channels,
+              "RefinementOptions.stem_channels must equal 2*embed_channels + dino_fused_channels");
+  SPADE_CHECK(cbam_ratio > 0, "RefinementOptions.cbam_ratio must be positive");
+  SPADE_CHECK(cbam_spatial_kernel > 0 && cbam_spatial_kernel % 2 == 1,
+              "RefinementOptions.cbam_spatial_kernel must be odd and positive");
+  SPADE_CHECK(mlp_expansion > 0, "RefinementOptions.mlp_expansion must be positive");
+  SPADE_CHECK(drop_path_max >= 0.0 && drop_path_max < 1.0, "RefinementOptions.drop_path_max must be in [0, 1)");
+  SPADE_CHECK(layer_norm_eps > 0.0, "RefinementOptions.layer_norm_eps must be positive");
+  SPADE_CHECK(batch_norm_eps > 0.0, "RefinementOptions.batch_norm_eps must be positive");
+  SPADE_CHECK(batch_norm_momentum >= 0.0 && batch_norm_momentum <= 1.0,
+              "RefinementOptions.batch_norm_momentum must be in [0, 1]");
+  SPADE_CHECK(decoder_features > 0 && decoder_features % 2 == 0,
+              "RefinementOptions.decoder_features must be even and positive");
+  SPADE_CHECK(head_channels > 0, "RefinementOptions.head_channels must be positive");
+  SPADE_CHECK(std::isfinite(scale_offset), "RefinementOptions.scale_offset must be finite");
+  SPADE_CHECK(std::isfinite(offset_range_factor), "RefinementOptions.offset_range_factor must be finite");
+}
+
+namespace refinement_detail {
+
+using torch::nn::Module;
+
+std::shared_ptr<Module> Holder(Module& parent, const std::string& name) {
+  return parent.register_module(name, std::make_shared<Module>());
+}
+
+torch::nn::Conv2d Conv(int64_t in, int64_t out, int64_t kernel, int64_t stride, int64_t padding, bool bias,
+                       int64_t groups = 1) {
+  return torch::nn::Conv2d(
+      torch::nn::Conv2dOptions(in, out, kernel).stride(stride).padding(padding).bias(bias).groups(groups));
+}
+
+std::string ShapeOf(const at::Tensor& t) { return t.defined() ? StrCat(t.sizes()) : "an undefined tensor"; }
+
+at::Tensor Bilinear(const at::Tensor& x, at::IntArrayRef size, bool align_corners) {
+  return at::upsample_bilinear2d(x, size, align_corners);
+}
+
+// grid_sample(bilinear, zero padding, align_corners true). LibTorch 1.13's CPU kernel has no reduced-precision
+// path, so half/bfloat16 inputs are sampled in float32 and cast back.
+at::Tensor GridSample(const at::Tensor& input, const at::Tensor& grid_xy) {
+  const bool reduced = input.scalar_type() != at::kFloat && input.scalar_type() != at::kDouble;
+  if (!reduced) return at::grid_sampler(input, grid_xy.to(input.scalar_type()), 0, 0, true);
+  return at::grid_sampler(input.to(at::kFloat), grid_xy.to(at::kFloat), 0, 0, true).to(input.scalar_type());
+}
+
+// LayerNorm over the channels of an NCHW map (the reference's LayerNormProxy: child `norm`).
+class LayerNormProxyImpl : public Module {
+ public:
+  LayerNormProxyImpl(int64_t channels, double eps) {
+    norm_ = register_module("norm", torch::nn::LayerNorm(torch::nn::LayerNormOptions({channels}).eps(eps)));
+  }
+  at::Tensor forward(const at::Tensor& x) { return norm_(x.permute({0, 2, 3, 1})).permute({0, 3, 1, 2}); }
+  torch::nn::LayerNorm norm_{nullptr};
+};
+TORCH_MODULE(LayerNormProxy);
+
+// conv_bn_relu(bn = false): child `0` = 3x3 conv with bias, then ReLU.
+class ConvReluImpl : public Module {
+ public:
+  ConvReluImpl(int64_t in, int64_t out) { conv_ = register_module("0", Conv(in, out, 3, 1, 1, true)); }
+  at::Tensor forward(const at::Tensor& x) { return torch::relu(conv_(x)); }
+  torch::nn::Conv2d conv_{nullptr};
+};
+TORCH_MODULE(ConvRelu);
+
+// ResNet basic block with CBAM (stride 1, identity shortcut):
+//   F = BN(conv(ReLU(BN(conv(x))))); F' = σ(fc(avg F) + fc(max F))·F; F'' = σ(conv7([mean_c F', max_c F']))·F';
+//   out = ReLU(F'' + x).
+class ResBlockImpl : public Module {
+ public:
+  ResBlockImpl(int64_t c, const RefinementOptions& o) {
+    auto bn = [&](const char* name) {
+      return register_module(name, torch::nn::BatchNorm2d(torch::nn::BatchNorm2dOptions(c)
+                                                              .eps(o.batch_norm_eps)
+                                                              .momentum(o.batch_norm_momentum)));
+    };
+    conv1_ = register_module("conv1", Conv(c, c, 3, 1, 1, false));
+    bn1_ = bn("bn1");
+    conv2_ = register_module("conv2", Conv(c, c, 3, 1, 1, false));
+    bn2_ = bn("bn2");
+    auto fc = Holder(*Holder(*this, "ca"), "fc");
+    fc1_ = fc->register_module("0", Conv(c, c / o.cbam_ratio, 1, 1, 0, false));
+    fc2_ = fc->register_module("2", Conv(c / o.cbam_ratio, c, 1, 1, 0, false));
+    const int64_t k = o.cbam_spatial_kernel;
+    spatial_ = Holder(*this, "sa")->register_module("conv1", Conv(2, 1, k, 1, k / 2, false));
+  }
+  at::Tensor forward(const at::Tensor& x) {
+    at::Tensor f = bn2_(conv2_(torch::relu(bn1_(conv1_(x)))));
+    auto fc = [&](const at::Tensor& t) { return fc2_(torch::relu(fc1_(t))); };
+    const at::Tensor channel = torch::sigmoid(fc(at::adaptive_avg_pool2d(f, {1, 1})) +
+                                              fc(std::get<0>(at::adaptive_max_pool2d(f, {1, 1}))));
+    f = channel * f;
+    const at::Tensor pooled = torch::cat({f.mean(1, true), std::get<0>(f.max(1, true))}, 1);
+    f = torch::sigmoid(spatial_(pooled)) * f;
+    return torch::relu(f + x);
+  }
+  torch::nn::Conv2d conv1_{nullptr}, conv2_{nullptr}, fc1_{nullptr}, fc2_{nullptr}, spatial_{nullptr};
+  torch::nn::BatchNorm2d bn1_{nullptr}, bn2_{nullptr};
+};
+TORCH_MODULE(ResBlock);
+
+// A stage's downsample; stage 0 (`patch_proj`) and the others (`down_projs.i`) differ in structure.
+class DownsampleImpl : public Module {
+ public:
+  virtual at::Tensor forward(const at::Tensor& x) = 0;
+};
+
+// patch_proj: conv3x3 s(p/2) (children 0) → LN (1) → GELU (2) → conv3x3 s(p/2) (3) → LN (4).
+class PatchProjImpl : public DownsampleImpl {
+ public:
+  PatchProjImpl(int64_t in, int64_t out, int64_t stride, double eps) {
+    conv0_ = register_module("0", Conv(in, in, 3, stride, 1, true));
+    norm1_ = register_module("1", LayerNormProxy(in, eps));
+    conv3_ = register_module("3", Conv(in, out, 3, stride, 1, true));
+    norm4_ = register_module("4", LayerNormProxy(out, eps));
+  }
+  at::Tensor forward(const at::Tensor& x) override {
+    return norm4_(conv3_(torch::gelu(norm1_(conv0_(x)))));
+  }
+  torch::nn::Conv2d conv0_{nullptr}, conv3_{nullptr};
+  LayerNormProxy norm1_{nullptr}, norm4_{nullptr};
+};
+
+// down_projs.i: conv3x3 s2 without bias (0) → LN (1).
+class DownProjImpl : public DownsampleImpl {
+ public:
+  DownProjImpl(int64_t in, int64_t out, double eps) {
+    conv_ = register_module("0", Conv(in, out, 3, 2, 1, false));
+    norm_ = register_module("1", LayerNormProxy(out, eps));
+  }
+  at::Tensor forward(const at::Tensor& x) override { return norm_(conv_(x)); }
+  torch::nn::Conv2d conv_{nullptr};
+  LayerNormProxy norm_{nullptr};
+};
+
+// MLP with a depthwise conv: h = conv1x1(x) (linear1.0); h += dwc3x3(h); GELU; conv1x1 (linear2.0).
+class ConvMlpImpl : public Module {
+ public:
+  ConvMlpImpl(int64_t c, int64_t expansion) {
+    const int64_t hidden = c * expansion;
+    linear1_ = Holder(*this, "linear1")->register_module("0", Conv(c, hidden, 1, 1, 0, true));
+    linear2_ = Holder(*this, "linear2")->register_module("0", Conv(hidden, c, 1, 1, 0, true));
+    dwc_ = register_module("dwc", Conv(hidden, hidden, 3, 1, 1, true, hidden));
+  }
+  at::Tensor forward(const at::Tensor& x) {
+    at::Tensor h = linear1_(x);
+    h = h + dwc_(h);
+    return linear2_(torch::gelu(h));
+  }
+  torch::nn::Conv2d linear1_{nullptr}, linear2_{nullptr}, dwc_{nullptr};
+};
+TORCH_MODULE(ConvMlp);
+
+// DAT deformable attention (DAttentionBaseline with a bilinear-sampled relative-position bias table).
+class DeformableAttentionImpl : public Module {
+ public:
+  DeformableAttentionImpl(int64_t stage, int64_t dim, int64_t heads, int64_t groups, int64_t stride,
+                          int64_t kernel, int64_t table_h, int64_t table_w, const RefinementOptions& o)
+      : stage_(stage), dim_(dim), heads_(heads), groups_(groups), offset_range_factor_(o.offset_range_factor) {
+    const int64_t cg = dim / groups;
+    rpe_table_ = register_parameter("rpe_table", torch::zeros({heads, 2 * table_h - 1, 2 * table_w - 1}));
+    auto offset = Holder(*this, "conv_offset");
+    const int64_t pad = kernel != stride ? kernel / 2 : 0;
+    offset_dw_ = offset->register_module("0", Conv(cg, cg, kernel, stride, pad, true, cg));
+    offset_norm_ = offset->register_module("1", LayerNormProxy(cg, o.layer_norm_eps));
+    offset_out_ = offset->register_module("3", Conv(cg, 2, 1, 1, 0, false));
+    proj_q_ = register_module("proj_q", Conv(dim, dim, 1, 1, 0, true));
+    proj_k_ = register_module("proj_k", Conv(dim, dim, 1, 1, 0, true));
+    proj_v_ = register_module("proj_v", Conv(dim, dim, 1, 1, 0, true));
+    proj_out_ = register_module("proj_out", Conv(dim, dim, 1, 1, 0, true));
+  }
+
+  at::Tensor forward(const at::Tensor& x) {
+    const int64_t b = x.size(0), h = x.size(2), w = x.size(3);
+    const int64_t cg = dim_ / groups_, hc = dim_ / heads_, heads_per_group = heads_ / groups_;
+    SPADE_CHECK(h >= 2 && w >= 2, "refinement network: input too small, transformer stage ", stage_, " map is ", h,
+                "x", w, " (needs at least 2x2)");
+    const at::Tensor q = proj_q_(x);
+    // Groups folded into the batch; the offset network is shared by all groups.
+    at::Tensor offset = offset_out_(torch::gelu(offset_norm_(offset_dw_(q.reshape({b * groups_, cg, h, w})))));
+    const int64_t hk = offset.size(2), wk = offset.size(3), ns = hk * wk;
+    SPADE_CHECK(hk >= 2 && wk >= 2, "refinement network: input too small, stage ", stage_, " samples a ", hk, "x",
+                wk, " grid (needs at least 2x2)");
+    const Grids& grids = GetGrids(h, w, hk, wk, x.device());
+    // Sampling positions in float32, (y, x) in the last dimension; normalised [-1, 1] coordinates.
+    offset = offset.to(at::kFloat);
+    if (offset_range_factor_ >= 0.0) {
+      const at::Tensor range =
+          torch::tensor({1.0 / (hk - 1.0), 1.0 / (wk - 1.0)}, offset.options()).reshape({1, 2, 1, 1});
+      offset = offset.tanh().mul(range).mul(offset_range_factor_);
+    }
+    at::Tensor pos = offset.permute({0, 2, 3, 1}) + grids.reference;  // [B·G, Hk, Wk, 2]
+    if (offset_range_factor_ < 0.0) pos = pos.clamp(-1.0, 1.0);
+
+    const at::Tensor sampled = GridSample(x.reshape({b * groups_, cg, h, w}), pos.flip({-1}))  // [B·G, Cg, Hk, Wk]
+                                   .reshape({b, dim_, 1, ns});
+    const at::Tensor qh = q.reshape({b * heads_, hc, h * w});
+    const at::Tensor k = proj_k_(sampled).reshape({b * heads_, hc, ns});
+    const at::Tensor v = proj_v_(sampled).reshape({b * heads_, hc, ns});
+    at::Tensor attn = at::bmm(qh.transpose(1, 2), k).mul(1.0 / std::sqrt(static_cast<double>(hc)));  // [B·H, HW, Ns]
+
+    // Relative-position bias: the table sampled at (query − key position)/2.
+    const at::Tensor displacement =
+        (grids.query.reshape({1, h * w, 1, 2}) - pos.reshape({b * groups_, 1, ns, 2})).mul(0.5);
+    const at::Tensor table = rpe_table_.unsqueeze(0).expand({b, -1, -1, -1}).reshape(
+        {b * groups_, heads_per_group, rpe_table_.size(1), rpe_table_.size(2)});
+    const at::Tensor bias = GridSample(table, displacement.flip({-1})).reshape({b * heads_, h * w, ns});
+    attn = torch::softmax(attn + bias.to(attn.scalar_type()), 2);
+    const at::Tensor out = at::bmm(v, attn.transpose(1, 2)).reshape({b, dim_, h, w});
+    return proj_out_(out);
+  }
+
+ private:
+  struct Grids {
+    at::Tensor reference;  // [Hk, Wk, 2] (y, x): ((i + 0.5)/(Hk − 1))·2 − 1
+    at::Tensor query;      // [H, W, 2] (y, x): (i/(H − 1))·2 − 1
+  };
+
+  // Both grids depend only on the map sizes; cached per size and device.
+  const Grids& GetGrids(int64_t h, int64_t w, int64_t hk, int64_t wk, const c10::Device& device) {
+    const auto key = std::make_tuple(h, w, hk, wk, static_cast<int>(device.type()), static_cast<int>(device.index()));
+    std::lock_guard<std::mutex> lock(grid_mutex_);
+    auto it = grid_cache_.find(key);
+    if (it != grid_cache_.end()) return it->second;
+    const auto opts = at::TensorOptions().dtype(at::kFloat).device(device);
+    auto axis = [&](at::Tensor t, int64_t n) { return t.div(n - 1.0).mul(2.0).sub(1.0); };
+    Grids g;
+    const auto ref = at::meshgrid({axis(at::linspace(0.5, hk - 0.5, hk, opts), hk),
+                                   axis(at::linspace(0.5, wk - 0.5, wk, opts), wk)},
+                                  "ij");
+    g.reference = at::stack({ref[0], ref[1]}, -1);
+    const auto qg = at::meshgrid({axis(at::arange(h, opts), h), axis(at::arange(w, opts), w)}, "ij");
+    g.query = at::stack({qg[0], qg[1]}, -1);
+    return grid_cache_.emplace(key, std::move(g)).first->second;
+  }
+
+ public:
+  int64_t stage_, dim_, heads_, groups_;
+  double offset_range_factor_;
+  at::Tensor rpe_table_;
+  torch::nn::Conv2d offset_dw_{nullptr}, offset_out_{nullptr};
+  LayerNormProxy offset_norm_{nullptr};
+  torch::nn::Conv2d proj_q_{nullptr}, proj_k_{nullptr}, proj_v_{nullptr}, proj_out_{nullptr};
+
+ private:
+  std::mutex grid_mutex_;
+  std::map<std::tuple<int64_t, int64_t, int64_t, int64_t, int, int>, Grids> grid_cache_;
+};
+TORCH_MODULE(DeformableAttention);
+
+// Stochastic depth (timm DropPath): in train mode each sample's branch is zeroed with probability p and the
+// survivors scaled by 1/(1 − p); identity in eval mode.
+at::Tensor DropPath(const at::Tensor& x, double p, bool training) {
+  if (!training || p <= 0.0) return x;
+  const double keep = 1.0 - p;
+  std::vector<int64_t> shape(static_cast<size_t>(x.dim()), 1);
+  shape[0] = x.size(0);
+  const at::Tensor mask = at::empty(shape, x.options()).bernoulli_(keep).div_(keep);
+  return x * mask;
+}
+
+// DAT++ transformer layers of one stage: per layer x += LPU(x); x += DP(DAttn(LN(x))); x += DP(MLP(LN(x))).
+class TransformerStageImpl : public Module {
+ public:
+  TransformerStageImpl(int64_t stage, int64_t map_h, int64_t map_w, std::vector<double> drop_path,
+                       const RefinementOptions& o)
+      : drop_path_(std::move(drop_path)) {
+    const int64_t c = o.dims[stage];
+    const int64_t depth = o.transformer_depths[stage];
+    auto norms = register_module("layer_norms", torch::nn::ModuleList());
+    for (int64_t i = 0; i < 2 * depth; ++i) {
+      norms_.push_back(LayerNormProxy(c, o.layer_norm_eps));
+      norms->push_back(norms_.back());
+    }
+    auto mlps = register_module("mlps", torch::nn::ModuleList());
+    for (int64_t i = 0; i < depth; ++i) {
+      mlps_.push_back(ConvMlp(c, o.mlp_expansion));
+      mlps->push_back(mlps_.back());
+    }
+    auto attns = register_module("attns", torch::nn::ModuleList());
+    for (int64_t i = 0; i < depth; ++i) {
+      attns_.push_back(DeformableAttention(stage, c, o.heads[stage], o.groups[stage], o.kv_strides[stage],
+                                           o.offset_kernels[stage], map_h, map_w, o));
+      attns->push_back(attns_.back());
+    }
+    auto lpus = register_module("local_perception_units", torch::nn::ModuleList());
+    for (int64_t i = 0; i < depth; ++i) {
+      lpus_.push_back(Conv(c, c, 3, 1, 1, true, c));
+      lpus->push_back(lpus_.back());
+    }
+  }
+  at::Tensor forward(at::Tensor x) {
+    for (size_t d = 0; d < attns_.size(); ++d) {
+      x = x + lpus_[d](x);
+      x = x + DropPath(attns_[d](norms_[2 * d](x)), drop_path_[d], is_training());
+      x = x + DropPath(mlps_[d](norms_[2 * d + 1](x)), drop_path_[d], is_training());
+    }
+    return x;
+  }
+  std::vector<double> drop_path_;
+  std::vector<LayerNormProxy> norms_;
+  std::vector<ConvMlp> mlps_;
+  std::vector<DeformableAttention> attns_;
+  std::vector<torch::nn::Conv2d> lpus_;
+};
+TORCH_MODULE(TransformerStage);
+
+// big_blocks.i: children 0 .. n−1 = conv blocks, n = the downsample (shared with patch_proj / down_projs), n+1 =
+// the transformer stage.
+class BigBlockImpl : public Module {
+ public:
+  at::Tensor forward(at::Tensor x) {
+    for (auto& block : res_blocks_) x = block(x);
+    return transformer_(downsample_->forward(x));
+  }
+  std::vector<ResBlock> res_blocks_;
+  std::shared_ptr<DownsampleImpl> downsample_;
+  TransformerStage transformer_{nullptr};
+};
+
+class EncoderImpl : public Module {
+ public:
+  explicit EncoderImpl(const RefinementOptions& o) {
+    const int64_t stages = o.NumStages();
+    conv1_ga_ = register_module("conv1_ga", ConvRelu(1, o.embed_channels));
+    conv1_scale_ = register_module("conv1_scale", ConvRelu(1, o.embed_channels));
+    conv1_ = register_module("conv1", ConvRelu(o.stem_channels, o.stem_channels));
+    std::vector<std::shared_ptr<DownsampleImpl>> downs;
+    downs.push_back(register_module(
+        "patch_proj", std::make_shared<PatchProjImpl>(o.stem_channels, o.dims[0], o.patch_size / 2, o.layer_norm_eps)));
+    auto down_projs = register_module("down_projs", torch::nn::ModuleList());
+    for (int64_t i = 1; i < stages; ++i) {
+      downs.push_back(std::make_shared<DownProjImpl>(o.dims[i - 1], o.dims[i], o.layer_norm_eps));
+      down_projs->push_back(downs.back());
+    }
+    // Drop-path rate of every transformer layer: linspace(0, max, total layers), float32 as in the reference.
+    const int64_t total = std::accumulate(o.transformer_depths.begin(), o.transformer_depths.end(), int64_t{0});
+    const at::Tensor rates = at::linspace(0.0, o.drop_path_max, total, at::kFloat).to(at::kDouble);
+    int64_t layer = 0;
+    // Bias tables are sized by the configured input: stage 0 at input/patch, then halved (floor, then ceil).
+    int64_t map_h = o.input_height / o.patch_size, map_w = o.input_width / o.patch_size;
+    auto big_blocks = register_module("big_blocks", torch::nn::ModuleList());
+    for (int64_t s = 0; s < stages; ++s) {
+      auto block = std::make_shared<BigBlockImpl>();
+      const int64_t width = s == 0 ? o.stem_channels : o.dims[s - 1];
+      for (int64_t i = 0; i < o.conv_depths[s]; ++i) {
+        block->res_blocks_.push_back(block->register_module(std::to_string(i), ResBlock(width, o)));
+      }
+      const int64_t n = o.conv_depths[s];
+      block->downsample_ = block->register_module(std::to_string(n), downs[s]);
+      std::vector<double> dp;
+      for (int64_t i = 0; i < o.transformer_depths[s]; ++i) dp.push_back(rates[layer++].item<double>());
+      block->transformer_ =
+          block->register_module(std::to_string(n + 1), TransformerStage(s, map_h, map_w, dp, o));
+      big_blocks->push_back(block);
+      blocks_.push_back(block);
+      if (s == 0) {
+        map_h /= 2;
+        map_w /= 2;
+      } else {
+        map_h = (map_h + 1) / 2;
+        map_w = (map_w + 1) / 2;
+      }
+    }
+  }
+  std::vector<at::Tensor> forward(const at::Tensor& ga, const at::Tensor& scale, const at::Tensor& fused) {
+    at::Tensor x = conv1_(torch::cat({conv1_ga_(ga), conv1_scale_(scale), fused}, 1));
+    std::vector<at::Tensor> outputs;
+    for (auto& block : blocks_) {
+      x = block->forward(x);
+      outputs.push_back(x);
+    }
+    return outputs;
+  }
+  ConvRelu conv1_ga_{nullptr}, conv1_scale_{nullptr}, conv1_{nullptr};
+  std::vector<std::shared_ptr<BigBlockImpl>> blocks_;
+};
+
+// `scratch`: layerN_rn projections, refinenet4..1 fusion blocks, output_conv1 and output_conv head.
+class DecoderImpl : public Module {
+ public:
+  explicit DecoderImpl(const RefinementOptions& o) {
+    for (int64_t i = 0; i < 4; ++i) {
+      const int64_t features = o.decoder_features << i;
+      layer_rn_[i] = register_module("layer" + std::to_string(i + 1) + "_rn",
+                                     Conv(o.dims[i], features, 3, 1, 1, false));
+    }
+    for (int64_t i = 3; i >= 0; --i) {
+      const int64_t features = o.decoder_features << i;
+      // refinenet2..4 halve the channels (the reference's expand = true); refinenet1 keeps them.
+      refinenet_[i] = register_module("refinenet" + std::to_string(i + 1),
+                                      FeatureFusionBlock(static_cast<int>(features),
+                                                         static_cast<int>(i == 0 ? features : features / 2)));
+    }
+    output_conv1_ = register_module("output_conv1", Conv(o.decoder_features, o.head_channels, 3, 1, 1, true));
+    auto head = Holder(*Holder(*this, "output_conv"), "output_conv");
+    head0_ = head->register_module("0", Conv(o.head_channels, o.head_channels, 3, 1, 1, true));
+    head2_ = head->register_module("2", Conv(o.head_channels, 1, 1, 1, 0, true));
+  }
+  // Returns the raw head output [B, 1, out_h, out_w] (before ReLU(1 + x)).
+  at::Tensor forward(const std::vector<at::Tensor>& stages, at::IntArrayRef out_size) {
+    std::array<at::Tensor, 4> rn;
+    for (size_t i = 0; i < 4; ++i) rn[i] = layer_rn_[i](stages[i]);
+    at::Tensor path = refinenet_[3](rn[3], at::Tensor(), rn[2].sizes().slice(2));
+    path = refinenet_[2](path, rn[2], rn[1].sizes().slice(2));
+    path = refinenet_[1](path, rn[1], rn[0].sizes().slice(2));
+    path = refinenet_[0](path, rn[0], std::vector<int64_t>{2 * rn[0].size(2), 2 * rn[0].size(3)});
+    at::Tensor out = Bilinear(output_conv1_(path), out_size, /*align_corners=*/true);
+    return head2_(torch::relu(head0_(out)));
+  }
+  std::array<torch::nn::Conv2d, 4> layer_rn_{nullptr, nullptr, nullptr, nullptr};
+  std::array<FeatureFusionBlock, 4> refinenet_{nullptr, nullptr, nullptr, nullptr};
+  torch::nn::Conv2d output_conv1_{nullptr}, head0_{nullptr}, head2_{nullptr};
+};
+
+// `multi_feature_fusion` (the reference's ProgressiveFusionMulti).
+class DinoFusionImpl : public Module {
+ public:
+  explicit DinoFusionImpl(const RefinementOptions& o) {
+    auto convs = register_module("fusion_convs", torch::nn::ModuleList());
+    for (int64_t i = 0; i + 1 < o.dino_num_maps; ++i) {
+      fusion_convs_.push_back(Conv(2 * o.dino_channels, o.dino_channels, 1, 1, 0, true));
+      convs->push_back(fusion_convs_.back());
+    }
+    extra_conv_ = register_module("extra_conv", Conv(o.dino_channels, o.dino_fused_channels, 3, 1, 1, true));
+  }
+  at::Tensor forward(const std::vector<at::Tensor>& maps, at::IntArrayRef out_size) {
+    at::Tensor fused = maps.back();
+    size_t conv = 0;
+    for (size_t i = maps.size() - 1; i-- > 0;) {
+      fused = Bilinear(fused, maps[i].sizes().slice(2), /*align_corners=*/false);
+      fused = fusion_convs_[conv++](torch::cat({maps[i], fused}, 1));
+    }
+    return extra_conv_(Bilinear(fused, out_size, /*align_corners=*/false));
+  }
+  std::vector<torch::nn::Conv2d> fusion_convs_;
+  torch::nn::Conv2d extra_conv_{nullptr};
+};
+
+}  // namespace refinement_detail
+
+RefinementNetImpl::RefinementNetImpl(const RefinementOptions& options) : options_(options) {
+  options_.Check();
+  encoder_ = register_module("encoder", std::make_shared<refinement_detail::EncoderImpl>(options_));
+  scratch_ = register_module("scratch", std::make_shared<refinement_detail::DecoderImpl>(options_));
+  fusion_ = register_module("multi_feature_fusion", std::make_shared<refinement_detail::DinoFusionImpl>(options_));
+  ResetParameters();
+}
+
+void RefinementNetImpl::ResetParameters() {
+  torch::NoGradGuard no_grad;
+  for (const auto& m : encoder_->modules(/*include_self=*/false)) {
+    if (auto* conv = m->as<torch::nn::Conv2d>()) {
+      torch::nn::init::kaiming_normal_(conv->weight, 0.0, torch::kFanIn, torch::kLeakyReLU);
+      if (conv->bias.defined()) conv->bias.zero_();
+    } else if (auto* bn = m->as<torch::nn::BatchNorm2d>()) {
+      bn->reset_parameters();
+    } else if (auto* ln = m->as<torch::nn::LayerNorm>()) {
+      ln->reset_parameters();
+    } else if (auto* attn = m->as<refinement_detail::DeformableAttention>()) {
+      attn->rpe_table_.normal_(0.0, 0.01).clamp_(-2.0, 2.0);
+    }
+  }
+}
+
+void RefinementNetImpl::CheckInputs(const at::Tensor& ga, const at::Tensor& scale, const at::Tensor& fused) const {
+  SPADE_CHECK(ga.defined() && ga.dim() == 4 && ga.size(1) == 1,
+              "refinement network: ga_inverse must be [B, 1, H, W], got ", refinement_detail::ShapeOf(ga));
+  SPADE_CHECK(ga.is_floating_point(), "refinement network: ga_inverse must be floating point");
+  SPADE_CHECK(scale.defined() && scale.sizes() == ga.sizes(), "refinement network: scale_filtered must have the shape ",
+              ga.sizes(), " of ga_inverse, got ", refinement_detail::ShapeOf(scale));
+  SPADE_CHECK(fused.defined() && fused.dim() == 4 && fused.size(0) == ga.size(0) &&
+                  fused.size(1) == options_.dino_fused_channels && fused.size(2) == ga.size(2) &&
+                  fused.size(3) == ga.size(3),
+              "refinement network: fused DINO feature must be [", ga.size(0), ", ", options_.dino_fused_channels, ", ",
+              ga.size(2), ", ", ga.size(3), "], got ", refinement_detail::ShapeOf(fused));
+  for (const at::Tensor* t : {&scale, &fused}) {
+    SPADE_CHECK(t->scalar_type() == ga.scalar_type() && t->device() == ga.device(),
+                "refinement network: inputs must share dtype and device (ga_inverse is ", ga.scalar_type(), " on ",
+                ga.device(), ", got ", t->scalar_type(), " on ", t->device(), ")");
+  }
+}
+
+at::Tensor RefinementNetImpl::FuseDinoFeatures(const std::vector<at::Tensor>& layers,
+                                               std::vector<int64_t> output_size) {
+  SPADE_CHECK(static_cast<int64_t>(layers.size()) == options_.dino_num_maps, "refinement network: expected ",
+              options_.dino_num_maps, " DA V2 maps (layer1_rn .. layer4_rn), got ", layers.size());
+  for (size_t i = 0; i < layers.size(); ++i) {
+    const at::Tensor& m = layers[i];
+    SPADE_CHECK(m.defined() && m.dim() == 4 && m.size(1) == options_.dino_channels,
+                "refinement network: DA V2 map layer", i + 1, "_rn must be [B, ", options_.dino_channels,
+                ", h, w], got ", refinement_detail::ShapeOf(m));
+    SPADE_CHECK(m.size(0) == layers[0].size(0) && m.scalar_type() == layers[0].scalar_type() &&
+                    m.device() == layers[0].device(),
+                "refinement network: DA V2 maps must share batch size, dtype and device (layer", i + 1, "_rn differs)");
+  }
+  if (output_size.empty()) output_size = {options_.input_height, options_.input_width};
+  SPADE_CHECK(output_size.size() == 2 && output_size[0] > 0 && output_size[1] > 0,
+              "refinement network: fusion output size must be {H, W} with positive entries");
+  return fusion_->forward(layers, output_size);
+}
+
+std::vector<at::Tensor> RefinementNetImpl::EncoderStages(const at::Tensor& ga, const at::Tensor& scale,
+                                                         const at::Tensor& fused) {
+  CheckInputs(ga, scale, fused);
+  return encoder_->forward(ga, scale, fused);
+}
+
+at::Tensor RefinementNetImpl::ForwardFromFused(const at::Tensor& ga, const at::Tensor& scale,
+                                               const at::Tensor& fused) {
+  const std::vector<at::Tensor> stages = EncoderStages(ga, scale, fused);
+  const at::Tensor out = scratch_->forward(stages, ga.sizes().slice(2));
+  return torch::relu(out + options_.scale_offset);
+}
+
+at::Tensor RefinementNetImpl::forward(const at::Tensor& ga, const at::Tensor& scale,
+                                      const std::vector<at::Tensor>& layers) {
+  SPADE_CHECK(ga.defined() && ga.dim() == 4, "refinement network: ga_inverse must be [B, 1, H, W]");
+  return ForwardFromFused(ga, scale, FuseDinoFeatures(layers, {ga.size(2), ga.size(3)}));
+}
+
+std::vector<at::Tensor> UniqueParameters(const torch::nn::Module& module) {
+  std::vector<at::Tensor> unique;
+  std::unordered_set<const void*> seen;
+  for (const auto& item : module.named_parameters(/*recurse=*/true)) {
+    if (seen.insert(item.value().unsafeGetTensorImpl()).second) unique.push_back(item.value());
+  }
+  return unique;
+}
+
+int64_t CountUniqueParameters(const torch::nn::Module& module) {
+  int64_t total = 0;
+  for (const at::Tensor& t : UniqueParameters(module)) total += t.numel();
+  return total;
+}
+
+}  // namespace spade

@@ -1,0 +1,118 @@
+// SPADE's refinement network (stage 2, the authors' `SMLDeformableAttention`, SPEC.md §5): from the globally
+// aligned inverse depth z~, the densified scale-correction map ε~ and the four Depth Anything V2 `layerN_rn` maps
+// it predicts a per-pixel scale map
+//
+//   e^ = ReLU(1 + Net(z~, ε~, Fuse(layer1_rn .. layer4_rn)))      (no unit; z^ = clamp(z~·e^, 1/12, 10) in 1/m)
+//
+// Net = input embeddings → 4-stage encoder (ResNet+CBAM conv blocks, a strided downsample, DAT++-style
+// transformer layers with deformable attention) → DPT-style decoder → head. Submodules are registered under the
+// authors' state_dict names without the `scale_map_learner.` prefix (the full model registers this module as
+// `scale_map_learner`), so named_parameters() and named_buffers() list exactly the 344 `scale_map_learner.*`
+// keys of fixtures/spade_keys.tsv, including the 17 alias keys: `encoder.patch_proj` is also
+// `encoder.big_blocks.0.1`, and `encoder.down_projs.i` is also `encoder.big_blocks.(i+1).(1 | 2)` (the same
+// module registered twice, as in the authors' code). parameters() therefore repeats those tensors; use
+// UniqueParameters() for an optimiser. 29,356,547 parameter values counting each once.
+#pragma once
+
+#include <ATen/core/Tensor.h>
+#include <torch/nn/module.h>
+#include <torch/nn/pimpl.h>
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace spade {
+
+// Architecture of the refinement network. Defaults are the paper's (and the released weights') configuration.
+struct RefinementOptions {
+  int64_t input_height = 336;   // network input rows (pixels); fixes the bias-table sizes, any size runs
+  int64_t input_width = 448;    // network input columns (pixels)
+  int64_t dino_channels = 64;   // channels of each DA V2 layerN_rn map
+  int64_t dino_num_maps = 4;    // number of DA V2 maps fused (finest first)
+  int64_t dino_fused_channels = 32;  // channels of the fused DINO feature F
+  int64_t embed_channels = 16;  // channels of each of the z~ and ε~ embeddings (3x3 conv + ReLU)
+  int64_t stem_channels = 64;   // width at full resolution: 2·embed_channels + dino_fused_channels
+  int64_t patch_size = 4;       // stage-0 downsample factor (two stride patch_size/2 convs)
+  std::vector<int64_t> dims = {96, 128, 256, 512};        // transformer width per stage
+  std::vector<int64_t> conv_depths = {1, 1, 2, 2};        // ResNet+CBAM blocks per stage (before downsample)
+  std::vector<int64_t> transformer_depths = {1, 1, 2, 2}; // transformer layers per stage (after downsample)
+  std::vector<int64_t> heads = {2, 4, 8, 16};             // attention heads per stage
+  std::vector<int64_t> groups = {1, 2, 4, 8};             // offset groups per stage (share sampling points)
+  std::vector<int64_t> kv_strides = {8, 4, 2, 1};         // offset-network stride: sampling grid = map / stride
+  std::vector<int64_t> offset_kernels = {9, 7, 5, 3};     // offset-network depthwise kernel per stage
+  double offset_range_factor = -1.0;  // < 0: pos = clamp(ref + offset, -1, 1); >= 0: ref + tanh(offset)·f/(n-1)
+  int64_t cbam_ratio = 8;             // channel-attention bottleneck: C -> C/ratio -> C
+  int64_t cbam_spatial_kernel = 7;    // spatial-attention conv kernel (odd)
+  int64_t mlp_expansion = 4;          // transformer MLP hidden width = expansion·C
+  double drop_path_max = 0.2;         // drop-path rates linspace(0, max) over all transformer layers
+  double layer_norm_eps = 1e-5;       // every LayerNorm (over channels of NCHW maps)
+  double batch_norm_eps = 1e-5;       // BatchNorm of the conv blocks
+  double batch_norm_momentum = 0.1;   // BatchNorm running-statistics update rate in train mode
+  int64_t decoder_features = 64;      // decoder width at the finest level; level i has features·2^i
+  int64_t head_channels = 32;         // head hidden width (output_conv1 out, output_conv in/hidden)
+  double scale_offset = 1.0;          // e^ = ReLU(scale_offset + out): the network predicts a correction to 1
+
+  int64_t NumStages() const { return static_cast<int64_t>(dims.size()); }
+  // Throws spade::Error naming the first bad field.
+  void Check() const;
+};
+
+namespace refinement_detail {
+class DinoFusionImpl;
+class EncoderImpl;
+class DecoderImpl;
+}  // namespace refinement_detail
+
+class RefinementNetImpl : public torch::nn::Module {
+ public:
+  explicit RefinementNetImpl(const RefinementOptions& options = {});
+
+  // ga_inverse: z~ [B, 1, H, W] (1/m); scale_filtered: ε~ [B, 1, H, W] (no unit); relative_layers: the four DA V2
+  // maps layer1_rn .. layer4_rn, [B, 64, h_i, w_i] (any sizes; at 336x448 input 96x128, 48x64, 24x32, 12x16).
+  // Returns the scale map e^ = ReLU(1 + Net(...)) [B, 1, H, W]. Throws spade::Error on wrong shapes, dtypes or
+  // devices, or an input so small that a transformer stage has fewer than 2 rows or columns.
+  at::Tensor forward(const at::Tensor& ga_inverse, const at::Tensor& scale_filtered,
+                     const std::vector<at::Tensor>& relative_layers);
+
+  // DINO feature fusion (SPEC §5): f = layer4; for the next finer map m: f = conv1x1([m, up(f)]) (bilinear,
+  // align_corners false); then bilinear to output_size and a 3x3 conv to 32 channels. output_size empty: the
+  // options' input size. Returns [B, 32, H, W].
+  at::Tensor FuseDinoFeatures(const std::vector<at::Tensor>& relative_layers,
+                              std::vector<int64_t> output_size = {});
+
+  // forward() from an already fused DINO feature fused: [B, 32, H, W].
+  at::Tensor ForwardFromFused(const at::Tensor& ga_inverse, const at::Tensor& scale_filtered,
+                              const at::Tensor& fused);
+
+  // The four encoder stage outputs ([B, 96, H/4, W/4] .. [B, 512, ceil(H/32), ceil(W/32)]), for debugging
+  // against fixtures/spade_stats.json.
+  std::vector<at::Tensor> EncoderStages(const at::Tensor& ga_inverse, const at::Tensor& scale_filtered,
+                                        const at::Tensor& fused);
+
+  // Re-initialises for training from scratch (SPEC §5): encoder convs kaiming-normal (fan-in, gain √2) with
+  // zero biases, bias tables normal(0, 0.01) truncated at ±2, norms weight 1 / bias 0; the decoder and fusion
+  // keep LibTorch's default initialisation (as the reference keeps PyTorch's). Called by the constructor.
+  void ResetParameters();
+
+  const RefinementOptions& options() const { return options_; }
+
+ private:
+  void CheckInputs(const at::Tensor& ga_inverse, const at::Tensor& scale_filtered,
+                   const at::Tensor& fused) const;
+
+  RefinementOptions options_;
+  std::shared_ptr<refinement_detail::EncoderImpl> encoder_;
+  std::shared_ptr<refinement_detail::DecoderImpl> scratch_;
+  std::shared_ptr<refinement_detail::DinoFusionImpl> fusion_;
+};
+TORCH_MODULE(RefinementNet);
+
+// The module's parameters with tensors that are registered under several names (aliases) listed once, in
+// named_parameters() order. For optimisers and parameter counts.
+std::vector<at::Tensor> UniqueParameters(const torch::nn::Module& module);
+// Sum of numel() over UniqueParameters(module).
+int64_t CountUniqueParameters(const torch::nn::Module& module);
+
+}  // namespace spade

@@ -1,0 +1,146 @@
+#include "spade/nn/spade_model.h"
+
+#include <torch/torch.h>
+
+#include <chrono>
+
+#include "spade/checkpoint/load.h"
+#include "spade/geometry/alignment.h"
+#include "spade/nn/device.h"
+#include "spade/util/check.h"
+#include "spade/util/string_util.h"
+
+namespace spade {
+
+void SpadeModelOptions::Check() const {
+  backbone.Check();
+  refinement.Check();
+  alignment.Check();
+  scale_map.Check();
+}
+
+SpadeModelImpl::SpadeModelImpl(const SpadeModelOptions& options) : options_(options) {
+  options_.Check();
+  backbone_ = DepthAnythingV2(options_.backbone);
+  // The authors' model holds the DA V2 parts at its top level.
+  for (const auto& child : backbone_->named_children()) register_module(child.key(), child.value());
+  refinement_ = register_module("scale_map_learner", RefinementNet(options_.refinement));
+  // Depth Anything V2 is frozen (SPEC §5): only the refinement network trains.
+  for (auto& p : backbone_->parameters()) p.set_requires_grad(false);
+}
+
+SpadeOutput SpadeModelImpl::Forward(const at::Tensor& image, const at::Tensor& sparse_m) {
+  auto stage1 = backbone_->Forward(image);
+  return ForwardFromRelative(stage1.relative.unsqueeze(1), stage1.layers_rn, sparse_m, /*refine=*/true);
+}
+
+SpadeOutput SpadeModelImpl::ForwardWithoutRefinement(const at::Tensor& image, const at::Tensor& sparse_m) {
+  auto stage1 = backbone_->Forward(image);
+  return ForwardFromRelative(stage1.relative.unsqueeze(1), stage1.layers_rn, sparse_m, /*refine=*/false);
+}
+
+SpadeOutput SpadeModelImpl::ForwardFromRelative(const at::Tensor& relative,
+                                                const std::array<at::Tensor, 4>& layers_rn,
+                                                const at::Tensor& sparse_m, bool refine) {
+  SPADE_CHECK(relative.dim() == 4 && relative.size(1) == 1, "relative depth must be [B, 1, H, W], got ",
+              relative.sizes());
+  SPADE_CHECK(sparse_m.sizes() == relative.sizes(), "sparse depth ", sparse_m.sizes(),
+              " must have the relative depth's shape ", relative.sizes(),
+              " (rasterise the points at the network size)");
+  const auto& align = options_.alignment;
+  SpadeOutput out;
+  out.relative = relative.to(torch::kFloat32);
+  out.layers_rn = layers_rn;
+  const auto sparse = sparse_m.to(out.relative.device(), torch::kFloat32);
+  out.ga_inverse = GlobalAlign(out.relative, sparse, align, &out.alignment);
+  out.sparse_scale = SparseScaleMap(out.ga_inverse, sparse, out.relative, align);
+  out.scale_filtered = JointBilateralFilter(out.sparse_scale, out.ga_inverse, options_.scale_map);
+  at::Tensor corrected;
+  if (refine) {
+    // The refinement runs in its parameters' dtype (float32, or bfloat16 for speed); alignment stays float32.
+    const auto dtype = refinement_->parameters().front().scalar_type();
+    std::vector<at::Tensor> layers(layers_rn.begin(), layers_rn.end());
+    for (auto& l : layers) l = l.to(dtype);
+    const auto device = out.ga_inverse.device();
+    SynchronizeDevice(device);
+    const auto start = std::chrono::steady_clock::now();
+    out.scales = refinement_->forward(out.ga_inverse.to(dtype), out.scale_filtered.to(dtype), layers)
+                     .to(torch::kFloat32);
+    SynchronizeDevice(device);
+    out.refinement_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    corrected = out.ga_inverse * out.scales;
+  } else {
+    corrected = out.ga_inverse * out.scale_filtered;
+  }
+  out.inverse = corrected.clamp(align.clamp_min_inv, align.clamp_max_inv);
+  out.depth_m = 1.0 / out.inverse;
+  return out;
+}
+
+namespace {
+
+bool HasPrefix(const StateDict& dict, const std::string& prefix) {
+  for (const auto& item : dict.items) {
+    if (StartsWith(item.first, prefix)) return true;
+  }
+  return false;
+}
+
+StateDict Select(const StateDict& dict, const std::vector<std::string>& prefixes) {
+  StateDict out;
+  for (const auto& item : dict.items) {
+    for (const auto& p : prefixes) {
+      if (StartsWith(item.first, p)) {
+        out.Add(item.first, item.second);
+        break;
+      }
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+SpadeWeightsReport LoadSpadeWeights(SpadeModelImpl& model, const SpadeWeightsOptions& options) {
+  SpadeWeightsReport report;
+  const std::vector<std::string> backbone_prefixes = {"pretrained.", "depth_head."};
+  if (!options.weights_path.empty()) {
+    const StateDict dict = LoadStateDict(options.weights_path);
+    const bool has_backbone = HasPrefix(dict, "pretrained.");
+    const bool has_refinement = HasPrefix(dict, "scale_map_learner.");
+    SPADE_CHECK(has_refinement || has_backbone, options.weights_path,
+                ": not a SPADE checkpoint (no `scale_map_learner.*` or `pretrained.*` keys); run "
+                "`spade inspect-checkpoint` on it to see what it holds");
+    if (has_refinement) {
+      LoadOptions refinement_load;
+      refinement_load.strip_prefix = "scale_map_learner.";
+      refinement_load.source = options.weights_path;
+      LoadStrict(*model.refinement(), dict, refinement_load);
+      report.refinement_loaded = true;
+      report.refinement_source = options.weights_path;
+    }
+    if (has_backbone) {
+      LoadOptions backbone_load;
+      backbone_load.source = options.weights_path;
+      LoadStrict(*model.backbone(), Select(dict, backbone_prefixes), backbone_load);
+      report.backbone_loaded = true;
+      report.backbone_source = options.weights_path;
+    }
+  }
+  if (!options.backbone_path.empty()) {
+    LoadOptions backbone_load;
+    backbone_load.source = options.backbone_path;
+    LoadStrict(*model.backbone(), Select(LoadStateDict(options.backbone_path), backbone_prefixes), backbone_load);
+    report.backbone_loaded = true;
+    report.backbone_source = options.backbone_path;
+  }
+  SPADE_CHECK(report.backbone_loaded,
+              "no Depth Anything V2 weights: ",
+              options.weights_path.empty() ? std::string("no --weights given")
+                                           : options.weights_path + " holds only the refinement network",
+              "; pass --backbone depth_anything_v2_vits.pth (or the Hugging Face model.safetensors)");
+  return report;
+}
+
+}  // namespace spade

@@ -1,0 +1,96 @@
+// The full SPADE model (SPEC.md §0): Depth Anything V2 Small → global alignment → sparse scale map + joint
+// bilateral filter → refinement network → clamp, with the authors' state_dict names (`pretrained.*`,
+// `depth_head.*`, `scale_map_learner.*`; fixtures/spade_keys.tsv).
+//
+//   z  = DA V2(image)                                   relative inverse depth, >= 0, no unit
+//   z~ = clamp(s·z + t, 1/12, 10)                      (s, t) least squares on the sparse points, 1/m
+//   ε  = v / z~ at valid points;  ε~ = JBF(ε, z~)       scale correction, no unit
+//   e^ = ReLU(1 + Net(z~, ε~, F))                       F = fused DA V2 maps
+//   z^ = clamp(z~·e^, 1/12, 10)  (1/m);   depth = 1 / z^  (metres, 0.1 .. 12)
+#pragma once
+
+#include <ATen/core/Tensor.h>
+#include <torch/nn/module.h>
+#include <torch/nn/pimpl.h>
+
+#include <string>
+#include <vector>
+
+#include "spade/geometry/alignment_options.h"
+#include "spade/geometry/scale_map.h"
+#include "spade/nn/dav2.h"
+#include "spade/nn/refinement.h"
+
+namespace spade {
+
+struct SpadeModelOptions {
+  DepthAnythingOptions backbone;      // stage 1 network
+  RefinementOptions refinement;       // stage 2 network (its input size is the network input size)
+  GlobalAlignmentOptions alignment;   // valid sparse range and the inverse-depth clamp [1/12, 10] (1/m), used
+                                      // for both the aligned map and the final prediction
+  ScaleMapOptions scale_map;          // joint bilateral filter of the scale-correction map
+
+  void Check() const;
+};
+
+// Every intermediate of one forward pass, [B, 1, H, W] float32 unless stated.
+struct SpadeOutput {
+  at::Tensor relative;                  // z, relative inverse depth (no unit)
+  std::array<at::Tensor, 4> layers_rn;  // DA V2 layer1_rn .. layer4_rn (backbone dtype)
+  at::Tensor ga_inverse;                // z~, 1/m
+  std::vector<AlignmentResult> alignment;  // one per batch element: mode, scale, shift, points used
+  ScaleMap sparse_scale;                // ε and its validity mask
+  at::Tensor scale_filtered;            // ε~
+  at::Tensor scales;                    // e^ (undefined when run without the refinement network)
+  at::Tensor inverse;                   // z^, 1/m
+  at::Tensor depth_m;                   // 1 / z^, metres
+  double refinement_ms = 0;             // wall time of the refinement network (device synchronised)
+};
+
+class SpadeModelImpl : public torch::nn::Module {
+ public:
+  explicit SpadeModelImpl(const SpadeModelOptions& options = {});
+
+  // image: [B, 3, H, W] ImageNet-normalised at the network size (SPADE: 336x448); sparse_m: [B, 1, H, W] sparse
+  // metric depth at the same size (0 = empty). Runs both stages.
+  SpadeOutput Forward(const at::Tensor& image, const at::Tensor& sparse_m);
+  // Stage 1 and the weight-free stage 2 "GA + filtered scale map": z^ = clamp(z~·ε~, 1/12, 10).
+  SpadeOutput ForwardWithoutRefinement(const at::Tensor& image, const at::Tensor& sparse_m);
+  // Stages after the backbone, from a relative depth [B, 1, H, W] and the four rn maps (for training with
+  // cached backbone outputs, and for tests).
+  SpadeOutput ForwardFromRelative(const at::Tensor& relative, const std::array<at::Tensor, 4>& layers_rn,
+                                  const at::Tensor& sparse_m, bool refine);
+
+  DepthAnythingV2& backbone() { return backbone_; }
+  RefinementNet& refinement() { return refinement_; }
+  const SpadeModelOptions& options() const { return options_; }
+
+ private:
+  SpadeModelOptions options_;
+  DepthAnythingV2 backbone_{nullptr};
+  RefinementNet refinement_{nullptr};
+};
+TORCH_MODULE(SpadeModel);
+
+// Where the weights come from.
+struct SpadeWeightsOptions {
+  std::string weights_path;   // SPADE checkpoint: full (authors' underwater_depth_pipeline.pt, or saved by this
+                              // project) or refinement only (`scale_map_learner.*` keys); "" = none
+  std::string backbone_path;  // DA V2 Small checkpoint (official .pth or Hugging Face safetensors), needed when
+                              // weights_path lacks the `pretrained.*` / `depth_head.*` keys; "" = none
+};
+
+// What LoadSpadeWeights loaded.
+struct SpadeWeightsReport {
+  bool backbone_loaded = false;
+  bool refinement_loaded = false;
+  std::string backbone_source;    // file the DA V2 weights came from
+  std::string refinement_source;  // file the refinement weights came from
+};
+
+// Loads weights strictly: every key of the parts it loads must be present with the right shape (errors list
+// missing, unexpected and misshaped keys by name). A full checkpoint fills both parts; a separate backbone file
+// overrides the backbone part. Throws when neither file gives the backbone.
+SpadeWeightsReport LoadSpadeWeights(SpadeModelImpl& model, const SpadeWeightsOptions& options);
+
+}  // namespace spade

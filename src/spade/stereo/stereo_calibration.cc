@@ -1,0 +1,388 @@
+#include "spade/stereo/stereo_calibration.h"
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include "spade/stereo/opencv_internal.h"
+#include "spade/util/atomic_file.h"
+#include "spade/util/check.h"
+#include "spade/util/string_util.h"
+
+namespace spade {
+namespace {
+
+bool Finite(double x) { return std::isfinite(x); }
+
+void CheckCameraMatrix(const std::array<double, 9>& k, const char* name) {
+  for (double x : k) SPADE_CHECK(Finite(x), "stereo calibration: ", name, " has a non-finite entry");
+  SPADE_CHECK(k[0] > 0 && k[4] > 0, "stereo calibration: ", name, " must have fx, fy > 0, got fx ", k[0], " fy ",
+              k[4]);
+  SPADE_CHECK(k[1] == 0 && k[3] == 0 && k[6] == 0 && k[7] == 0 && k[8] == 1, "stereo calibration: ", name,
+              " must be [fx 0 cx; 0 fy cy; 0 0 1]");
+}
+
+void CheckDistortion(const std::vector<double>& d, const char* name) {
+  const size_t n = d.size();
+  SPADE_CHECK(n == 0 || n == 4 || n == 5 || n == 8 || n == 12 || n == 14, "stereo calibration: ", name,
+              " must have 0, 4, 5, 8, 12 or 14 coefficients, got ", n);
+  for (double x : d) SPADE_CHECK(Finite(x), "stereo calibration: ", name, " has a non-finite coefficient");
+}
+
+cv::Mat ToMat3x3(const std::array<double, 9>& a) { return cv::Mat(3, 3, CV_64F, const_cast<double*>(a.data())).clone(); }
+
+std::array<double, 9> FromMat3x3(const cv::Mat& m, const std::string& file, const char* key) {
+  SPADE_CHECK(m.rows == 3 && m.cols == 3, file, ": ", key, " must be a 3x3 matrix, got ", m.rows, "x", m.cols);
+  cv::Mat d;
+  m.convertTo(d, CV_64F);
+  std::array<double, 9> out{};
+  for (int i = 0; i < 9; ++i) out[i] = d.at<double>(i / 3, i % 3);
+  return out;
+}
+
+std::vector<double> FromVector(const cv::Mat& m) {
+  if (m.empty()) return {};
+  cv::Mat d;
+  m.convertTo(d, CV_64F);
+  d = d.reshape(1, 1);
+  return std::vector<double>(d.begin<double>(), d.end<double>());
+}
+
+cv::Mat ReadMatKey(const cv::FileStorage& fs, std::initializer_list<const char*> keys, std::string* used) {
+  for (const char* k : keys) {
+    const cv::FileNode node = fs[k];
+    if (node.empty() || node.isNone()) continue;
+    cv::Mat m;
+    if (node.isSeq()) {
+      std::vector<double> values;
+      node >> values;
+      m = cv::Mat(values, true);
+    } else {
+      node >> m;
+    }
+    if (!m.empty()) {
+      *used = k;
+      return m;
+    }
+  }
+  return cv::Mat();
+}
+
+bool ReadNumber(const cv::FileStorage& fs, std::initializer_list<const char*> keys, double* out) {
+  for (const char* k : keys) {
+    const cv::FileNode node = fs[k];
+    if (node.isReal() || node.isInt()) {
+      *out = static_cast<double>(node);
+      return true;
+    }
+  }
+  return false;
+}
+
+ImageSize ReadSize(const cv::FileStorage& fs, const std::string& path) {
+  double w = 0, h = 0;
+  if (ReadNumber(fs, {"image_width", "width"}, &w) && ReadNumber(fs, {"image_height", "height"}, &h))
+    return {static_cast<int>(h), static_cast<int>(w)};
+  for (const char* k : {"image_size", "size", "imageSize"}) {
+    const cv::FileNode node = fs[k];
+    if (node.isSeq() && node.size() == 2) {
+      return {static_cast<int>(static_cast<double>(node[1])), static_cast<int>(static_cast<double>(node[0]))};
+    }
+  }
+  SPADE_THROW(path, ": missing the image size (image_width + image_height, width + height, or image_size: [w, h])");
+}
+
+StereoCalibration ReadFileStorage(const std::string& path, const StereoCalibrationReadOptions& options) {
+  cv::FileStorage fs;
+  try {
+    fs.open(path, cv::FileStorage::READ);
+  } catch (const cv::Exception& e) {
+    SPADE_THROW(path, ": not a readable OpenCV FileStorage file (", e.what(), ")");
+  }
+  SPADE_CHECK(fs.isOpened(), path, ": not a readable OpenCV FileStorage file");
+  StereoCalibration c;
+  c.size = ReadSize(fs, path);
+  c.rectify_alpha = options.rectify_alpha;
+  double f = 0;
+  if (ReadNumber(fs, {"focal", "f", "focal_px"}, &f)) {
+    double b = 0;
+    SPADE_CHECK(ReadNumber(fs, {"baseline", "baseline_m"}, &b), path, ": a rectified calibration needs `baseline` (m)");
+    double cx = -1, cy = -1, doffs = 0;
+    ReadNumber(fs, {"cx"}, &cx);
+    ReadNumber(fs, {"cy"}, &cy);
+    ReadNumber(fs, {"doffs", "doffs_px"}, &doffs);
+    c = StereoCalibration::FromRectified(c.size, f, b, cx, cy, doffs);
+  } else {
+    std::string used;
+    cv::Mat k1 = ReadMatKey(fs, {"K1", "M1", "camera_matrix_left"}, &used);
+    SPADE_CHECK(!k1.empty(), path, ": missing K1 (or M1), or `focal` for a rectified pair");
+    c.k_left = FromMat3x3(k1, path, used.c_str());
+    cv::Mat k2 = ReadMatKey(fs, {"K2", "M2", "camera_matrix_right"}, &used);
+    SPADE_CHECK(!k2.empty(), path, ": missing K2 (or M2)");
+    c.k_right = FromMat3x3(k2, path, used.c_str());
+    c.d_left = FromVector(ReadMatKey(fs, {"D1", "distortion_left"}, &used));
+    c.d_right = FromVector(ReadMatKey(fs, {"D2", "distortion_right"}, &used));
+    cv::Mat r = ReadMatKey(fs, {"R"}, &used);
+    SPADE_CHECK(!r.empty(), path, ": missing R (rotation, X_right = R·X_left + T)");
+    if (r.total() == 3) {  // a Rodrigues vector
+      cv::Mat rm;
+      cv::Rodrigues(r.reshape(1, 3), rm);
+      r = rm;
+    }
+    c.right_from_left_rotation = FromMat3x3(r, path, "R");
+    const std::vector<double> t = FromVector(ReadMatKey(fs, {"T"}, &used));
+    SPADE_CHECK(t.size() == 3, path, ": T must have 3 values, got ", t.size());
+    for (int i = 0; i < 3; ++i) c.right_from_left_translation_m[i] = t[i] * options.translation_unit_m;
+    c.rectified = false;
+  }
+  try {
+    c.Check();
+  } catch (const Error& e) {
+    SPADE_THROW(path, ": ", e.what());
+  }
+  return c;
+}
+
+// Middlebury 2014 calib.txt: key=value lines; matrices as [a b c; d e f; g h i].
+StereoCalibration ReadMiddlebury(const std::string& path) {
+  std::ifstream in(path);
+  SPADE_CHECK(in.good(), path, ": cannot open the calibration file");
+  std::map<std::string, std::string> kv;
+  std::string line;
+  while (std::getline(in, line)) {
+    const size_t eq = line.find('=');
+    if (eq == std::string::npos) continue;
+    kv[Trim(line.substr(0, eq))] = Trim(line.substr(eq + 1));
+  }
+  auto number = [&](const char* key) {
+    auto it = kv.find(key);
+    SPADE_CHECK(it != kv.end(), path, ": Middlebury calibration without `", key, "`");
+    return ParseDouble(it->second, path + ": `" + key + "`");
+  };
+  auto matrix = [&](const char* key) {
+    auto it = kv.find(key);
+    SPADE_CHECK(it != kv.end(), path, ": Middlebury calibration without `", key, "`");
+    std::string s = it->second;
+    for (char& ch : s)
+      if (ch == '[' || ch == ']' || ch == ';' || ch == ',') ch = ' ';
+    std::istringstream ss(s);
+    std::vector<double> v;
+    double x;
+    while (ss >> x) v.push_back(x);
+    SPADE_CHECK(v.size() == 9, path, ": `", key, "` must be a 3x3 matrix, got ", v.size(), " numbers");
+    return v;
+  };
+  const std::vector<double> cam0 = matrix("cam0");
+  const std::vector<double> cam1 = matrix("cam1");
+  const ImageSize size{static_cast<int>(number("height")), static_cast<int>(number("width"))};
+  const double doffs = kv.count("doffs") ? number("doffs") : cam1[2] - cam0[2];
+  StereoCalibration c = StereoCalibration::FromRectified(size, cam0[0], number("baseline") * 1e-3, cam0[2], cam0[5],
+                                                         doffs);
+  try {
+    c.Check();
+  } catch (const Error& e) {
+    SPADE_THROW(path, ": ", e.what());
+  }
+  return c;
+}
+
+}  // namespace
+
+StereoCalibration StereoCalibration::FromRectified(ImageSize size, double focal_px, double baseline_m, double cx,
+                                                   double cy, double doffs_px) {
+  StereoCalibration c;
+  c.size = size;
+  c.rectified = true;
+  c.focal_px = focal_px;
+  c.baseline_m = baseline_m;
+  c.cx = cx < 0 ? (size.width - 1) * 0.5 : cx;
+  c.cy = cy < 0 ? (size.height - 1) * 0.5 : cy;
+  c.doffs_px = doffs_px;
+  return c;
+}
+
+void StereoCalibration::Check() const {
+  SPADE_CHECK(!size.Empty(), "stereo calibration: size must be positive, got ", size.ToString());
+  SPADE_CHECK(Finite(rectify_alpha) && rectify_alpha >= -1 && rectify_alpha <= 1,
+              "stereo calibration: rectify_alpha must be in [-1, 1], got ", rectify_alpha);
+  if (rectified) {
+    SPADE_CHECK(Finite(focal_px) && focal_px > 0, "stereo calibration: focal_px must be > 0 pixels, got ", focal_px);
+    SPADE_CHECK(Finite(baseline_m) && baseline_m > 0, "stereo calibration: baseline_m must be > 0 metres, got ",
+                baseline_m);
+    SPADE_CHECK(Finite(cx), "stereo calibration: cx is not finite");
+    SPADE_CHECK(Finite(cy), "stereo calibration: cy is not finite");
+    SPADE_CHECK(Finite(doffs_px), "stereo calibration: doffs_px is not finite");
+    return;
+  }
+  CheckCameraMatrix(k_left, "K1 (k_left)");
+  CheckCameraMatrix(k_right, "K2 (k_right)");
+  CheckDistortion(d_left, "D1 (d_left)");
+  CheckDistortion(d_right, "D2 (d_right)");
+  const auto& r = right_from_left_rotation;
+  for (double x : r) SPADE_CHECK(Finite(x), "stereo calibration: R has a non-finite entry");
+  double worst = 0;  // max |RᵀR − I|
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) {
+      double s = 0;
+      for (int k = 0; k < 3; ++k) s += r[k * 3 + i] * r[k * 3 + j];
+      worst = std::max(worst, std::abs(s - (i == j ? 1.0 : 0.0)));
+    }
+  const double det = r[0] * (r[4] * r[8] - r[5] * r[7]) - r[1] * (r[3] * r[8] - r[5] * r[6]) +
+                     r[2] * (r[3] * r[7] - r[4] * r[6]);
+  SPADE_CHECK(worst < 1e-3 && det > 0, "stereo calibration: R is not a rotation (|RᵀR − I| = ", worst, ", det ", det,
+              ")");
+  const auto& t = right_from_left_translation_m;
+  SPADE_CHECK(Finite(t[0]) && Finite(t[1]) && Finite(t[2]), "stereo calibration: T is not finite");
+  SPADE_CHECK(std::hypot(t[0], t[1], t[2]) > 0, "stereo calibration: T (baseline) is zero");
+}
+
+Intrinsics StereoCalibration::LeftIntrinsics() const {
+  SPADE_CHECK(rectified, "stereo calibration: LeftIntrinsics needs the rectified rig (use StereoRectifier)");
+  Intrinsics k;
+  k.fx = k.fy = focal_px;
+  k.cx = cx;
+  k.cy = cy;
+  k.size = size;
+  return k;
+}
+
+StereoCalibration StereoCalibration::ScaledTo(ImageSize target) const {
+  SPADE_CHECK(rectified, "stereo calibration: ScaledTo needs a rectified rig");
+  SPADE_CHECK(!target.Empty(), "stereo calibration: target size ", target.ToString(), " is empty");
+  const double sx = static_cast<double>(target.width) / size.width;
+  const double sy = static_cast<double>(target.height) / size.height;
+  StereoCalibration out = *this;
+  out.size = target;
+  out.focal_px = focal_px * sx;
+  out.cx = (cx + 0.5) * sx - 0.5;
+  out.cy = (cy + 0.5) * sy - 0.5;
+  out.doffs_px = doffs_px * sx;
+  return out;
+}
+
+std::string StereoCalibration::Summary() const {
+  std::ostringstream s;
+  if (rectified) {
+    s << "rectified " << size.ToString() << " f " << focal_px << " px B " << baseline_m << " m c (" << cx << ", "
+      << cy << ") doffs " << doffs_px << " px";
+  } else {
+    const auto& t = right_from_left_translation_m;
+    s << "raw " << size.ToString() << " fx1 " << k_left[0] << " fx2 " << k_right[0] << " px |T| "
+      << std::hypot(t[0], t[1], t[2]) << " m";
+  }
+  return s.str();
+}
+
+void StereoCalibrationReadOptions::Check() const {
+  SPADE_CHECK(std::isfinite(translation_unit_m) && translation_unit_m > 0,
+              "stereo calibration read options: translation_unit_m must be > 0, got ", translation_unit_m);
+  SPADE_CHECK(std::isfinite(rectify_alpha) && rectify_alpha >= -1 && rectify_alpha <= 1,
+              "stereo calibration read options: rectify_alpha must be in [-1, 1], got ", rectify_alpha);
+}
+
+StereoCalibration ReadStereoCalibration(const std::string& path, const StereoCalibrationReadOptions& options) {
+  options.Check();
+  SPADE_CHECK(FileExists(path), path, ": stereo calibration file not found");
+  const std::string ext = FileExtension(path);
+  if (ext == ".txt") return ReadMiddlebury(path);
+  SPADE_CHECK(ext == ".yaml" || ext == ".yml" || ext == ".xml", path,
+              ": unknown stereo calibration format (expected .yaml, .yml, .xml or Middlebury .txt)");
+  return ReadFileStorage(path, options);
+}
+
+StereoRectifier::StereoRectifier(const StereoCalibration& calibration) {
+  calibration.Check();
+  if (calibration.rectified) {
+    rectified_ = calibration;
+    return;
+  }
+  const cv::Size size(calibration.size.width, calibration.size.height);
+  cv::Mat k1 = ToMat3x3(calibration.k_left), k2 = ToMat3x3(calibration.k_right);
+  cv::Mat d1(calibration.d_left, true), d2(calibration.d_right, true);
+  cv::Mat r = ToMat3x3(calibration.right_from_left_rotation);
+  cv::Mat t(3, 1, CV_64F);
+  for (int i = 0; i < 3; ++i) t.at<double>(i) = calibration.right_from_left_translation_m[i];
+  cv::Mat r1, r2, p1, p2, q;
+  cv::stereoRectify(k1, d1, k2, d2, size, r, t, r1, r2, p1, p2, q, cv::CALIB_ZERO_DISPARITY,
+                    calibration.rectify_alpha, size);
+  const double f = p1.at<double>(0, 0);
+  // Horizontal rig: P2 = [f 0 cx2 −f·B; 0 f cy 0; 0 0 1 0]. A vertical rig puts the baseline in P2(1, 3).
+  SPADE_CHECK(std::abs(p2.at<double>(1, 3)) <= 1e-6 * std::abs(p2.at<double>(0, 3)),
+              "stereo calibration: vertical stereo rigs are not supported (T is mostly along y)");
+  const double baseline = -p2.at<double>(0, 3) / p2.at<double>(0, 0);
+  SPADE_CHECK(baseline > 0, "stereo calibration: T puts the right camera to the left of the left camera (Tx = ",
+              calibration.right_from_left_translation_m[0], " m); swap the images");
+  rectified_ = StereoCalibration::FromRectified(calibration.size, f, baseline, p1.at<double>(0, 2),
+                                                p1.at<double>(1, 2), p2.at<double>(0, 2) - p1.at<double>(0, 2));
+  maps_ = std::make_unique<Maps>();
+  cv::initUndistortRectifyMap(k1, d1, r1, p1, size, CV_32FC1, maps_->left_x, maps_->left_y);
+  cv::initUndistortRectifyMap(k2, d2, r2, p2, size, CV_32FC1, maps_->right_x, maps_->right_y);
+}
+
+StereoRectifier::~StereoRectifier() = default;
+StereoRectifier::StereoRectifier(StereoRectifier&&) noexcept = default;
+StereoRectifier& StereoRectifier::operator=(StereoRectifier&&) noexcept = default;
+
+void StereoRectifier::Rectify(const ImageU8& left, const ImageU8& right, ImageU8* left_out, ImageU8* right_out) const {
+  SPADE_CHECK(left.size == rectified_.size, "stereo rectify: left image is ", left.size.ToString(),
+              ", the calibration is for ", rectified_.size.ToString());
+  SPADE_CHECK(right.size == rectified_.size, "stereo rectify: right image is ", right.size.ToString(),
+              ", the calibration is for ", rectified_.size.ToString());
+  if (!maps_) {
+    *left_out = left;
+    *right_out = right;
+    return;
+  }
+  cv::Mat l, r;
+  cv::remap(stereo_internal::MatView(left), l, maps_->left_x, maps_->left_y, cv::INTER_LINEAR);
+  cv::remap(stereo_internal::MatView(right), r, maps_->right_x, maps_->right_y, cv::INTER_LINEAR);
+  *left_out = stereo_internal::FromMat(l);
+  *right_out = stereo_internal::FromMat(r);
+}
+
+namespace stereo_internal {
+
+cv::Mat MatView(const ImageU8& image) {
+  SPADE_CHECK(!image.Empty(), "stereo: empty image");
+  SPADE_CHECK(image.channels == 1 || image.channels == 3, "stereo: images must have 1 or 3 channels, got ",
+              image.channels);
+  return cv::Mat(image.size.height, image.size.width, image.channels == 1 ? CV_8UC1 : CV_8UC3,
+                 const_cast<std::uint8_t*>(image.data.data()));
+}
+
+cv::Mat ToGrey(const ImageU8& image) {
+  cv::Mat view = MatView(image);
+  if (image.channels == 1) return view.clone();
+  cv::Mat grey;
+  cv::cvtColor(view, grey, cv::COLOR_RGB2GRAY);
+  return grey;
+}
+
+ImageU8 FromMat(const cv::Mat& mat) {
+  SPADE_CHECK(mat.type() == CV_8UC1 || mat.type() == CV_8UC3, "stereo: expected an 8-bit 1- or 3-channel Mat");
+  ImageU8 out(ImageSize{mat.rows, mat.cols}, mat.channels());
+  const size_t row_bytes = static_cast<size_t>(mat.cols) * mat.channels();
+  for (int r = 0; r < mat.rows; ++r) std::copy(mat.ptr<std::uint8_t>(r), mat.ptr<std::uint8_t>(r) + row_bytes,
+                                               out.data.data() + r * row_bytes);
+  return out;
+}
+
+void RectifyGrey(const StereoRectifier& rectifier, const cv::Mat& left, const cv::Mat& right, cv::Mat* left_out,
+                 cv::Mat* right_out) {
+  const StereoRectifier::Maps* maps = rectifier.maps();
+  if (!maps) {
+    *left_out = left;
+    *right_out = right;
+    return;
+  }
+  cv::remap(left, *left_out, maps->left_x, maps->left_y, cv::INTER_LINEAR);
+  cv::remap(right, *right_out, maps->right_x, maps->right_y, cv::INTER_LINEAR);
+}
+
+}  // namespace stereo_internal
+}  // namespace spade

@@ -1,0 +1,277 @@
+#include "spade/stereo/stereo_sparse.h"
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/features2d.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <chrono>
+#include <cmath>
+#include <set>
+#include <sstream>
+#include <utility>
+
+#include "spade/stereo/opencv_internal.h"
+#include "spade/util/check.h"
+
+namespace spade {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double MsSince(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+// Zero-mean normalised cross-correlation of two equally sized CV_32F patches; 0 when either is flat.
+double Zncc(const cv::Mat& a, const cv::Mat& b) {
+  const cv::Scalar ma = cv::mean(a), mb = cv::mean(b);
+  double sab = 0, saa = 0, sbb = 0;
+  for (int r = 0; r < a.rows; ++r) {
+    const float* pa = a.ptr<float>(r);
+    const float* pb = b.ptr<float>(r);
+    for (int c = 0; c < a.cols; ++c) {
+      const double x = pa[c] - ma[0], y = pb[c] - mb[0];
+      sab += x * y;
+      saa += x * x;
+      sbb += y * y;
+    }
+  }
+  if (saa <= 1e-12 || sbb <= 1e-12) return 0;
+  return sab / std::sqrt(saa * sbb);
+}
+
+// Refines d0 = x_left − x_right with ZNCC along the row y_left; returns false (d unchanged) when the peak is at
+// the border of the search range, not a maximum, or weaker than min_zncc.
+bool RefineDisparity(const cv::Mat& left_f, const cv::Mat& right_f, cv::Point2f left_pt, const StereoSparseOptions& o,
+                     float* d) {
+  const int side = 2 * o.subpixel_radius + 1;
+  const cv::Size patch_size(side, side);
+  cv::Mat lp;
+  cv::getRectSubPix(left_f, patch_size, left_pt, lp, CV_32F);
+  const int n = 2 * o.subpixel_search_px + 1;
+  std::vector<double> z(n);
+  cv::Mat rp;
+  for (int i = 0; i < n; ++i) {
+    const int k = i - o.subpixel_search_px;  // candidate disparity d0 + k
+    cv::getRectSubPix(right_f, patch_size, cv::Point2f(left_pt.x - *d - k, left_pt.y), rp, CV_32F);
+    z[i] = Zncc(lp, rp);
+  }
+  int best = 0;
+  for (int i = 1; i < n; ++i)
+    if (z[i] > z[best]) best = i;
+  if (best == 0 || best == n - 1 || z[best] < o.subpixel_min_zncc) return false;
+  const double denom = z[best - 1] - 2 * z[best] + z[best + 1];
+  if (denom >= 0) return false;
+  const double delta = 0.5 * (z[best - 1] - z[best + 1]) / denom;  // vertex of the parabola, in (−0.5, 0.5)
+  *d += static_cast<float>(best - o.subpixel_search_px + delta);
+  return true;
+}
+
+}  // namespace
+
+void SiftOptions::Check() const {
+  SPADE_CHECK(max_features >= 0, "sift options: max_features must be >= 0 (0 = all), got ", max_features);
+  SPADE_CHECK(octave_layers >= 1, "sift options: octave_layers must be >= 1, got ", octave_layers);
+  SPADE_CHECK(std::isfinite(contrast_threshold) && contrast_threshold >= 0,
+              "sift options: contrast_threshold must be >= 0, got ", contrast_threshold);
+  SPADE_CHECK(std::isfinite(edge_threshold) && edge_threshold > 0, "sift options: edge_threshold must be > 0, got ",
+              edge_threshold);
+  SPADE_CHECK(std::isfinite(sigma) && sigma > 0, "sift options: sigma must be > 0 pixels, got ", sigma);
+}
+
+void StereoSparseOptions::Check() const {
+  sift.Check();
+  SPADE_CHECK(std::isfinite(ratio) && ratio > 0 && ratio <= 1, "stereo options: ratio must be in (0, 1], got ", ratio);
+  SPADE_CHECK(std::isfinite(epipolar_px) && epipolar_px >= 0, "stereo options: epipolar_px must be >= 0, got ",
+              epipolar_px);
+  SPADE_CHECK(std::isfinite(min_disparity_px), "stereo options: min_disparity_px is not finite");
+  SPADE_CHECK(subpixel_radius >= 1 && subpixel_radius <= 32, "stereo options: subpixel_radius must be in [1, 32], got ",
+              subpixel_radius);
+  SPADE_CHECK(subpixel_search_px >= 1 && subpixel_search_px <= 16,
+              "stereo options: subpixel_search_px must be in [1, 16], got ", subpixel_search_px);
+  SPADE_CHECK(std::isfinite(subpixel_min_zncc) && subpixel_min_zncc >= -1 && subpixel_min_zncc <= 1,
+              "stereo options: subpixel_min_zncc must be in [-1, 1], got ", subpixel_min_zncc);
+  SPADE_CHECK(std::isfinite(ransac_confidence) && ransac_confidence > 0 && ransac_confidence < 1,
+              "stereo options: ransac_confidence must be in (0, 1), got ", ransac_confidence);
+  SPADE_CHECK(std::isfinite(ransac_threshold_px) && ransac_threshold_px > 0,
+              "stereo options: ransac_threshold_px must be > 0, got ", ransac_threshold_px);
+  SPADE_CHECK(std::isfinite(min_depth_m) && min_depth_m >= 0, "stereo options: min_depth_m must be >= 0 m, got ",
+              min_depth_m);
+  SPADE_CHECK(!std::isnan(max_depth_m) && max_depth_m > min_depth_m,
+              "stereo options: max_depth_m must be > min_depth_m (", min_depth_m, " m), got ", max_depth_m);
+  SPADE_CHECK(min_matches >= 0, "stereo options: min_matches must be >= 0, got ", min_matches);
+}
+
+std::string StereoFilterCounts::Summary() const {
+  std::ostringstream s;
+  s << "kp " << keypoints_left << "/" << keypoints_right << ", ratio " << ratio_test << ", cross " << cross_check
+    << ", epipolar " << epipolar << ", d>0 " << positive_disparity << ", ransac " << ransac << ", depth "
+    << depth_range;
+  if (subpixel_refined > 0) s << " (" << subpixel_refined << " sub-pixel)";
+  return s.str();
+}
+
+namespace stereo_internal {
+
+SiftParams SiftParamsFrom(const SiftOptions& o) {
+  return {o.max_features, o.octave_layers, o.contrast_threshold, o.edge_threshold, o.sigma};
+}
+
+SiftFeatures DetectSift(const cv::Mat& grey, const SiftParams& p) {
+  cv::Ptr<cv::SIFT> sift =
+      cv::SIFT::create(p.max_features, p.octave_layers, p.contrast_threshold, p.edge_threshold, p.sigma);
+  SiftFeatures f;
+  sift->detectAndCompute(grey, cv::noArray(), f.keypoints, f.descriptors);
+  return f;
+}
+
+std::vector<cv::DMatch> MatchRatioCrossCheck(const SiftFeatures& query, const SiftFeatures& train, double ratio,
+                                             bool cross_check, long long* after_ratio) {
+  std::vector<cv::DMatch> out;
+  *after_ratio = 0;
+  if (query.keypoints.empty() || train.keypoints.size() < 2) return out;
+  cv::BFMatcher matcher(cv::NORM_L2);
+  std::vector<std::vector<cv::DMatch>> knn;
+  matcher.knnMatch(query.descriptors, train.descriptors, knn, 2);
+  std::vector<cv::DMatch> back;
+  if (cross_check) matcher.match(train.descriptors, query.descriptors, back);
+  for (const auto& m : knn) {
+    if (m.size() < 2 || !(m[0].distance < ratio * m[1].distance)) continue;
+    ++*after_ratio;
+    if (cross_check && back[m[0].trainIdx].trainIdx != m[0].queryIdx) continue;
+    out.push_back(m[0]);
+  }
+  return out;
+}
+
+}  // namespace stereo_internal
+
+namespace stereo_internal {
+
+StereoSparseResult StereoFromFeatures(const cv::Mat& grey_l, const cv::Mat& grey_r, const SiftFeatures& fl,
+                                      const StereoCalibration& cal, const StereoSparseOptions& options,
+                                      std::vector<int>* left_index) {
+  const Clock::time_point t_start = Clock::now();
+  StereoSparseResult result;
+  StereoFilterCounts& n = result.counts;
+  Clock::time_point t = Clock::now();
+  const SiftFeatures fr = DetectSift(grey_r, SiftParamsFrom(options.sift));
+  n.keypoints_left = static_cast<long long>(fl.keypoints.size());
+  n.keypoints_right = static_cast<long long>(fr.keypoints.size());
+  result.timings.detect_ms = MsSince(t);
+
+  t = Clock::now();
+  const std::vector<cv::DMatch> matches = MatchRatioCrossCheck(fl, fr, options.ratio, options.cross_check,
+                                                               &n.ratio_test);
+  n.cross_check = static_cast<long long>(matches.size());
+  result.timings.match_ms = MsSince(t);
+
+  t = Clock::now();
+  struct Candidate {
+    cv::Point2f left;
+    float disparity;
+    float y_right;
+    int index;  // left keypoint
+  };
+  std::vector<Candidate> cand;
+  // SIFT repeats a keypoint once per dominant orientation; keep one match per left position.
+  std::set<std::pair<float, float>> seen;
+  for (const cv::DMatch& m : matches) {
+    const cv::Point2f pl = fl.keypoints[m.queryIdx].pt, pr = fr.keypoints[m.trainIdx].pt;
+    if (!(std::abs(pl.y - pr.y) <= options.epipolar_px)) continue;
+    if (!seen.insert({pl.x, pl.y}).second) continue;
+    cand.push_back({pl, pl.x - pr.x, pr.y, m.queryIdx});
+  }
+  n.epipolar = static_cast<long long>(cand.size());
+
+  if (options.subpixel && !cand.empty()) {
+    cv::Mat lf, rf;
+    grey_l.convertTo(lf, CV_32F);
+    grey_r.convertTo(rf, CV_32F);
+    for (Candidate& c : cand)
+      if (RefineDisparity(lf, rf, c.left, options, &c.disparity)) ++n.subpixel_refined;
+  }
+
+  std::vector<Candidate> kept;
+  for (const Candidate& c : cand)
+    if (c.disparity > options.min_disparity_px) kept.push_back(c);
+  n.positive_disparity = static_cast<long long>(kept.size());
+
+  if (options.ransac && kept.size() >= 5) {
+    // Normalised coordinates of the rectified cameras: the right principal point is cx + doffs.
+    std::vector<cv::Point2d> pl, pr;
+    for (const Candidate& c : kept) {
+      pl.emplace_back((c.left.x - cal.cx) / cal.focal_px, (c.left.y - cal.cy) / cal.focal_px);
+      pr.emplace_back((c.left.x - c.disparity - cal.cx - cal.doffs_px) / cal.focal_px,
+                      (c.y_right - cal.cy) / cal.focal_px);
+    }
+    cv::Mat mask;
+    cv::Mat e = cv::findEssentialMat(pl, pr, 1.0, cv::Point2d(0, 0), cv::RANSAC, options.ransac_confidence,
+                                     options.ransac_threshold_px / cal.focal_px, mask);
+    if (!e.empty() && !mask.empty()) {
+      std::vector<Candidate> inliers;
+      for (size_t i = 0; i < kept.size(); ++i)
+        if (mask.at<std::uint8_t>(static_cast<int>(i))) inliers.push_back(kept[i]);
+      kept.swap(inliers);
+    }
+  }
+  n.ransac = static_cast<long long>(kept.size());
+
+  result.points.frame = cal.size;
+  const double fb = cal.focal_px * cal.baseline_m;
+  if (left_index) left_index->clear();
+  for (const Candidate& c : kept) {
+    const double denom = c.disparity + cal.doffs_px;
+    if (!(denom > 0)) continue;
+    const double z = fb / denom;
+    if (!(z >= options.min_depth_m && z <= options.max_depth_m)) continue;
+    result.points.points.push_back({c.left.x + 0.5f, c.left.y + 0.5f, static_cast<float>(z)});
+    result.disparity_px.push_back(c.disparity);
+    if (left_index) left_index->push_back(c.index);
+  }
+  n.depth_range = static_cast<long long>(result.points.size());
+  result.timings.filter_ms = MsSince(t);
+
+  if (n.depth_range < options.min_matches) {
+    result.too_few_matches = true;
+    result.message = "only " + std::to_string(n.depth_range) + " matches (< " + std::to_string(options.min_matches) +
+                     "): frame skipped";
+    result.points.points.clear();
+    result.disparity_px.clear();
+    if (left_index) left_index->clear();
+  }
+  result.timings.total_ms = MsSince(t_start);
+  return result;
+}
+
+}  // namespace stereo_internal
+
+StereoSparseResult ComputeStereoSparse(const ImageU8& left, const ImageU8& right, const StereoRectifier& rig,
+                                       const StereoSparseOptions& options) {
+  using namespace stereo_internal;
+  options.Check();
+  const StereoCalibration& cal = rig.rectified();
+  SPADE_CHECK(left.size == right.size, "stereo: left image is ", left.size.ToString(), " but right image is ",
+              right.size.ToString());
+  SPADE_CHECK(left.size == cal.size, "stereo: images are ", left.size.ToString(), ", the calibration is for ",
+              cal.size.ToString());
+  const Clock::time_point t_start = Clock::now();
+  cv::Mat grey_l, grey_r;
+  RectifyGrey(rig, ToGrey(left), ToGrey(right), &grey_l, &grey_r);
+  const double rectify_ms = MsSince(t_start);
+  const Clock::time_point t = Clock::now();
+  const SiftFeatures fl = DetectSift(grey_l, SiftParamsFrom(options.sift));
+  const double detect_left_ms = MsSince(t);
+  StereoSparseResult result = StereoFromFeatures(grey_l, grey_r, fl, cal, options, nullptr);
+  result.timings.rectify_ms = rectify_ms;
+  result.timings.detect_ms += detect_left_ms;
+  result.timings.total_ms = MsSince(t_start);
+  return result;
+}
+
+StereoSparseResult ComputeStereoSparse(const ImageU8& left, const ImageU8& right,
+                                       const StereoCalibration& calibration, const StereoSparseOptions& options) {
+  return ComputeStereoSparse(left, right, StereoRectifier(calibration), options);
+}
+
+}  // namespace spade

@@ -1,0 +1,95 @@
+// Single-shot sparse stereo depth (SPEC §8): SIFT on both rectified images, nearest-neighbour matching with
+// Lowe's ratio test and a cross-check, the epipolar constraint |y_left − y_right| <= tol, disparity > 0,
+// optional sub-pixel refinement and RANSAC, then
+//   Z = f·B / (d + doffs),   d = x_left − x_right (px)
+// kept when min_depth_m <= Z <= max_depth_m. A frame with fewer than min_matches points is reported as too few
+// (a co-author's Jetson pipeline skips such frames) and returns no points.
+//
+// Output frame: the left rectified image (stereo_calibration.h). A left keypoint at OpenCV position (x, y)
+// (pixel centres at integers) becomes the sparse point u = x + 0.5, v = y + 0.5 (core/sparse_points.h).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "spade/core/image.h"
+#include "spade/core/sparse_points.h"
+#include "spade/stereo/stereo_calibration.h"
+
+namespace spade {
+
+// SIFT detector settings (cv::SIFT::create).
+struct SiftOptions {
+  int max_features = 2000;          // keep the strongest N keypoints per image (0 = all)
+  int octave_layers = 3;            // Lowe's 3 scales per octave
+  double contrast_threshold = 0.04;  // DoG contrast threshold (OpenCV default, Lowe's 0.03 on [0, 1] / layers)
+  double edge_threshold = 10;       // Lowe's principal-curvature ratio r
+  double sigma = 1.6;               // Gaussian at octave 0, pixels
+  void Check() const;
+};
+
+struct StereoSparseOptions {
+  SiftOptions sift;
+  double ratio = 0.75;         // Lowe's ratio test: best L2 distance < ratio · second best
+  bool cross_check = true;     // keep a match only when it is also the right keypoint's best match
+  double epipolar_px = 1.0;    // |y_left − y_right| <= this, pixels (rectified rows)
+  double min_disparity_px = 0;  // keep d = x_left − x_right > this, pixels (SPEC: d > 0)
+  // Sub-pixel disparity: ZNCC of a (2·subpixel_radius+1)² patch along the row for integer shifts around the
+  // match, then a 1-D parabola through the best cost and its two neighbours. Off in SPEC's pipeline.
+  bool subpixel = false;
+  int subpixel_radius = 5;        // patch half-size, pixels
+  int subpixel_search_px = 2;     // integer shifts searched on either side of the SIFT disparity
+  double subpixel_min_zncc = 0.7;  // below this the refinement is not trusted and the SIFT disparity is kept
+  // RANSAC on the essential matrix of the rectified rig (cv::findEssentialMat on normalised coordinates).
+  bool ransac = false;
+  double ransac_confidence = 0.999;  // p
+  double ransac_threshold_px = 1.0;  // inlier distance to the epipolar line, pixels
+  double min_depth_m = 0.1;   // Z range kept, metres
+  double max_depth_m = 12.0;
+  int min_matches = 10;       // fewer surviving points: the frame is reported as too few and returns none
+  // Throws naming the bad field.
+  void Check() const;
+};
+
+// How many candidates were left after each step, in order.
+struct StereoFilterCounts {
+  long long keypoints_left = 0;
+  long long keypoints_right = 0;
+  long long ratio_test = 0;          // left keypoints whose best right match passed the ratio test
+  long long cross_check = 0;         // ... and the cross-check (equal to ratio_test when it is off)
+  long long epipolar = 0;            // ... and |Δy| <= epipolar_px (one match per left keypoint position)
+  long long positive_disparity = 0;  // ... and d > min_disparity_px (after sub-pixel refinement when on)
+  long long ransac = 0;              // ... and RANSAC inliers (equal to positive_disparity when off)
+  long long depth_range = 0;         // ... and min_depth_m <= Z <= max_depth_m: the points returned
+  long long subpixel_refined = 0;    // of the epipolar survivors, disparities moved by the refinement
+  // "kp 1874/1902, ratio 612, cross 580, epipolar 551, d>0 551, ransac 551, depth 540"
+  std::string Summary() const;
+};
+
+struct StereoTimings {  // wall-clock milliseconds
+  double rectify_ms = 0;
+  double detect_ms = 0;   // SIFT, both images
+  double match_ms = 0;    // descriptor matching, ratio test, cross-check
+  double filter_ms = 0;   // epipolar, disparity, sub-pixel, RANSAC, depth
+  double total_ms = 0;
+};
+
+struct StereoSparseResult {
+  SparsePoints points;               // left rectified frame, depth in metres; empty when too_few_matches
+  std::vector<float> disparity_px;   // d of each point (before adding doffs)
+  StereoFilterCounts counts;
+  StereoTimings timings;
+  bool too_few_matches = false;      // counts.depth_range < min_matches
+  std::string message;               // "" or "only 7 matches (< 10): frame skipped"
+};
+
+// Sparse stereo depth of one pair. Both images must have the calibration's size (1 or 3 channels, RGB);
+// they are rectified first when the calibration is raw. Throws spade::Error on bad options or images of the
+// wrong or different sizes; too few matches is not an error (see StereoSparseResult::too_few_matches).
+StereoSparseResult ComputeStereoSparse(const ImageU8& left, const ImageU8& right, const StereoRectifier& rig,
+                                       const StereoSparseOptions& options = {});
+// Convenience: builds the rectifier for this one pair (prefer the overload above for sequences).
+StereoSparseResult ComputeStereoSparse(const ImageU8& left, const ImageU8& right,
+                                       const StereoCalibration& calibration, const StereoSparseOptions& options = {});
+
+}  // namespace spade

@@ -1,0 +1,186 @@
+#include "spade/train/dataset.h"
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "spade/io/image_io.h"
+#include "spade/io/npy.h"
+#include "spade/testing/testing.h"
+#include "spade/util/check.h"
+
+namespace spade {
+namespace {
+
+namespace fs = std::filesystem;
+
+// One TartanAir frame with `points` features, the first `far` of which are at 60 m (beyond the 50 m cut).
+void WriteTartanFrame(const fs::path& traj, const std::string& id, int points, int far, bool with_depth = true) {
+  fs::create_directories(traj / "image_left");
+  fs::create_directories(traj / "depth_left");
+  ImageU8 img({48, 64}, 3, 100);
+  WriteRgbImage((traj / "image_left" / (id + "_left.png")).string(), img);
+  if (with_depth) {
+    std::vector<float> d(48 * 64, 4.0f);
+    WriteNpy((traj / "depth_left" / (id + "_left_depth.npy")).string(), MakeNpyFloat32({48, 64}, d));
+  }
+  std::ofstream f(traj / "image_left" / (id + "_left_features_filtered.txt"));
+  f << "row column depth\n";
+  for (int i = 0; i < points; ++i) f << (i % 480) << " " << (i * 3 % 640) << " " << (i < far ? 60.0 : 1.0 + i * 0.01) << "\n";
+}
+
+TEST(TartanAir, ScansTheLayoutFiltersFramesAndAugmentsPoints) {
+  const fs::path root = testing::TempDir();
+  WriteTartanFrame(root / "abandonedfactory" / "Easy" / "P001", "000001", 250, 10);
+  WriteTartanFrame(root / "abandonedfactory" / "Easy" / "P001", "000000", 170, 0);
+  WriteTartanFrame(root / "abandonedfactory" / "Hard" / "P002", "000000", 160, 20);  // 140 left: skipped
+  WriteTartanFrame(root / "ocean" / "Easy" / "P000", "000005", 200, 0, /*with_depth=*/false);  // incomplete
+  const TartanAirDataset ds(root.string());
+  ASSERT_EQ(ds.Size(), 2u);
+  EXPECT_EQ(ds.frames()[0].id, "abandonedfactory/Easy/P001/000000");  // sorted
+  EXPECT_EQ(ds.frames()[1].id, "abandonedfactory/Easy/P001/000001");
+  EXPECT_EQ(ds.skipped_few_points(), 1);
+  EXPECT_EQ(ds.skipped_incomplete(), 1);
+
+  TrainRng rng(7);
+  const TrainSample a = ds.Get(1, rng);
+  EXPECT_EQ(a.image.size, (ImageSize{48, 64}));
+  EXPECT_EQ(a.depth.size, (ImageSize{48, 64}));
+  EXPECT_EQ(a.sparse.frame, (ImageSize{480, 640}));
+  // 250 points, 10 beyond 50 m → 240 → 200 random → 90 % = 180.
+  EXPECT_EQ(a.sparse.size(), 180u);
+  for (const SparsePoint& p : a.sparse.points) EXPECT_LE(p.depth_m, 50.0f);
+  // 170 points → 90 % = 153.
+  EXPECT_EQ(ds.Get(0, rng).sparse.size(), 153u);
+  // Same rng seed, same subset; another seed, another subset.
+  TrainRng r1(3), r2(3), r3(4);
+  const TrainSample b1 = ds.Get(1, r1), b2 = ds.Get(1, r2), b3 = ds.Get(1, r3);
+  bool same = true, differ = false;
+  for (size_t i = 0; i < b1.sparse.size(); ++i) {
+    same &= b1.sparse.points[i].depth_m == b2.sparse.points[i].depth_m;
+    differ |= b1.sparse.points[i].depth_m != b3.sparse.points[i].depth_m;
+  }
+  EXPECT_TRUE(same);
+  EXPECT_TRUE(differ);
+}
+
+TEST(TartanAir, MissingOrEmptyRootThrowsNamingIt) {
+  const std::string root = testing::TempDir();
+  try {
+    TartanAirDataset ds(root);
+    FAIL() << "expected a throw";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(root), std::string::npos);
+  }
+  EXPECT_THROW(TartanAirDataset(root + "/nope"), Error);
+}
+
+TEST(AugmentSparse, DropsFarPointsCapsAndKeepsAFraction) {
+  SparsePoints pts;
+  pts.frame = {10, 10};
+  for (int i = 0; i < 300; ++i) pts.points.push_back({1.0f, 1.0f, i < 50 ? 70.0f : 2.0f});
+  TrainRng rng(1);
+  EXPECT_EQ(AugmentSparse(pts, {}, rng).size(), 180u);
+  SparseAugmentOptions all;
+  all.max_points = 0;
+  all.keep_fraction = 1.0;
+  EXPECT_EQ(AugmentSparse(pts, all, rng).size(), 250u);
+}
+
+SyntheticSceneOptions TinyScenes() {
+  SyntheticSceneOptions o;
+  o.size = {42, 56};
+  o.points_min = 20;
+  o.points_max = 30;
+  o.point_min_distance_px = 1;
+  o.seed = 9;
+  return o;
+}
+
+LoaderOptions TinyLoader(int workers) {
+  LoaderOptions l;
+  l.batch_size = 2;
+  l.num_workers = workers;
+  l.prefetch_batches = 2;
+  l.seed = 5;
+  l.preprocess.fixed_size = {28, 42};
+  return l;
+}
+
+TEST(BatchLoader, BatchesHaveTheRightShapesAndDoNotDependOnTheWorkerCount) {
+  const SyntheticDataset ds(TinyScenes(), 7);
+  std::vector<TrainBatch> one, three;
+  {
+    BatchLoader loader(ds, TinyLoader(1), 2);
+    EXPECT_EQ(loader.NumBatches(), 3);
+    TrainBatch b;
+    while (loader.Next(&b)) one.push_back(b);
+  }
+  {
+    BatchLoader loader(ds, TinyLoader(3), 2);
+    TrainBatch b;
+    while (loader.Next(&b)) three.push_back(b);
+  }
+  ASSERT_EQ(one.size(), 3u);
+  ASSERT_EQ(three.size(), 3u);
+  for (size_t k = 0; k < 3; ++k) {
+    EXPECT_EQ(one[k].image.sizes(), (std::vector<int64_t>{2, 3, 28, 42}));
+    EXPECT_EQ(one[k].sparse_m.sizes(), (std::vector<int64_t>{2, 1, 28, 42}));
+    EXPECT_EQ(one[k].gt_inverse.sizes(), (std::vector<int64_t>{2, 1, 42, 56}));
+    EXPECT_EQ(one[k].batch_index, static_cast<int64_t>(k));
+    EXPECT_EQ(one[k].ids, three[k].ids);
+    EXPECT_TRUE(torch::equal(one[k].image, three[k].image));
+    EXPECT_TRUE(torch::equal(one[k].sparse_m, three[k].sparse_m));
+    EXPECT_GT((one[k].sparse_m > 0).sum().item<int64_t>(), 10);
+    // Valid ground truth is 0.1 < d < 20 m, inverse in (1/20, 10); invalid is 0.
+    const at::Tensor v = one[k].gt_valid;
+    EXPECT_GT(v.sum().item<int64_t>(), 0);
+    EXPECT_GT(one[k].gt_inverse.masked_select(v).min().item<double>(), 1.0 / 20);
+    EXPECT_EQ(one[k].gt_inverse.masked_select(~v).abs().sum().item<double>(), 0.0);
+  }
+  // Starting mid-epoch gives the same later batches; another epoch gives another order.
+  BatchLoader mid(ds, TinyLoader(2), 2, 1);
+  TrainBatch b;
+  ASSERT_TRUE(mid.Next(&b));
+  EXPECT_EQ(b.ids, one[1].ids);
+  EXPECT_TRUE(torch::equal(b.sparse_m, one[1].sparse_m));
+  EXPECT_NE(EpochOrder(7, 5, 2, true), EpochOrder(7, 5, 3, true));
+  EXPECT_EQ(EpochOrder(4, 5, 2, false), (std::vector<size_t>{0, 1, 2, 3}));
+}
+
+class ThrowingDataset : public Dataset {
+ public:
+  size_t Size() const override { return 4; }
+  TrainSample Get(size_t index, TrainRng&) const override {
+    if (index == 2) SPADE_THROW("broken sample file /data/x.png");
+    TrainSample s;
+    s.image = ImageU8({8, 8}, 3, 0);
+    s.depth = DepthMap({8, 8});
+    s.sparse.frame = {8, 8};
+    return s;
+  }
+  std::string Describe() const override { return "throwing"; }
+};
+
+TEST(BatchLoader, AWorkerErrorReachesTheCaller) {
+  ThrowingDataset ds;
+  LoaderOptions o = TinyLoader(2);
+  o.shuffle = false;
+  o.batch_size = 1;
+  o.preprocess.fixed_size = {8, 8};
+  BatchLoader loader(ds, o, 0);
+  TrainBatch b;
+  EXPECT_TRUE(loader.Next(&b));
+  EXPECT_TRUE(loader.Next(&b));
+  try {
+    loader.Next(&b);
+    FAIL() << "expected a throw";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("/data/x.png"), std::string::npos);
+  }
+}
+
+}  // namespace
+}  // namespace spade

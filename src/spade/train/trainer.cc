@@ -1,0 +1,927 @@
+#include "spade/train/trainer.h"
+
+#include <ATen/CPUGeneratorImpl.h>
+#include <c10/util/string_utils.h>
+#include <torch/torch.h>
+#include <yaml-cpp/yaml.h>
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <sstream>
+
+#include "spade/checkpoint/hashinit.h"
+#include "spade/checkpoint/torch_checkpoint.h"
+#include "spade/eval/metrics.h"
+#include "spade/geometry/alignment.h"
+#include "spade/geometry/scale_map.h"
+#include "spade/nn/dav2.h"
+#include "spade/util/atomic_file.h"
+#include "spade/util/check.h"
+
+#ifdef SPADE_HAVE_OPENCV
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#endif
+
+namespace spade {
+
+using json = nlohmann::json;
+
+// ------------------------------------------------------------------------------------------------ options
+
+void DataOptions::Check(const std::string& field) const {
+  SPADE_CHECK(type == "synthetic" || type == "tartanair" || type == "list" || type == "none", field,
+              ".type must be synthetic, tartanair, list or none, got '", type, "'");
+  if (type == "tartanair") SPADE_CHECK(!root.empty(), field, ".root is required for tartanair");
+  if (type == "list") SPADE_CHECK(!list.empty(), field, ".list is required for a frame list");
+  if (type == "synthetic") {
+    SPADE_CHECK(count >= 1, field, ".count must be >= 1");
+    SPADE_CHECK(size.height >= 8 && size.width >= 8, field, ".size must be at least 8x8");
+  }
+  SPADE_CHECK(min_points >= 0, field, ".min_points must be >= 0");
+  try {
+    sparse.Check();
+  } catch (const Error& e) {
+    SPADE_THROW(field, ".sparse: ", e.what());
+  }
+}
+
+TrainOptions::TrainOptions() {
+  val_data.count = 8;
+  val_data.seed = 1000001;  // scenes disjoint from the default training seeds
+}
+
+void TrainOptions::Check() const {
+  SPADE_CHECK(!out_dir.empty(), "TrainOptions.out_dir must not be empty");
+  SPADE_CHECK(!backbone.empty(), "TrainOptions.backbone must be a DA V2 checkpoint path, 'hashinit' or 'random-init'");
+  SPADE_CHECK(network_size.height >= 28 && network_size.width >= 28 && network_size.height % 14 == 0 &&
+                  network_size.width % 14 == 0,
+              "TrainOptions.network_size must be multiples of 14 and >= 28, got ", network_size.ToString());
+  SPADE_CHECK(epochs >= 1, "TrainOptions.epochs must be >= 1");
+  SPADE_CHECK(max_steps >= 0, "TrainOptions.max_steps must be >= 0");
+  SPADE_CHECK(batch_size >= 1, "TrainOptions.batch_size must be >= 1");
+  SPADE_CHECK(num_workers >= 1, "TrainOptions.num_workers must be >= 1");
+  SPADE_CHECK(prefetch_batches >= 1, "TrainOptions.prefetch_batches must be >= 1");
+  SPADE_CHECK(num_threads >= 0, "TrainOptions.num_threads must be >= 0");
+  SPADE_CHECK(lr_schedule == "paper" || lr_schedule == "one-cycle" || lr_schedule == "constant",
+              "TrainOptions.lr_schedule must be paper, one-cycle or constant, got '", lr_schedule, "'");
+  SPADE_CHECK(lr > 0 && std::isfinite(lr), "TrainOptions.lr must be > 0");
+  SPADE_CHECK(lr_late > 0 && std::isfinite(lr_late), "TrainOptions.lr_late must be > 0");
+  SPADE_CHECK(lr_drop_epoch >= 0, "TrainOptions.lr_drop_epoch must be >= 0");
+  SPADE_CHECK(one_cycle.max_lr > 0, "TrainOptions.one_cycle.max_lr must be > 0");
+  SPADE_CHECK(one_cycle.pct_start > 0 && one_cycle.pct_start < 1, "TrainOptions.one_cycle.pct_start must be in (0, 1)");
+  SPADE_CHECK(one_cycle.div_factor >= 1, "TrainOptions.one_cycle.div_factor must be >= 1");
+  SPADE_CHECK(one_cycle.final_div_factor >= 1, "TrainOptions.one_cycle.final_div_factor must be >= 1");
+  SPADE_CHECK(weight_decay >= 0, "TrainOptions.weight_decay must be >= 0");
+  SPADE_CHECK(adam_beta1 >= 0 && adam_beta1 < 1, "TrainOptions.adam_beta1 must be in [0, 1)");
+  SPADE_CHECK(adam_beta2 >= 0 && adam_beta2 < 1, "TrainOptions.adam_beta2 must be in [0, 1)");
+  SPADE_CHECK(adam_eps > 0, "TrainOptions.adam_eps must be > 0");
+  SPADE_CHECK(log_every >= 1, "TrainOptions.log_every must be >= 1");
+  SPADE_CHECK(val_every >= 0, "TrainOptions.val_every must be >= 0");
+  SPADE_CHECK(val_max_frames >= 1, "TrainOptions.val_max_frames must be >= 1");
+  SPADE_CHECK(checkpoint_every >= 0, "TrainOptions.checkpoint_every must be >= 0");
+  SPADE_CHECK(gt_min_m >= 0 && gt_min_m < gt_max_m, "TrainOptions.gt_min_m/gt_max_m must satisfy 0 <= min < max");
+  SPADE_CHECK(metrics_range_m > 0.01, "TrainOptions.metrics_range_m must be > 0.01");
+  try {
+    loss.Check();
+  } catch (const Error& e) {
+    SPADE_THROW("TrainOptions.loss: ", e.what());
+  }
+  RefinementOptions r = refinement;
+  r.input_height = network_size.height;
+  r.input_width = network_size.width;
+  try {
+    r.Check();
+  } catch (const Error& e) {
+    SPADE_THROW("TrainOptions.refinement: ", e.what());
+  }
+  SPADE_CHECK(train_data.type != "none", "TrainOptions.train_data.type must not be none");
+  train_data.Check("TrainOptions.train_data");
+  val_data.Check("TrainOptions.val_data");
+}
+
+namespace {
+
+// YAML → JSON with plain-scalar type inference (quoted scalars stay strings).
+json YamlToJson(const YAML::Node& node) {
+  switch (node.Type()) {
+    case YAML::NodeType::Map: {
+      json j = json::object();
+      for (const auto& kv : node) j[kv.first.as<std::string>()] = YamlToJson(kv.second);
+      return j;
+    }
+    case YAML::NodeType::Sequence: {
+      json j = json::array();
+      for (const auto& v : node) j.push_back(YamlToJson(v));
+      return j;
+    }
+    case YAML::NodeType::Scalar: {
+      const std::string s = node.Scalar();
+      if (node.Tag() == "!") return s;
+      if (s == "true" || s == "True") return true;
+      if (s == "false" || s == "False") return false;
+      if (s == "null" || s == "~") return nullptr;
+      char* end = nullptr;
+      errno = 0;
+      const long long i = std::strtoll(s.c_str(), &end, 10);
+      if (!s.empty() && *end == '\0' && errno == 0) return i;
+      const double d = std::strtod(s.c_str(), &end);
+      if (!s.empty() && *end == '\0') return d;
+      return s;
+    }
+    default:
+      return nullptr;
+  }
+}
+
+// Reads the fields of one JSON object, remembering which keys were used so unknown ones can be reported.
+class Fields {
+ public:
+  Fields(const json& j, std::string where, std::string source)
+      : j_(j), where_(std::move(where)), source_(std::move(source)) {
+    SPADE_CHECK(j.is_object(), source_, ": ", where_.empty() ? "the top level" : where_, " must be a mapping");
+  }
+  std::string Name(const char* key) const { return where_.empty() ? key : where_ + "." + key; }
+  const json* Find(const char* key) {
+    used_.push_back(key);
+    auto it = j_.find(key);
+    return it == j_.end() || it->is_null() ? nullptr : &*it;
+  }
+  [[noreturn]] void Bad(const char* key, const char* expected, const json& v) const {
+    SPADE_THROW(source_, ": ", Name(key), ": expected ", expected, ", got ", v.dump());
+  }
+  void Get(const char* key, std::string* out) {
+    if (const json* v = Find(key)) {
+      if (!v->is_string()) Bad(key, "a string", *v);
+      *out = v->get<std::string>();
+    }
+  }
+  void Get(const char* key, bool* out) {
+    if (const json* v = Find(key)) {
+      if (!v->is_boolean()) Bad(key, "true or false", *v);
+      *out = v->get<bool>();
+    }
+  }
+  void Get(const char* key, double* out) {
+    if (const json* v = Find(key)) {
+      if (!v->is_number()) Bad(key, "a number", *v);
+      *out = v->get<double>();
+    }
+  }
+  template <typename I>
+  void GetInt(const char* key, I* out) {
+    if (const json* v = Find(key)) {
+      if (!v->is_number_integer()) Bad(key, "an integer", *v);
+      if (std::is_unsigned<I>::value && v->get<long long>() < 0) Bad(key, "a non-negative integer", *v);
+      *out = v->get<I>();
+    }
+  }
+  void Get(const char* key, int* out) { GetInt(key, out); }
+  void Get(const char* key, std::int64_t* out) { GetInt(key, out); }
+  void Get(const char* key, std::uint64_t* out) { GetInt(key, out); }
+  void Get(const char* key, ImageSize* out) {
+    if (const json* v = Find(key)) {
+      if (v->is_array() && v->size() == 2 && (*v)[0].is_number_integer() && (*v)[1].is_number_integer()) {
+        *out = {(*v)[0].get<int>(), (*v)[1].get<int>()};
+      } else if (v->is_string()) {
+        int h = 0, w = 0;
+        char x = 0;
+        std::istringstream in(v->get<std::string>());
+        if (!(in >> h >> x >> w) || x != 'x') Bad(key, "[height, width] or \"HxW\"", *v);
+        *out = {h, w};
+      } else {
+        Bad(key, "[height, width] or \"HxW\"", *v);
+      }
+    }
+  }
+  void Get(const char* key, std::vector<int64_t>* out) {
+    if (const json* v = Find(key)) {
+      if (!v->is_array()) Bad(key, "a list of integers", *v);
+      std::vector<int64_t> r;
+      for (const json& e : *v) {
+        if (!e.is_number_integer()) Bad(key, "a list of integers", *v);
+        r.push_back(e.get<int64_t>());
+      }
+      *out = r;
+    }
+  }
+  Fields Sub(const char* key) {
+    static const json kEmpty = json::object();
+    const json* v = Find(key);
+    return Fields(v ? *v : kEmpty, Name(key), source_);
+  }
+  void Done() const {
+    for (auto it = j_.begin(); it != j_.end(); ++it)
+      SPADE_CHECK(std::find(used_.begin(), used_.end(), it.key()) != used_.end(), source_, ": unknown key '",
+                  Name(it.key().c_str()), "'");
+  }
+
+ private:
+  const json& j_;
+  std::string where_, source_;
+  std::vector<std::string> used_;
+};
+
+void ReadData(Fields f, DataOptions* d) {
+  f.Get("type", &d->type);
+  f.Get("root", &d->root);
+  f.Get("list", &d->list);
+  f.Get("count", &d->count);
+  f.Get("seed", &d->seed);
+  f.Get("size", &d->size);
+  f.Get("points_frame", &d->points_frame);
+  f.Get("min_points", &d->min_points);
+  f.Get("max_point_depth_m", &d->sparse.max_depth_m);
+  f.Get("max_points", &d->sparse.max_points);
+  f.Get("keep_fraction", &d->sparse.keep_fraction);
+  f.Done();
+}
+
+}  // namespace
+
+TrainOptions ParseTrainOptions(const std::string& text, bool yaml, const std::string& source) {
+  json j;
+  try {
+    j = yaml ? YamlToJson(YAML::Load(text)) : json::parse(text);
+  } catch (const std::exception& e) {
+    SPADE_THROW(source, ": not valid ", yaml ? "YAML" : "JSON", ": ", e.what());
+  }
+  if (j.is_null()) j = json::object();
+  TrainOptions o;
+  Fields f(j, "", source);
+  f.Get("out_dir", &o.out_dir);
+  f.Get("seed", &o.seed);
+  f.Get("backbone", &o.backbone);
+  f.Get("backbone_keys", &o.backbone_keys);
+  f.Get("init_weights", &o.init_weights);
+  f.Get("network_size", &o.network_size);
+  f.Get("epochs", &o.epochs);
+  f.Get("max_steps", &o.max_steps);
+  f.Get("batch_size", &o.batch_size);
+  f.Get("num_workers", &o.num_workers);
+  f.Get("prefetch_batches", &o.prefetch_batches);
+  f.Get("num_threads", &o.num_threads);
+  f.Get("cache_backbone", &o.cache_backbone);
+  f.Get("lr_schedule", &o.lr_schedule);
+  f.Get("lr", &o.lr);
+  f.Get("lr_late", &o.lr_late);
+  f.Get("lr_drop_epoch", &o.lr_drop_epoch);
+  {
+    Fields c = f.Sub("one_cycle");
+    c.Get("max_lr", &o.one_cycle.max_lr);
+    c.Get("pct_start", &o.one_cycle.pct_start);
+    c.Get("div_factor", &o.one_cycle.div_factor);
+    c.Get("final_div_factor", &o.one_cycle.final_div_factor);
+    c.Done();
+  }
+  f.Get("weight_decay", &o.weight_decay);
+  f.Get("adam_beta1", &o.adam_beta1);
+  f.Get("adam_beta2", &o.adam_beta2);
+  f.Get("adam_eps", &o.adam_eps);
+  f.Get("grad_clip_norm", &o.grad_clip_norm);
+  f.Get("log_every", &o.log_every);
+  f.Get("val_every", &o.val_every);
+  f.Get("val_max_frames", &o.val_max_frames);
+  f.Get("checkpoint_every", &o.checkpoint_every);
+  f.Get("gt_min_m", &o.gt_min_m);
+  f.Get("gt_max_m", &o.gt_max_m);
+  f.Get("metrics_range_m", &o.metrics_range_m);
+  {
+    Fields l = f.Sub("loss");
+    l.Get("inverse_scale", &o.loss.inverse_scale);
+    l.Get("rmse_weight", &o.loss.rmse_weight);
+    l.Get("silog_weight", &o.loss.silog_weight);
+    l.Get("grad_weight", &o.loss.grad_weight);
+    l.Get("silog_beta", &o.loss.silog_beta);
+    l.Get("silog_lambda", &o.loss.silog_lambda);
+    l.Get("grad_scales", &o.loss.grad_scales);
+    l.Done();
+  }
+  {
+    Fields r = f.Sub("refinement");
+    RefinementOptions& ro = o.refinement;
+    r.Get("dims", &ro.dims);
+    r.Get("conv_depths", &ro.conv_depths);
+    r.Get("transformer_depths", &ro.transformer_depths);
+    r.Get("heads", &ro.heads);
+    r.Get("groups", &ro.groups);
+    r.Get("kv_strides", &ro.kv_strides);
+    r.Get("offset_kernels", &ro.offset_kernels);
+    r.Get("embed_channels", &ro.embed_channels);
+    r.Get("dino_fused_channels", &ro.dino_fused_channels);
+    r.Get("decoder_features", &ro.decoder_features);
+    r.Get("head_channels", &ro.head_channels);
+    r.Get("cbam_ratio", &ro.cbam_ratio);
+    r.Get("mlp_expansion", &ro.mlp_expansion);
+    r.Get("drop_path_max", &ro.drop_path_max);
+    ro.stem_channels = 2 * ro.embed_channels + ro.dino_fused_channels;
+    r.Done();
+  }
+  ReadData(f.Sub("train_data"), &o.train_data);
+  ReadData(f.Sub("val_data"), &o.val_data);
+  f.Get("resume", &o.resume);
+  f.Done();
+  try {
+    o.Check();
+  } catch (const Error& e) {
+    SPADE_THROW(source, ": ", e.what());
+  }
+  return o;
+}
+
+TrainOptions LoadTrainOptions(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  SPADE_CHECK(in.good(), "training config ", path, " cannot be read (missing?)");
+  std::ostringstream s;
+  s << in.rdbuf();
+  const bool is_json = path.size() >= 5 && path.compare(path.size() - 5, 5, ".json") == 0;
+  return ParseTrainOptions(s.str(), !is_json, path);
+}
+
+std::string TrainOptionsToJson(const TrainOptions& o) {
+  auto data = [](const DataOptions& d) {
+    return json{{"type", d.type}, {"root", d.root}, {"list", d.list}, {"count", d.count}, {"seed", d.seed},
+                {"size", {d.size.height, d.size.width}}, {"points_frame", {d.points_frame.height, d.points_frame.width}},
+                {"min_points", d.min_points}, {"max_point_depth_m", d.sparse.max_depth_m},
+                {"max_points", d.sparse.max_points}, {"keep_fraction", d.sparse.keep_fraction}};
+  };
+  const RefinementOptions& r = o.refinement;
+  json j{{"out_dir", o.out_dir}, {"seed", o.seed}, {"backbone", o.backbone}, {"backbone_keys", o.backbone_keys},
+         {"init_weights", o.init_weights}, {"network_size", {o.network_size.height, o.network_size.width}},
+         {"epochs", o.epochs}, {"max_steps", o.max_steps}, {"batch_size", o.batch_size},
+         {"num_workers", o.num_workers}, {"prefetch_batches", o.prefetch_batches}, {"num_threads", o.num_threads},
+         {"cache_backbone", o.cache_backbone}, {"lr_schedule", o.lr_schedule}, {"lr", o.lr}, {"lr_late", o.lr_late},
+         {"lr_drop_epoch", o.lr_drop_epoch},
+         {"one_cycle", {{"max_lr", o.one_cycle.max_lr}, {"pct_start", o.one_cycle.pct_start},
+                        {"div_factor", o.one_cycle.div_factor}, {"final_div_factor", o.one_cycle.final_div_factor}}},
+         {"weight_decay", o.weight_decay}, {"adam_beta1", o.adam_beta1}, {"adam_beta2", o.adam_beta2},
+         {"adam_eps", o.adam_eps}, {"grad_clip_norm", o.grad_clip_norm}, {"log_every", o.log_every},
+         {"val_every", o.val_every}, {"val_max_frames", o.val_max_frames}, {"checkpoint_every", o.checkpoint_every},
+         {"gt_min_m", o.gt_min_m}, {"gt_max_m", o.gt_max_m}, {"metrics_range_m", o.metrics_range_m},
+         {"loss", {{"inverse_scale", o.loss.inverse_scale}, {"rmse_weight", o.loss.rmse_weight},
+                   {"silog_weight", o.loss.silog_weight}, {"grad_weight", o.loss.grad_weight},
+                   {"silog_beta", o.loss.silog_beta}, {"silog_lambda", o.loss.silog_lambda},
+                   {"grad_scales", o.loss.grad_scales}}},
+         {"refinement", {{"dims", r.dims}, {"conv_depths", r.conv_depths}, {"transformer_depths", r.transformer_depths},
+                         {"heads", r.heads}, {"groups", r.groups}, {"kv_strides", r.kv_strides},
+                         {"offset_kernels", r.offset_kernels}, {"embed_channels", r.embed_channels},
+                         {"dino_fused_channels", r.dino_fused_channels}, {"decoder_features", r.decoder_features},
+                         {"head_channels", r.head_channels}, {"cbam_ratio", r.cbam_ratio},
+                         {"mlp_expansion", r.mlp_expansion}, {"drop_path_max", r.drop_path_max}}},
+         {"train_data", data(o.train_data)}, {"val_data", data(o.val_data)}};
+  return j.dump(2) + "\n";
+}
+
+double LearningRateAt(const TrainOptions& o, std::int64_t step, std::int64_t batches_per_epoch,
+                      std::int64_t total_steps) {
+  if (o.lr_schedule == "constant") return o.lr;
+  if (o.lr_schedule == "paper") return step / std::max<std::int64_t>(batches_per_epoch, 1) < o.lr_drop_epoch ? o.lr : o.lr_late;
+  // One-cycle (PyTorch OneCycleLR, two phases, cosine annealing).
+  const OneCycleOptions& c = o.one_cycle;
+  const double initial = c.max_lr / c.div_factor, final_lr = initial / c.final_div_factor;
+  const double up_end = c.pct_start * static_cast<double>(total_steps) - 1, down_end = static_cast<double>(total_steps) - 1;
+  auto cosine = [](double start, double end, double pct) { return end + (start - end) / 2 * (1 + std::cos(M_PI * pct)); };
+  const double s = static_cast<double>(step);
+  if (s <= up_end && up_end > 0) return cosine(initial, c.max_lr, s / up_end);
+  const double span = std::max(down_end - std::max(up_end, 0.0), 1.0);
+  return cosine(c.max_lr, final_lr, std::min(1.0, (s - std::max(up_end, 0.0)) / span));
+}
+
+// ------------------------------------------------------------------------------------------------ trainer
+
+namespace {
+
+std::unique_ptr<Dataset> MakeDataset(const DataOptions& d) {
+  if (d.type == "synthetic") {
+    SyntheticSceneOptions s;
+    s.size = d.size;
+    s.seed = d.seed;
+    return std::make_unique<SyntheticDataset>(s, static_cast<size_t>(d.count), d.sparse);
+  }
+  if (d.type == "tartanair") {
+    TartanAirOptions t;
+    t.sparse = d.sparse;
+    t.min_points = d.min_points;
+    if (!d.points_frame.Empty()) t.points_frame = d.points_frame;
+    return std::make_unique<TartanAirDataset>(d.root, t);
+  }
+  if (d.type == "list") {
+    FrameListOptions l;
+    l.root = d.root;
+    l.sparse = d.sparse;
+    if (!d.points_frame.Empty()) l.points_frame = d.points_frame;
+    return std::make_unique<FrameListDataset>(d.list, l);
+  }
+  return nullptr;
+}
+
+// The first n samples of another data set.
+class Prefix : public Dataset {
+ public:
+  Prefix(const Dataset& d, size_t n) : d_(d), n_(std::min(n, d.Size())) {}
+  size_t Size() const override { return n_; }
+  TrainSample Get(size_t i, TrainRng& rng) const override { return d_.Get(i, rng); }
+  std::string Describe() const override { return d_.Describe(); }
+
+ private:
+  const Dataset& d_;
+  size_t n_;
+};
+
+// Copies a state dict's tensors into a module's parameters and buffers named prefix + name; strict: every
+// module tensor must be present with its shape.
+void CopyInto(torch::nn::Module& module, const StateDict& dict, const std::string& prefix, const std::string& source) {
+  torch::NoGradGuard no_grad;
+  std::vector<std::string> missing, misshaped;
+  auto copy = [&](const std::string& name, at::Tensor& t) {
+    const at::Tensor* v = dict.Find(prefix + name);
+    if (!v) return missing.push_back(prefix + name);
+    if (v->sizes() != t.sizes()) return misshaped.push_back(prefix + name);
+    t.copy_(*v);
+  };
+  for (auto& p : module.named_parameters()) copy(p.key(), p.value());
+  for (auto& b : module.named_buffers()) copy(b.key(), b.value());
+  auto list = [](const std::vector<std::string>& v) {
+    std::string s;
+    for (size_t i = 0; i < v.size() && i < 5; ++i) s += (i ? ", " : "") + v[i];
+    return s + (v.size() > 5 ? StrCat(", ... (", v.size(), " in all)") : "");
+  };
+  SPADE_CHECK(missing.empty(), source, ": missing keys: ", list(missing));
+  SPADE_CHECK(misshaped.empty(), source, ": wrong shapes for: ", list(misshaped));
+}
+
+struct CachedBackbone {
+  at::Tensor relative;                  // [1, 1, H, W]
+  std::array<at::Tensor, 4> layers_rn;  // [1, 64, h, w]
+};
+
+at::Tensor ScalarI64(std::int64_t v) { return at::full({}, v, at::kLong); }
+std::int64_t ReadI64(const StateDict& d, const std::string& key, const std::string& path) {
+  SPADE_CHECK(d.Contains(key), "checkpoint ", path, " lacks '", key, "' (not a training checkpoint?)");
+  return d.At(key).item<std::int64_t>();
+}
+
+ImageF InverseToMetresImage(const at::Tensor& inv) {
+  const at::Tensor d = (1.0 / inv.to(at::kFloat)).contiguous().cpu();
+  ImageF img({static_cast<int>(d.size(-2)), static_cast<int>(d.size(-1))}, 1);
+  std::memcpy(img.data.data(), d.data_ptr<float>(), img.data.size() * sizeof(float));
+  return img;
+}
+
+}  // namespace
+
+struct Trainer::Impl {
+  TrainOptions options;
+  TrainCallbacks callbacks;
+  DepthAnythingV2 backbone{nullptr};
+  RefinementNet refinement{nullptr};
+  std::vector<std::pair<std::string, at::Tensor>> params;  // unique parameters with their first name
+  std::unique_ptr<torch::optim::AdamW> optimizer;
+  std::unique_ptr<Dataset> train_data, val_data;
+  LoaderOptions loader;
+  GlobalAlignmentOptions alignment;
+  ScaleMapOptions scale_map;
+  std::map<std::string, CachedBackbone> cache;
+  std::int64_t step = 0;
+  std::int64_t batches_per_epoch = 0;
+  std::int64_t total_steps = 0;
+
+  void Message(const std::string& m) const {
+    if (callbacks.on_message) callbacks.on_message(m);
+  }
+
+  // Relative depth [B, 1, H, W] and the four rn maps for a batch, from the cache when every id is in it.
+  void Backbone(const TrainBatch& b, at::Tensor* relative, std::vector<at::Tensor>* layers) {
+    bool cached = options.cache_backbone;
+    for (const std::string& id : b.ids) cached = cached && cache.count(id) > 0;
+    if (cached) {
+      std::vector<at::Tensor> rel;
+      std::array<std::vector<at::Tensor>, 4> rn;
+      for (const std::string& id : b.ids) {
+        const CachedBackbone& c = cache.at(id);
+        rel.push_back(c.relative);
+        for (int k = 0; k < 4; ++k) rn[k].push_back(c.layers_rn[k]);
+      }
+      *relative = at::cat(rel, 0);
+      layers->clear();
+      for (int k = 0; k < 4; ++k) layers->push_back(at::cat(rn[k], 0));
+      return;
+    }
+    torch::NoGradGuard no_grad;
+    const RelativeDepthOutput out = backbone->Forward(b.image);
+    *relative = out.relative.unsqueeze(1).to(at::kFloat);
+    SPADE_CHECK(relative->size(2) == b.sparse_m.size(2) && relative->size(3) == b.sparse_m.size(3),
+                "backbone output ", relative->sizes(), " does not match the sparse map ", b.sparse_m.sizes());
+    layers->assign(out.layers_rn.begin(), out.layers_rn.end());
+    if (options.cache_backbone) {
+      for (size_t i = 0; i < b.ids.size(); ++i) {
+        CachedBackbone c;
+        const auto j = static_cast<int64_t>(i);
+        c.relative = relative->narrow(0, j, 1).clone();
+        for (int k = 0; k < 4; ++k) c.layers_rn[k] = out.layers_rn[k].narrow(0, j, 1).clone();
+        cache[b.ids[i]] = c;
+      }
+    }
+  }
+
+  struct Forward {
+    at::Tensor ga, filtered, pred;  // [B, 1, H, W], 1/m (filtered: ε~)
+  };
+  Forward Run(const TrainBatch& b, bool refine) {
+    at::Tensor relative;
+    std::vector<at::Tensor> layers;
+    Backbone(b, &relative, &layers);
+    Forward f;
+    f.ga = GlobalAlign(relative, b.sparse_m, alignment, nullptr);
+    const ScaleMap eps = SparseScaleMap(f.ga, b.sparse_m, relative, alignment);
+    f.filtered = JointBilateralFilter(eps, f.ga, scale_map);
+    if (refine) {
+      const at::Tensor scales = refinement->forward(f.ga, f.filtered, layers);
+      f.pred = at::clamp(f.ga * scales, alignment.clamp_min_inv, alignment.clamp_max_inv);
+    }
+    return f;
+  }
+};
+
+Trainer::Trainer(const TrainOptions& options, TrainCallbacks callbacks) : impl_(std::make_unique<Impl>()) {
+  options.Check();
+  Impl& m = *impl_;
+  m.options = options;
+  m.callbacks = std::move(callbacks);
+  if (options.num_threads > 0) at::set_num_threads(options.num_threads);
+  torch::manual_seed(options.seed);  // a random-init backbone and the SPEC §5 init follow the seed
+
+  m.backbone = DepthAnythingV2(DepthAnythingOptions{});
+  if (options.backbone == "random-init") {
+    m.Message("backbone: random-init (for smoke tests only; the relative depth is meaningless)");
+  } else if (options.backbone == "hashinit") {
+    CopyInto(*m.backbone, MakeHashinitStateDict(ReadKeyTable(options.backbone_keys)), "", options.backbone_keys);
+    m.Message(StrCat("backbone: hashinit weights from ", options.backbone_keys, " (synthetic, for tests only)"));
+  } else {
+    CopyInto(*m.backbone, ReadTorchCheckpoint(options.backbone), "", options.backbone);
+    m.Message(StrCat("backbone: ", options.backbone));
+  }
+  m.backbone->eval();
+  for (auto& p : m.backbone->parameters()) p.set_requires_grad(false);  // frozen
+
+  RefinementOptions r = options.refinement;
+  r.input_height = options.network_size.height;
+  r.input_width = options.network_size.width;
+  m.refinement = RefinementNet(r);
+  if (!options.init_weights.empty()) {
+    CopyInto(*m.refinement, ReadTorchCheckpoint(options.init_weights), "scale_map_learner.", options.init_weights);
+    m.Message(StrCat("refinement initialised from ", options.init_weights));
+  }
+  m.refinement->train();
+  std::vector<at::Tensor> unique;
+  for (auto& p : m.refinement->named_parameters()) {
+    bool seen = false;
+    for (auto& q : m.params) seen = seen || q.second.unsafeGetTensorImpl() == p.value().unsafeGetTensorImpl();
+    if (!seen) {
+      m.params.emplace_back(p.key(), p.value());
+      unique.push_back(p.value());
+    }
+  }
+  torch::optim::AdamWOptions adam(options.lr);
+  adam.weight_decay(options.weight_decay).betas({options.adam_beta1, options.adam_beta2}).eps(options.adam_eps);
+  m.optimizer = std::make_unique<torch::optim::AdamW>(unique, adam);
+
+  m.train_data = MakeDataset(options.train_data);
+  if (options.val_data.type != "none") m.val_data = MakeDataset(options.val_data);
+  m.Message("training data: " + m.train_data->Describe());
+  if (m.val_data) m.Message("validation data: " + m.val_data->Describe());
+
+  m.loader.batch_size = options.batch_size;
+  m.loader.num_workers = options.num_workers;
+  m.loader.prefetch_batches = options.prefetch_batches;
+  m.loader.seed = options.seed;
+  m.loader.preprocess.fixed_size = options.network_size;
+  m.loader.gt_min_m = options.gt_min_m;
+  m.loader.gt_max_m = options.gt_max_m;
+  m.batches_per_epoch = BatchesPerEpoch(m.train_data->Size(), options.batch_size);
+  m.total_steps = options.max_steps > 0 ? options.max_steps : options.epochs * m.batches_per_epoch;
+}
+
+Trainer::~Trainer() = default;
+
+RefinementNetImpl& Trainer::refinement() { return *impl_->refinement; }
+std::int64_t Trainer::step() const { return impl_->step; }
+std::int64_t Trainer::batches_per_epoch() const { return impl_->batches_per_epoch; }
+const TrainOptions& Trainer::options() const { return impl_->options; }
+
+StepStats Trainer::TrainStep(const TrainBatch& batch) {
+  Impl& m = *impl_;
+  const auto start = std::chrono::steady_clock::now();
+  StepStats s;
+  s.lr = LearningRateAt(m.options, m.step, m.batches_per_epoch, m.total_steps);
+  for (auto& group : m.optimizer->param_groups())
+    static_cast<torch::optim::AdamWOptions&>(group.options()).lr(s.lr);
+  m.refinement->train();
+  const Impl::Forward f = m.Run(batch, true);
+  const at::Tensor pred_full = ResizeAlignCorners(f.pred, {static_cast<int>(batch.gt_inverse.size(2)),
+                                                           static_cast<int>(batch.gt_inverse.size(3))});
+  const LossTerms loss = SpadeLoss(pred_full, batch.gt_inverse, batch.gt_valid, m.options.loss);
+  m.optimizer->zero_grad();
+  loss.total.backward();
+  std::vector<at::Tensor> params;
+  for (auto& p : m.params) params.push_back(p.second);
+  if (m.callbacks.after_backward) m.callbacks.after_backward(params);
+  if (m.options.grad_clip_norm > 0) {
+    s.grad_norm = torch::nn::utils::clip_grad_norm_(params, m.options.grad_clip_norm);
+  } else {
+    double sq = 0;
+    for (auto& p : params)
+      if (p.grad().defined()) sq += p.grad().pow(2).sum().item<double>();
+    s.grad_norm = std::sqrt(sq);
+  }
+  m.optimizer->step();
+  ++m.step;
+  s.step = m.step;
+  s.epoch = (m.step - 1) / m.batches_per_epoch;
+  s.loss = loss.total.item<double>();
+  s.rmse = loss.rmse.item<double>();
+  s.silog = loss.silog.item<double>();
+  s.grad = loss.grad.item<double>();
+  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return s;
+}
+
+ValidationStats Trainer::Validate() {
+  Impl& m = *impl_;
+  ValidationStats v;
+  v.step = m.step;
+  if (!m.val_data) return v;
+  const Prefix data(*m.val_data, static_cast<size_t>(m.options.val_max_frames));
+  LoaderOptions lo = m.loader;
+  lo.batch_size = 1;
+  lo.shuffle = false;
+  lo.seed = 0x5EED0FF1CEull;  // the same points every validation
+  MetricsOptions mo;
+  mo.ranges_m = {m.options.metrics_range_m};
+  std::vector<FrameMetrics> net, ga, jbf;
+  m.refinement->eval();
+  {
+    torch::NoGradGuard no_grad;
+    BatchLoader loader(data, lo, 0);
+    TrainBatch b;
+    double loss_sum = 0;
+    while (loader.Next(&b)) {
+      const Impl::Forward f = m.Run(b, true);
+      const ImageSize gs{static_cast<int>(b.gt_inverse.size(2)), static_cast<int>(b.gt_inverse.size(3))};
+      loss_sum += SpadeLoss(ResizeAlignCorners(f.pred, gs), b.gt_inverse, b.gt_valid, m.options.loss).total.item<double>();
+      const at::Tensor jbf_inv = at::clamp(f.ga * f.filtered, m.alignment.clamp_min_inv, m.alignment.clamp_max_inv);
+      net.push_back(ComputeFrameMetrics(b.gt[0], InverseToMetresImage(f.pred[0][0]), mo, b.ids[0]));
+      ga.push_back(ComputeFrameMetrics(b.gt[0], InverseToMetresImage(f.ga[0][0]), mo, b.ids[0]));
+      jbf.push_back(ComputeFrameMetrics(b.gt[0], InverseToMetresImage(jbf_inv[0][0]), mo, b.ids[0]));
+      ++v.frames;
+    }
+    v.loss = v.frames ? loss_sum / v.frames : 0;
+  }
+  m.refinement->train();
+  const DepthErrors n = AverageOverFrames(net, mo)[0].mean, g = AverageOverFrames(ga, mo)[0].mean,
+                    j = AverageOverFrames(jbf, mo)[0].mean;
+  v.mae = n.mae, v.rmse = n.rmse, v.abs_rel = n.abs_rel, v.silog = n.silog;
+  v.ga_mae = g.mae, v.ga_rmse = g.rmse, v.ga_abs_rel = g.abs_rel;
+  v.jbf_mae = j.mae, v.jbf_rmse = j.rmse, v.jbf_abs_rel = j.abs_rel;
+  return v;
+}
+
+void Trainer::SaveWeights(const std::string& path) {
+  StateDict d;
+  for (auto& p : impl_->refinement->named_parameters()) d.Add("scale_map_learner." + p.key(), p.value().detach());
+  for (auto& b : impl_->refinement->named_buffers()) d.Add("scale_map_learner." + b.key(), b.value().detach());
+  SaveTorchCheckpoint(path, d);
+}
+
+void Trainer::SaveCheckpoint(const std::string& path) {
+  Impl& m = *impl_;
+  StateDict d;
+  for (auto& p : m.refinement->named_parameters()) d.Add("scale_map_learner." + p.key(), p.value().detach());
+  for (auto& b : m.refinement->named_buffers()) d.Add("scale_map_learner." + b.key(), b.value().detach());
+  auto& state = m.optimizer->state();
+  for (auto& [name, p] : m.params) {
+    auto it = state.find(c10::guts::to_string(p.unsafeGetTensorImpl()));
+    if (it == state.end()) continue;
+    const auto& s = static_cast<const torch::optim::AdamWParamState&>(*it->second);
+    d.Add("optimizer.scale_map_learner." + name + ".exp_avg", s.exp_avg().detach());
+    d.Add("optimizer.scale_map_learner." + name + ".exp_avg_sq", s.exp_avg_sq().detach());
+    d.Add("optimizer.scale_map_learner." + name + ".step", ScalarI64(s.step()));
+  }
+  std::uint64_t seed = m.options.seed;
+  std::int64_t seed_bits;
+  std::memcpy(&seed_bits, &seed, sizeof seed);
+  d.Add("trainer.step", ScalarI64(m.step));
+  d.Add("trainer.epoch", ScalarI64(m.step / m.batches_per_epoch));
+  d.Add("trainer.batch_in_epoch", ScalarI64(m.step % m.batches_per_epoch));
+  d.Add("trainer.batches_per_epoch", ScalarI64(m.batches_per_epoch));
+  d.Add("trainer.seed", ScalarI64(seed_bits));
+  d.Add("trainer.lr", at::full({}, LearningRateAt(m.options, m.step, m.batches_per_epoch, m.total_steps), at::kDouble));
+  {
+    auto gen = at::detail::getDefaultCPUGenerator();
+    std::lock_guard<std::mutex> lock(gen.mutex());
+    d.Add("trainer.torch_rng_state", gen.get_state());
+  }
+  SaveTorchCheckpoint(path, d);
+}
+
+void Trainer::LoadCheckpoint(const std::string& path) {
+  Impl& m = *impl_;
+  SPADE_CHECK(FileExists(path), "checkpoint ", path, " does not exist (nothing to resume)");
+  const StateDict d = ReadTorchCheckpoint(path);
+  CopyInto(*m.refinement, d, "scale_map_learner.", path);
+  const std::int64_t bpe = ReadI64(d, "trainer.batches_per_epoch", path);
+  SPADE_CHECK(bpe == m.batches_per_epoch, "checkpoint ", path, " was made with ", bpe,
+              " batches per epoch, this configuration has ", m.batches_per_epoch, " (data set or batch size changed)");
+  std::uint64_t seed;
+  const std::int64_t seed_bits = ReadI64(d, "trainer.seed", path);
+  std::memcpy(&seed, &seed_bits, sizeof seed);
+  SPADE_CHECK(seed == m.options.seed, "checkpoint ", path, " was made with seed ", seed, ", the options say ",
+              m.options.seed);
+  auto& state = m.optimizer->state();
+  state.clear();
+  for (auto& [name, p] : m.params) {
+    const std::string k = "optimizer.scale_map_learner." + name;
+    const at::Tensor* avg = d.Find(k + ".exp_avg");
+    if (!avg) continue;
+    auto s = std::make_unique<torch::optim::AdamWParamState>();
+    s->exp_avg(avg->clone());
+    s->exp_avg_sq(d.At(k + ".exp_avg_sq").clone());
+    s->step(d.At(k + ".step").item<std::int64_t>());
+    SPADE_CHECK(s->exp_avg().sizes() == p.sizes(), "checkpoint ", path, ": optimizer state of ", name, " has shape ",
+                s->exp_avg().sizes(), ", the parameter ", p.sizes());
+    state[c10::guts::to_string(p.unsafeGetTensorImpl())] = std::move(s);
+  }
+  m.step = ReadI64(d, "trainer.step", path);
+  {
+    auto gen = at::detail::getDefaultCPUGenerator();
+    std::lock_guard<std::mutex> lock(gen.mutex());
+    gen.set_state(d.At("trainer.torch_rng_state"));
+  }
+}
+
+namespace {
+
+void AppendLine(const std::string& path, const json& j) {
+  std::ofstream out(path, std::ios::app);
+  out << j.dump() << "\n";
+  out.flush();
+  SPADE_CHECK(out.good(), "cannot append to ", path);
+}
+
+json ValidationJson(const ValidationStats& v) {
+  return {{"type", "val"},     {"step", v.step},       {"frames", v.frames},         {"loss", v.loss},
+          {"mae", v.mae},      {"rmse", v.rmse},       {"abs_rel", v.abs_rel},       {"silog", v.silog},
+          {"ga_mae", v.ga_mae}, {"ga_rmse", v.ga_rmse}, {"ga_abs_rel", v.ga_abs_rel}, {"jbf_mae", v.jbf_mae},
+          {"jbf_rmse", v.jbf_rmse}, {"jbf_abs_rel", v.jbf_abs_rel}};
+}
+
+// Keeps the lines of metrics.jsonl up to `step` (a resumed run rewrites what came after its checkpoint).
+void TruncateMetrics(const std::string& path, std::int64_t step) {
+  std::ifstream in(path);
+  std::string line, kept;
+  while (std::getline(in, line)) {
+    if (line.empty()) continue;
+    try {
+      if (json::parse(line).value("step", std::int64_t{0}) <= step) kept += line + "\n";
+    } catch (const std::exception&) {
+      // a line cut short by the kill: dropped
+    }
+  }
+  WriteBytesAtomically(path, kept);
+}
+
+}  // namespace
+
+TrainResult Trainer::Run(std::int64_t stop_after) {
+  Impl& m = *impl_;
+  const TrainOptions& o = m.options;
+  CreateDirectories(o.out_dir);
+  TrainResult r;
+  r.checkpoint_path = o.out_dir + "/checkpoint_last.pt";
+  r.weights_path = o.out_dir + "/weights_final.pt";
+  r.plot_path = o.out_dir + "/loss_curve.png";
+  const std::string metrics = o.out_dir + "/metrics.jsonl";
+  WriteBytesAtomically(o.out_dir + "/options.json", TrainOptionsToJson(o));
+  if (o.resume) {
+    LoadCheckpoint(r.checkpoint_path);
+    r.resumed_from = m.step;
+    TruncateMetrics(metrics, m.step);
+    m.Message(StrCat("resumed from ", r.checkpoint_path, " at step ", m.step, " of ", m.total_steps));
+  } else {
+    WriteBytesAtomically(metrics, "");
+  }
+  std::int64_t done = 0, last_checkpoint = -1, last_validation = -1;
+  bool stopped = false;
+  while (m.step < m.total_steps && !stopped) {
+    BatchLoader loader(*m.train_data, m.loader, m.step / m.batches_per_epoch, m.step % m.batches_per_epoch);
+    TrainBatch batch;
+    while (!stopped && m.step < m.total_steps && loader.Next(&batch)) {
+      const StepStats s = TrainStep(batch);
+      r.final_loss = s.loss;
+      ++done;
+      if (s.step % o.log_every == 0 || s.step == m.total_steps)
+        AppendLine(metrics, {{"type", "train"}, {"step", s.step}, {"epoch", s.epoch}, {"loss", s.loss},
+                             {"rmse", s.rmse}, {"silog", s.silog}, {"grad", s.grad}, {"grad_norm", s.grad_norm},
+                             {"lr", s.lr}, {"seconds", s.seconds}});
+      if (m.callbacks.on_step) m.callbacks.on_step(s);
+      if (o.checkpoint_every > 0 && s.step % o.checkpoint_every == 0) {
+        SaveCheckpoint(r.checkpoint_path);
+        SaveWeights(o.out_dir + "/weights_last.pt");
+        last_checkpoint = s.step;
+        if (m.callbacks.on_checkpoint) m.callbacks.on_checkpoint(r.checkpoint_path);
+      }
+      if (m.val_data && o.val_every > 0 && s.step % o.val_every == 0) {
+        r.last_validation = Validate();
+        last_validation = s.step;
+        AppendLine(metrics, ValidationJson(r.last_validation));
+        if (m.callbacks.on_validation) m.callbacks.on_validation(r.last_validation);
+        WriteLossPlot(metrics, r.plot_path);
+      }
+      stopped = stop_after > 0 && done >= stop_after;
+    }
+  }
+  r.steps = m.step;
+  if (!stopped) {
+    if (last_checkpoint != m.step) {
+      SaveCheckpoint(r.checkpoint_path);
+      if (m.callbacks.on_checkpoint) m.callbacks.on_checkpoint(r.checkpoint_path);
+    }
+    SaveWeights(r.weights_path);
+    if (m.val_data && last_validation != m.step) {
+      r.last_validation = Validate();
+      AppendLine(metrics, ValidationJson(r.last_validation));
+      if (m.callbacks.on_validation) m.callbacks.on_validation(r.last_validation);
+    }
+  }
+  WriteLossPlot(metrics, r.plot_path);
+  return r;
+}
+
+// ------------------------------------------------------------------------------------------------ plot
+
+void WriteLossPlot(const std::string& metrics_jsonl, const std::string& png_path) {
+#ifdef SPADE_HAVE_OPENCV
+  std::vector<std::pair<double, double>> train, val;
+  {
+    std::ifstream in(metrics_jsonl);
+    std::string line;
+    while (std::getline(in, line)) {
+      if (line.empty()) continue;
+      const json j = json::parse(line, nullptr, false);
+      if (j.is_discarded() || !j.contains("loss")) continue;
+      (j.value("type", "") == "val" ? val : train).emplace_back(j.value("step", 0.0), j.value("loss", 0.0));
+    }
+  }
+  const int W = 900, H = 500, left = 70, right = 20, top = 40, bottom = 50;
+  cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
+  double max_step = 1, lo = 1e30, hi = -1e30;
+  for (auto* v : {&train, &val})
+    for (auto& p : *v) max_step = std::max(max_step, p.first), lo = std::min(lo, p.second), hi = std::max(hi, p.second);
+  if (lo > hi) lo = 0, hi = 1;
+  if (hi - lo < 1e-9) hi = lo + 1;
+  auto X = [&](double s) { return left + static_cast<int>((W - left - right) * s / max_step); };
+  auto Y = [&](double l) { return H - bottom - static_cast<int>((H - top - bottom) * (l - lo) / (hi - lo)); };
+  cv::rectangle(img, {left, top}, {W - right, H - bottom}, cv::Scalar(0, 0, 0), 1);
+  for (int t = 0; t <= 4; ++t) {
+    const double l = lo + (hi - lo) * t / 4;
+    cv::line(img, {left, Y(l)}, {W - right, Y(l)}, cv::Scalar(225, 225, 225), 1);
+    cv::putText(img, StrCat(std::round(l * 1000) / 1000), {5, Y(l) + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
+                cv::Scalar(0, 0, 0), 1);
+  }
+  cv::putText(img, StrCat("step (0 .. ", static_cast<long long>(max_step), ")"), {W / 2 - 60, H - 15},
+              cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0), 1);
+  cv::putText(img, "loss: train (light), train running mean (blue), validation (red)", {left, 25},
+              cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0), 1);
+  for (size_t i = 1; i < train.size(); ++i)
+    cv::line(img, {X(train[i - 1].first), Y(train[i - 1].second)}, {X(train[i].first), Y(train[i].second)},
+             cv::Scalar(235, 200, 160), 1, cv::LINE_AA);
+  double ema = train.empty() ? 0 : train[0].second;
+  cv::Point prev;
+  for (size_t i = 0; i < train.size(); ++i) {
+    ema = i == 0 ? train[0].second : 0.9 * ema + 0.1 * train[i].second;
+    const cv::Point p{X(train[i].first), Y(ema)};
+    if (i > 0) cv::line(img, prev, p, cv::Scalar(180, 60, 0), 2, cv::LINE_AA);
+    prev = p;
+  }
+  for (size_t i = 0; i < val.size(); ++i) {
+    const cv::Point p{X(val[i].first), Y(val[i].second)};
+    cv::circle(img, p, 4, cv::Scalar(0, 0, 220), -1, cv::LINE_AA);
+    if (i > 0) cv::line(img, {X(val[i - 1].first), Y(val[i - 1].second)}, p, cv::Scalar(0, 0, 220), 1, cv::LINE_AA);
+  }
+  std::vector<unsigned char> png;
+  SPADE_CHECK(cv::imencode(".png", img, png), "cannot encode the loss plot ", png_path);
+  WriteBytesAtomically(png_path, std::string(png.begin(), png.end()));
+#else
+  (void)metrics_jsonl;
+  (void)png_path;
+#endif
+}
+
+}  // namespace spade

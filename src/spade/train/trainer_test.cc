@@ -1,0 +1,213 @@
+#include "spade/train/trainer.h"
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <fstream>
+
+#include "spade/checkpoint/torch_checkpoint.h"
+#include "spade/testing/testing.h"
+#include "spade/util/atomic_file.h"
+#include "spade/util/check.h"
+
+namespace spade {
+namespace {
+
+// A tiny but complete configuration: 56x84 network input, a reduced refinement net, random-init backbone with
+// cached outputs, synthetic scenes rendered at 56x84.
+TrainOptions Tiny(const std::string& out, int scenes, int batch) {
+  const std::string yaml = R"(
+backbone: random-init
+network_size: [56, 84]
+batch_size: )" + std::to_string(batch) + R"(
+epochs: 100
+num_workers: 2
+num_threads: 2
+cache_backbone: true
+lr_schedule: constant
+lr: 1.0e-3
+val_every: 0
+checkpoint_every: 0
+refinement:
+  dims: [16, 16, 32, 32]
+  heads: [1, 1, 2, 2]
+  groups: [1, 1, 1, 1]
+  embed_channels: 4
+  dino_fused_channels: 8
+  decoder_features: 8
+  head_channels: 8
+train_data:
+  type: synthetic
+  count: )" + std::to_string(scenes) + R"(
+  size: [56, 84]
+val_data:
+  type: none
+)";
+  TrainOptions o = ParseTrainOptions(yaml, true, "tiny.yaml");
+  o.out_dir = out;
+  return o;
+}
+
+double MaxAbsDiff(torch::nn::Module& a, torch::nn::Module& b) {
+  auto pa = a.named_parameters(), pb = b.named_parameters();
+  double m = 0;
+  for (auto& p : pa) m = std::max(m, (p.value() - pb[p.key()]).abs().max().item<double>());
+  auto ba = a.named_buffers(), bb = b.named_buffers();
+  for (auto& p : ba) m = std::max(m, (p.value().to(torch::kDouble) - bb[p.key()].to(torch::kDouble)).abs().max().item<double>());
+  return m;
+}
+
+std::vector<double> Losses(const std::string& metrics) {
+  std::vector<double> v;
+  std::ifstream in(metrics);
+  std::string line;
+  while (std::getline(in, line)) {
+    const auto p = line.find("\"loss\":");
+    if (line.find("\"train\"") != std::string::npos && p != std::string::npos) v.push_back(std::stod(line.substr(p + 7)));
+  }
+  return v;
+}
+
+TEST(Trainer, OverfitsASingleBatch) {
+  TrainOptions o = Tiny(testing::TempDir(), 2, 2);
+  o.max_steps = 30;
+  Trainer t(o);
+  std::vector<double> losses;
+  TrainCallbacks cb;
+  Trainer trainer(o, TrainCallbacks{[&](const StepStats& s) { losses.push_back(s.loss); }});
+  const TrainResult r = trainer.Run();
+  ASSERT_EQ(losses.size(), 30u);
+  EXPECT_EQ(r.steps, 30);
+  for (double l : losses) EXPECT_TRUE(std::isfinite(l));
+  // Same batch every step: the loss must drop well below where it started.
+  EXPECT_LT(losses.back(), 0.5 * losses.front()) << "first " << losses.front() << " last " << losses.back();
+  EXPECT_TRUE(FileExists(r.weights_path));
+  EXPECT_TRUE(FileExists(r.plot_path));
+  EXPECT_EQ(Losses(o.out_dir + "/metrics.jsonl").size(), 30u);
+}
+
+TEST(Trainer, LossFallsOnSeveralScenesAndValidationReportsBaselines) {
+  TrainOptions o = Tiny(testing::TempDir(), 8, 2);
+  o.max_steps = 32;
+  o.val_data.type = "synthetic";
+  o.val_data.size = {56, 84};
+  o.val_data.count = 3;
+  o.val_every = 16;
+  std::vector<double> losses;
+  std::vector<ValidationStats> vals;
+  Trainer trainer(o, TrainCallbacks{[&](const StepStats& s) { losses.push_back(s.loss); },
+                                    [&](const ValidationStats& v) { vals.push_back(v); }});
+  trainer.Run();
+  ASSERT_EQ(losses.size(), 32u);
+  double first = 0, last = 0;
+  for (int i = 0; i < 8; ++i) first += losses[i], last += losses[losses.size() - 1 - i];
+  EXPECT_LT(last, 0.8 * first) << "first 8 mean " << first / 8 << ", last 8 mean " << last / 8;
+  ASSERT_EQ(vals.size(), 2u);
+  EXPECT_EQ(vals[0].frames, 3);
+  EXPECT_GT(vals[1].mae, 0);
+  EXPECT_GT(vals[1].ga_mae, 0);
+  EXPECT_GT(vals[1].jbf_mae, 0);
+  EXPECT_LT(vals[1].loss, vals[0].loss * 1.5);  // not diverging
+}
+
+TEST(Trainer, ResumeFromAKilledRunGivesTheSameWeights) {
+  const std::string base = testing::TempDir();
+  TrainOptions o = Tiny(base + "/full", 6, 2);  // 3 batches per epoch: the checkpoint falls mid-epoch
+  o.max_steps = 8;
+  o.checkpoint_every = 4;
+  o.lr_schedule = "one-cycle";  // position-dependent learning rate
+  o.one_cycle.max_lr = 1e-3;
+  Trainer full(o);
+  full.Run();
+
+  TrainOptions k = o;
+  k.out_dir = base + "/killed";
+  k.checkpoint_every = 2;
+  {
+    Trainer killed(k);
+    const TrainResult r = killed.Run(/*stop_after=*/4);  // dies after step 4 (checkpoints at 2 and 4)
+    EXPECT_EQ(r.steps, 4);
+    EXPECT_FALSE(FileExists(r.weights_path));
+  }
+  torch::manual_seed(1234);  // disturb the global generator: resume must restore it
+  k.resume = true;
+  Trainer resumed(k);
+  const TrainResult r = resumed.Run();
+  EXPECT_EQ(r.resumed_from, 4);
+  EXPECT_EQ(r.steps, 8);
+  EXPECT_LT(MaxAbsDiff(full.refinement(), resumed.refinement()), 1e-6);
+  // The rewritten log has one line per step.
+  EXPECT_EQ(Losses(k.out_dir + "/metrics.jsonl").size(), 8u);
+
+  // A run that is not resumed differs (the test can fail): one step more.
+  TrainOptions other = o;
+  other.out_dir = base + "/other";
+  other.max_steps = 9;
+  Trainer longer(other);
+  longer.Run();
+  EXPECT_GT(MaxAbsDiff(full.refinement(), longer.refinement()), 1e-7);
+}
+
+TEST(Trainer, CheckpointAndWeightsHaveTheDocumentedKeys) {
+  TrainOptions o = Tiny(testing::TempDir(), 2, 2);
+  o.max_steps = 2;
+  Trainer t(o);
+  const TrainResult r = t.Run();
+  const StateDict ck = ReadTorchCheckpoint(r.checkpoint_path);
+  for (const char* k : {"trainer.step", "trainer.epoch", "trainer.batch_in_epoch", "trainer.seed",
+                        "trainer.torch_rng_state", "trainer.lr", "trainer.batches_per_epoch"})
+    EXPECT_TRUE(ck.Contains(k)) << k;
+  EXPECT_EQ(ck.At("trainer.step").item<int64_t>(), 2);
+  int optim = 0, model = 0;
+  for (const auto& kv : ck.items) {
+    optim += kv.first.rfind("optimizer.scale_map_learner.", 0) == 0 && kv.first.size() > 8 &&
+             kv.first.compare(kv.first.size() - 8, 8, ".exp_avg") == 0;
+    model += kv.first.rfind("scale_map_learner.", 0) == 0;
+  }
+  EXPECT_GT(optim, 50);
+  const StateDict w = ReadTorchCheckpoint(r.weights_path);
+  EXPECT_EQ(static_cast<int>(w.size()), model);
+  for (const auto& kv : w.items) EXPECT_EQ(kv.first.rfind("scale_map_learner.", 0), 0u) << kv.first;
+  EXPECT_TRUE(w.Contains("scale_map_learner.encoder.patch_proj.0.weight") ||
+              w.Contains("scale_map_learner.encoder.big_blocks.0.1.0.weight"));
+}
+
+TEST(TrainOptions, ConfigFilesAreValidatedNamingTheField) {
+  const TrainOptions j = ParseTrainOptions(R"({"batch_size": 4, "lr_schedule": "one-cycle", "loss": {"silog_lambda": 0.15}})",
+                                           false, "c.json");
+  EXPECT_EQ(j.batch_size, 4);
+  EXPECT_EQ(j.lr_schedule, "one-cycle");
+  EXPECT_EQ(j.loss.silog_lambda, 0.15);
+  EXPECT_EQ(j.epochs, 10);  // default
+  auto message = [](const std::string& text, bool yaml) {
+    try {
+      ParseTrainOptions(text, yaml, "cfg");
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(message("batch_size: four\n", true).find("batch_size: expected an integer"), std::string::npos);
+  EXPECT_NE(message("loss:\n  rmse_wieght: 1\n", true).find("unknown key 'loss.rmse_wieght'"), std::string::npos);
+  EXPECT_NE(message("lr_schedule: cosine\n", true).find("lr_schedule"), std::string::npos);
+  EXPECT_NE(message("network_size: [300, 448]\n", true).find("network_size"), std::string::npos);
+  EXPECT_NE(message("{\"epochs\": 0}", false).find("epochs"), std::string::npos);
+  EXPECT_NE(message("{bad json", false).find("not valid JSON"), std::string::npos);
+  EXPECT_NE(message("train_data:\n  type: tartanair\n", true).find("train_data.root"), std::string::npos);
+  EXPECT_THROW(LoadTrainOptions("/nonexistent/train.yaml"), Error);
+}
+
+TEST(TrainOptions, LearningRateSchedules) {
+  TrainOptions o;
+  EXPECT_EQ(LearningRateAt(o, 0, 100, 1000), 2e-4);
+  EXPECT_EQ(LearningRateAt(o, 599, 100, 1000), 2e-4);
+  EXPECT_EQ(LearningRateAt(o, 600, 100, 1000), 5e-5);
+  o.lr_schedule = "one-cycle";
+  EXPECT_NEAR(LearningRateAt(o, 0, 100, 1000), 2e-4 / 25, 1e-12);
+  EXPECT_NEAR(LearningRateAt(o, 299, 100, 1000), 2e-4, 1e-12);
+  EXPECT_NEAR(LearningRateAt(o, 999, 100, 1000), 2e-4 / 25 / 1e4, 1e-15);
+  EXPECT_LT(LearningRateAt(o, 600, 100, 1000), LearningRateAt(o, 400, 100, 1000));
+}
+
+}  // namespace
+}  // namespace spade
