@@ -12,6 +12,7 @@ option(SPADE_BUILD_TESTS "Build the unit tests" ON)
 option(SPADE_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(SPADE_WITH_OPENCV "Build the OpenCV-based parts (image codecs, stereo); off for LibTorch-only machines" ON)
 option(SPADE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(SPADE_FUZZ "Build the libFuzzer targets in fuzz/ (clang only; see fuzz/CMakeLists.txt)" OFF)
 
 if(SPADE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
@@ -40,3 +41,6 @@ set(SPADE_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "Folder with fix
 
 include(cmake/SpadeModule.cmake)
 add_subdirectory(src/spade)
+if(SPADE_FUZZ)
+  add_subdirectory(fuzz)
+endif()

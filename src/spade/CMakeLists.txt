@@ -1,5 +1,5 @@
 # Modules in dependency layers: a module includes only from the layers above it in this list.
-#   util → core → io → checkpoint → geometry → stereo → nn → pipeline → eval → train → exe
+#   util → core → io → checkpoint → geometry → stereo → nn → pipeline → eval → train → app → exe
 if(SPADE_BUILD_TESTS)
   add_subdirectory(testing)
 endif()
@@ -15,4 +15,5 @@ add_subdirectory(nn)
 add_subdirectory(pipeline)
 add_subdirectory(eval)
 add_subdirectory(train)
+add_subdirectory(app)
 add_subdirectory(exe)

@@ -77,6 +77,13 @@ class Machine {
   }
 
  private:
+  // Every value the machine creates counts against max_values, bounding the memory a small file can claim.
+  PickleValuePtr New(PickleValue::Type type) {
+    SPADE_CHECK(++values_ <= limits_.max_values, Where(), "more than ", limits_.max_values,
+                " values (not a state dict)");
+    return Make(type);
+  }
+
   std::string Where() const { return StrCat(name_, ": pickle byte ", op_pos_, ": "); }
 
   std::string_view Take(uint64_t n) {
@@ -129,12 +136,13 @@ class Machine {
     return items;
   }
 
-  void Nest(PickleValue& container, const PickleValue& child) {
+  void Nest(PickleValue& container, PickleValue& child) {
+    child.frozen = true;
     container.depth = std::max(container.depth, child.depth + 1);
     SPADE_CHECK(container.depth <= limits_.max_depth, Where(), "nesting deeper than ", limits_.max_depth);
   }
   PickleValuePtr MakeTuple(std::vector<PickleValuePtr> items) {
-    auto t = Make(PickleValue::Type::kTuple);
+    auto t = New(PickleValue::Type::kTuple);
     for (const auto& i : items) Nest(*t, *i);
     t->items = std::move(items);
     return t;
@@ -142,6 +150,7 @@ class Machine {
   void SetItem(PickleValue& dict, PickleValuePtr key, PickleValuePtr value) {
     SPADE_CHECK(dict.type == PickleValue::Type::kDict, Where(), "SETITEM on a ", dict.TypeName());
     SPADE_CHECK(&dict != value.get() && &dict != key.get(), Where(), "a dict cannot contain itself");
+    SPADE_CHECK(!dict.frozen, Where(), "SETITEM on a dict that is already inside another container");
     Nest(dict, *key);
     Nest(dict, *value);
     if (key->type == PickleValue::Type::kString) {
@@ -156,6 +165,7 @@ class Machine {
   void Append(PickleValue& list, PickleValuePtr value) {
     SPADE_CHECK(list.type == PickleValue::Type::kList, Where(), "APPEND on a ", list.TypeName());
     SPADE_CHECK(&list != value.get(), Where(), "a list cannot contain itself");
+    SPADE_CHECK(!list.frozen, Where(), "APPEND on a list that is already inside another container");
     Nest(list, *value);
     list.items.push_back(std::move(value));
   }
@@ -173,7 +183,7 @@ class Machine {
   PickleValuePtr Global(const std::string& module, const std::string& name) {
     SPADE_CHECK(AllowedGlobal(module, name), "refusing global ", module, ".", name, " in ", name_,
                 ": a state_dict never needs it (pickle byte ", op_pos_, ")");
-    auto g = Make(PickleValue::Type::kGlobal);
+    auto g = New(PickleValue::Type::kGlobal);
     g->text = module + "." + name;
     return g;
   }
@@ -200,7 +210,7 @@ class Machine {
     const auto& a = args->items;
     const std::string& f = callable->text;
     if (f == kOrderedDict) {
-      auto d = Make(PickleValue::Type::kDict);
+      auto d = New(PickleValue::Type::kDict);
       d->ordered = true;
       SPADE_CHECK(a.empty() || (a.size() == 1 && a[0]->type == PickleValue::Type::kList), Where(),
                   "OrderedDict takes no arguments or one list of pairs");
@@ -226,7 +236,7 @@ class Machine {
       t->requires_grad = a[4]->boolean;
       SPADE_CHECK(t->sizes.size() == t->strides.size(), Where(), "size has ", t->sizes.size(),
                   " dimensions but stride has ", t->strides.size());
-      auto v = Make(PickleValue::Type::kTensor);
+      auto v = New(PickleValue::Type::kTensor);
       v->tensor = t;
       return v;
     }
@@ -236,7 +246,7 @@ class Machine {
       auto t = std::make_shared<PickleTensor>(*a[0]->tensor);
       t->is_parameter = true;
       if (a[1]->type == PickleValue::Type::kBool) t->requires_grad = a[1]->boolean;
-      auto v = Make(PickleValue::Type::kTensor);
+      auto v = New(PickleValue::Type::kTensor);
       v->tensor = t;
       return v;
     }
@@ -270,7 +280,7 @@ class Machine {
       s->numel = numel;
       it = storages_.emplace(s->key, s).first;
     }
-    auto v = Make(PickleValue::Type::kStorage);
+    auto v = New(PickleValue::Type::kStorage);
     v->storage = it->second;
     return v;
   }
@@ -293,16 +303,16 @@ class Machine {
       case '0': Pop(); break;
       case '1': PopMark(); break;
       case '2': Push(Top()); break;
-      case 'N': Push(Make(T::kNone)); break;
+      case 'N': Push(New(T::kNone)); break;
       case 0x88:
       case 0x89: {
-        auto b = Make(T::kBool);
+        auto b = New(T::kBool);
         b->boolean = op == 0x88;
         Push(b);
         break;
       }
       case 'J': case 'K': case 'M': {  // BININT (int32), BININT1 (uint8), BININT2 (uint16)
-        auto v = Make(T::kInt);
+        auto v = New(T::kInt);
         v->integer = op == 'J' ? static_cast<int32_t>(Le(4)) : static_cast<int64_t>(Le(op == 'K' ? 1 : 2));
         Push(v);
         break;
@@ -312,7 +322,7 @@ class Machine {
         SPADE_CHECK(n <= 8, Where(), "integer of ", n, " bytes does not fit in 64 bits");
         uint64_t u = n ? Le(static_cast<int>(n)) : 0;
         if (n > 0 && n < 8 && (u >> (8 * n - 1)) & 1) u |= ~uint64_t{0} << (8 * n);  // sign-extend
-        auto v = Make(T::kInt);
+        auto v = New(T::kInt);
         v->integer = static_cast<int64_t>(u);
         Push(v);
         break;
@@ -321,7 +331,7 @@ class Machine {
         const std::string_view s = Take(8);
         uint64_t u = 0;
         for (char c : s) u = (u << 8) | static_cast<unsigned char>(c);
-        auto v = Make(T::kFloat);
+        auto v = New(T::kFloat);
         std::memcpy(&v->real, &u, 8);
         Push(v);
         break;
@@ -331,21 +341,21 @@ class Machine {
         const int width = (op == 0x8c || op == 'U') ? 1 : op == 0x8d ? 8 : 4;
         uint64_t n = Le(width);
         if (op == 'T') SPADE_CHECK(n < (1ull << 31), Where(), "negative string length");
-        auto v = Make(T::kString);
+        auto v = New(T::kString);
         v->text = Text(n);
         Push(v);
         break;
       }
       case 'B': case 'C': case 0x8e: {  // BINBYTES, SHORT_BINBYTES, BINBYTES8
         const int width = op == 'C' ? 1 : op == 0x8e ? 8 : 4;
-        auto v = Make(T::kBytes);
+        auto v = New(T::kBytes);
         v->text = Text(Le(width));
         Push(v);
         break;
       }
-      case ')': Push(Make(T::kTuple)); break;
-      case ']': Push(Make(T::kList)); break;
-      case '}': Push(Make(T::kDict)); break;
+      case ')': Push(New(T::kTuple)); break;
+      case ']': Push(New(T::kList)); break;
+      case '}': Push(New(T::kDict)); break;
       case 't': Push(MakeTuple(PopMark())); break;
       case 0x85: case 0x86: case 0x87: {  // TUPLE1..3
         const size_t n = op - 0x84;
@@ -356,13 +366,13 @@ class Machine {
         break;
       }
       case 'l': {  // LIST from mark
-        auto l = Make(T::kList);
+        auto l = New(T::kList);
         for (auto& i : PopMark()) Append(*l, std::move(i));
         Push(l);
         break;
       }
       case 'd': {  // DICT from mark
-        auto d = Make(T::kDict);
+        auto d = New(T::kDict);
         auto items = PopMark();
         SPADE_CHECK(items.size() % 2 == 0, Where(), "DICT with an odd number of items");
         for (size_t i = 0; i < items.size(); i += 2) SetItem(*d, items[i], items[i + 1]);
@@ -424,6 +434,7 @@ class Machine {
         SPADE_CHECK(target->type == T::kDict, Where(), "BUILD on a ", target->TypeName(), " is not supported");
         SPADE_CHECK(state->type == T::kDict || state->type == T::kNone, Where(), "BUILD state must be a dict");
         SPADE_CHECK(state.get() != target.get(), Where(), "a dict cannot be its own state");
+        SPADE_CHECK(!target->frozen, Where(), "BUILD on a dict that is already inside another container");
         Nest(*target, *state);
         target->state = state;
         break;
@@ -442,6 +453,7 @@ class Machine {
   const UnpickleLimits& limits_;
   size_t pos_ = 0;
   size_t op_pos_ = 0;
+  size_t values_ = 0;
   std::vector<PickleValuePtr> stack_;
   std::vector<size_t> marks_;
   std::unordered_map<uint64_t, PickleValuePtr> memo_;

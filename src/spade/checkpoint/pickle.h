@@ -8,7 +8,9 @@
 //   torch.{Float,Half,BFloat16,Double,Long,Int,Short,Char,Byte,Bool}Storage.
 // Any other global is refused when it is read ("refusing global os.system in <file>: a state_dict never needs
 // it"), so no code is ever called. Limits on nesting depth, memo size, stack size and string sizes bound the
-// memory a hostile file can claim. Every problem throws spade::Error naming the file and the byte offset.
+// memory a hostile file can claim; a container
+// cannot be changed once it is inside another (the pickler always fills a container before its parent takes it),
+// so a file can neither build cycles nor grow a nested container past the depth limit after the check. Every problem throws spade::Error naming the file and the byte offset.
 #pragma once
 
 #include <cstdint>
@@ -58,6 +60,8 @@ struct PickleValue {
   std::shared_ptr<const PickleStorage> storage;          // kStorage
   std::shared_ptr<const PickleTensor> tensor;            // kTensor
   int depth = 0;                                         // nesting depth (scalars 0)
+  bool frozen = false;  // inside a container (or a BUILD state): never mutated again, so depth stays exact and
+                        // no cycle can form
 
   // kDict with a string key: the value, or nullptr.
   PickleValuePtr Get(const std::string& key) const;
@@ -70,6 +74,7 @@ struct UnpickleLimits {
   size_t max_stack = 1u << 22;         // stack and mark-stack entries
   size_t max_string_bytes = 1u << 26;  // one string or bytes object (64 MiB)
   size_t max_dims = 64;                // tensor dimensions
+  size_t max_values = 1u << 21;        // values created in all (a state dict of 10k tensors needs ~150k)
 };
 
 // Runs the pickle in `data` and returns its result. `name` (the file) goes into every error message.

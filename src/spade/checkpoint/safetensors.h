@@ -7,18 +7,10 @@
 #include <map>
 #include <string>
 
+#include "spade/checkpoint/safetensors_header.h"  // SafetensorsOptions, SafetensorsInfo
 #include "spade/checkpoint/state_dict.h"
 
 namespace spade {
-
-struct SafetensorsOptions {
-  uint64_t max_header_bytes = 100ull << 20;  // header length bound (bytes); larger headers are refused
-};
-
-struct SafetensorsInfo {
-  uint64_t header_length = 0;                   // N, bytes
-  std::map<std::string, std::string> metadata;  // "__metadata__", empty when absent
-};
 
 // Reads every tensor, in data-offset order. Validates before building any tensor: N <= max_header_bytes and
 // <= file size - 8, the header is a JSON object starting with '{', each entry has a known dtype (F32 F16 BF16

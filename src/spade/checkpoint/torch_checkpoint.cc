@@ -10,6 +10,7 @@
 
 #include "spade/checkpoint/dtype.h"
 #include "spade/checkpoint/pickle.h"
+#include "spade/checkpoint/torch_records.h"
 #include "spade/checkpoint/zip_archive.h"
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
@@ -21,150 +22,27 @@ namespace {
 
 static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "storages are little-endian; a big-endian host needs swaps");
 
-using Type = PickleValue::Type;
-
-// The data.pkl entry: exactly one "<stem>/data.pkl".
-const ZipEntry& FindDataPkl(const ZipArchive& zip) {
-  const ZipEntry* found = nullptr;
-  for (const ZipEntry& e : zip.entries()) {
-    const std::string& n = e.name;
-    if (!EndsWith(n, "/data.pkl")) continue;
-    if (n.find('/') != n.size() - 9) continue;  // only the archive's top folder
-    SPADE_CHECK(found == nullptr, zip.name(), ": two data.pkl entries ('", found->name, "', '", n, "')");
-    found = &e;
-  }
-  if (found == nullptr) {
-    std::string names;
-    for (size_t i = 0; i < zip.entries().size() && i < 5; ++i) names += (i ? ", " : "") + zip.entries()[i].name;
-    SPADE_THROW(zip.name(), ": zip archive has no <stem>/data.pkl entry, so it is not a torch.save checkpoint (",
-                "entries: ", names.empty() ? "none" : names, ")");
-  }
-  return *found;
-}
-
-bool HasTensorValue(const PickleValue& dict) {
-  for (const auto& kv : dict.entries)
-    if (kv.second->type == Type::kTensor) return true;
-  return false;
-}
-
-// Picks the state dict out of the top-level object.
-const PickleValue& SelectStateDict(const PickleValue& root, const std::string& file, TorchCheckpointInfo& info) {
-  SPADE_CHECK(root.type == Type::kDict, file, ": the checkpoint holds a ", root.TypeName(),
-              ", not a state dict (dict of tensors)");
-  if (root.entries.empty() || HasTensorValue(root)) {
-    info.structure = root.ordered ? "OrderedDict" : "dict";
-    info.has_metadata = root.state != nullptr;
-    return root;
-  }
-  for (const auto& kv : root.entries)
-    info.top_level_keys.push_back(kv.first->type == Type::kString ? kv.first->text : kv.first->TypeName());
-  for (const char* wrapper : {"model", "state_dict"}) {
-    PickleValuePtr inner = root.Get(wrapper);
-    if (inner == nullptr) continue;
-    SPADE_CHECK(inner->type == Type::kDict, file, ": '", wrapper, "' holds a ", inner->TypeName(),
-                ", not a state dict");
-    info.structure = StrCat("dict['", wrapper, "']");
-    info.has_metadata = inner->state != nullptr;
-    return *inner;
-  }
-  std::string keys;
-  for (const auto& k : info.top_level_keys) keys += (keys.empty() ? "" : ", ") + k;
-  SPADE_THROW(file, ": the top-level dict holds no tensors and no 'model' or 'state_dict' entry (keys: ", keys,
-              ")");
-}
-
-// Checks that the view (offset, sizes, strides) stays inside a storage of `numel` elements.
-void CheckView(const PickleTensor& t, const std::string& file, const std::string& key) {
-  const int64_t numel_storage = t.storage->numel;
-  SPADE_CHECK(t.storage_offset >= 0, file, ": tensor '", key, "' has negative storage offset ", t.storage_offset);
-  __int128 last = t.storage_offset;
-  __int128 count = 1;
-  for (size_t d = 0; d < t.sizes.size(); ++d) {
-    SPADE_CHECK(t.sizes[d] >= 0, file, ": tensor '", key, "' has negative size ", t.sizes[d], " in dimension ", d);
-    SPADE_CHECK(t.strides[d] >= 0, file, ": tensor '", key, "' has negative stride ", t.strides[d]);
-    count *= t.sizes[d];
-    SPADE_CHECK(count <= (__int128{1} << 62), file, ": tensor '", key, "' is impossibly large");
-    if (t.sizes[d] > 0) last += static_cast<__int128>(t.sizes[d] - 1) * t.strides[d];
-  }
-  if (count == 0) {
-    SPADE_CHECK(t.storage_offset <= numel_storage, file, ": tensor '", key, "' starts past its storage");
-    return;
-  }
-  SPADE_CHECK(last < numel_storage, file, ": tensor '", key, "' (offset ", t.storage_offset,
-              ") reaches element ", static_cast<int64_t>(std::min<__int128>(last, INT64_MAX)),
-              " of a storage of ", numel_storage, " elements");
-}
-
 }  // namespace
 
 StateDict ReadTorchCheckpoint(const std::string& path, TorchCheckpointInfo* info_out) {
-  TorchCheckpointInfo info;
   const ZipArchive zip = ZipArchive::Open(path);
-  const ZipEntry& pkl = FindDataPkl(zip);
-  info.archive_prefix = pkl.name.substr(0, pkl.name.size() - 8);
-  if (const ZipEntry* v = zip.Find(info.archive_prefix + "version")) info.version = Trim(std::string(zip.Read(*v)));
-
-  const PickleValuePtr root = Unpickle(zip.Read(pkl), path + " (" + pkl.name + ")");
-  const PickleValue& dict = SelectStateDict(*root, path, info);
-
-  // Keys and views first; everything is validated before any tensor is built.
-  struct Item {
-    std::string key;
-    std::shared_ptr<const PickleTensor> tensor;
-  };
-  std::vector<Item> items;
-  std::set<std::string> keys;
-  for (const auto& [k, v] : dict.entries) {
-    SPADE_CHECK(k->type == Type::kString, path, ": state dict key of type ", k->TypeName(), " (not a string)");
-    std::string key = k->text;
-    SPADE_CHECK(v->type == Type::kTensor, path, ": state dict value '", key, "' is a ", v->TypeName(),
-                ", not a tensor");
-    if (StartsWith(key, "module.")) {
-      key = key.substr(7);
-      info.stripped_prefix = "module.";
-    }
-    SPADE_CHECK(keys.insert(key).second, path, ": key '", key, "' appears twice after stripping 'module.'");
-    CheckView(*v->tensor, path, key);
-    items.push_back({key, v->tensor});
-  }
-
-  // Storage key → (description, 1-D tensor of its elements); entries are checked before any is copied.
-  std::map<std::string, std::pair<const PickleStorage*, at::Tensor>> storages;
-  for (const Item& item : items) {
-    const PickleStorage& s = *item.tensor->storage;
-    if (storages.count(s.key)) continue;
-    const uint64_t bytes = static_cast<uint64_t>(s.numel) * c10::elementSize(ScalarTypeFromName(s.dtype));
-    const std::string entry_name = info.archive_prefix + "data/" + s.key;
-    const ZipEntry* entry = zip.Find(entry_name);
-    SPADE_CHECK(entry != nullptr, path, ": storage '", s.key, "' of tensor '", item.key, "' has no entry '",
-                entry_name, "'");
-    SPADE_CHECK(entry->size >= bytes, path, ": storage entry '", entry_name, "' holds ", entry->size,
-                " bytes, but ", s.numel, " ", s.dtype, " elements need ", bytes);
-    storages[s.key] = {&s, at::Tensor()};
-  }
-  for (auto& [key, storage] : storages) {
-    const PickleStorage& s = *storage.first;
-    const std::string_view data = zip.Read(info.archive_prefix + "data/" + key);
-    if (s.dtype == "bool") {
-      const auto* b = reinterpret_cast<const unsigned char*>(data.data());
-      for (int64_t i = 0; i < s.numel; ++i)
-        SPADE_CHECK(b[i] <= 1, path, ": bool storage '", key, "' holds byte ", static_cast<int>(b[i]));
-    }
+  // Everything is validated (torch_records.cc) before any tensor is built.
+  TorchCheckpointRecords records = ReadTorchCheckpointRecords(zip);
+  std::map<std::string, at::Tensor> storages;  // storage key → 1-D tensor of its elements
+  for (const TorchStorageRecord& r : records.storages) {
+    const PickleStorage& s = *r.storage;
     at::Tensor t = at::empty({s.numel}, at::TensorOptions().dtype(ScalarTypeFromName(s.dtype)));
-    std::memcpy(t.data_ptr(), data.data(), static_cast<size_t>(t.nbytes()));
-    storage.second = t;
+    std::memcpy(t.data_ptr(), r.data.data(), static_cast<size_t>(t.nbytes()));
+    storages[s.key] = t;
   }
-  info.num_storages = static_cast<int64_t>(storages.size());
-
   StateDict out;
-  out.items.reserve(items.size());
-  for (const Item& item : items) {
-    const at::Tensor& storage = storages.at(item.tensor->storage->key).second;
+  out.items.reserve(records.tensors.size());
+  for (const TorchTensorRecord& item : records.tensors) {
+    const at::Tensor& storage = storages.at(item.tensor->storage->key);
     out.items.emplace_back(item.key,
                            storage.as_strided(item.tensor->sizes, item.tensor->strides, item.tensor->storage_offset));
   }
-  if (info_out) *info_out = std::move(info);
+  if (info_out) *info_out = std::move(records.info);
   return out;
 }
 

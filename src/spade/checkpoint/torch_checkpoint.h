@@ -11,18 +11,9 @@
 #include <vector>
 
 #include "spade/checkpoint/state_dict.h"
+#include "spade/checkpoint/torch_records.h"  // TorchCheckpointInfo
 
 namespace spade {
-
-struct TorchCheckpointInfo {
-  std::string archive_prefix;               // "<stem>/", the folder of data.pkl inside the zip
-  std::string version;                      // contents of <stem>/version, trimmed ("3")
-  std::string structure;                    // "OrderedDict", "dict", "dict['model']" or "dict['state_dict']"
-  std::vector<std::string> top_level_keys;  // keys of the wrapping dict when wrapped, else empty
-  std::string stripped_prefix;              // "module." when it was removed from keys, else ""
-  bool has_metadata = false;                // the OrderedDict carried a _metadata attribute (BUILD)
-  int64_t num_storages = 0;                 // distinct storages in the archive
-};
 
 // Reads a torch.save zip checkpoint. Throws spade::Error naming the file on: not a zip, a compressed or corrupt
 // entry, a missing data.pkl / storage entry, a refused pickle global, a value that is not a tensor, a storage

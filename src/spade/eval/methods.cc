@@ -11,6 +11,7 @@ namespace spade {
 namespace internal {
 // The geometry baselines, defined in baseline_methods.cc.
 void RegisterBuiltinBaselines(std::map<std::string, DepthMethodFactory>& factories);
+void RegisterNetworkMethods(std::map<std::string, DepthMethodFactory>& factories);
 }  // namespace internal
 
 void MethodOptions::Check() const {
@@ -65,6 +66,7 @@ Registry& GetRegistry() {
     auto* r = new Registry;
     r->factories["files"] = [](const MethodOptions& o) { return MakeFilesMethod(o); };
     internal::RegisterBuiltinBaselines(r->factories);
+    internal::RegisterNetworkMethods(r->factories);
     return r;
   }();
   return *registry;

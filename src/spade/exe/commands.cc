@@ -13,6 +13,7 @@ std::vector<Command> AllCommands() {
       {"eval", "evaluate depth methods on a frame list (metrics per range, sparsity sweeps)", RunEval},
       {"inspect-checkpoint", "list a checkpoint's tensors, parameter count, format and model", RunInspectCheckpoint},
       {"stereo", "sparse metric depth points (CSV) from a stereo pair or a folder of pairs (SIFT)", RunStereo},
+      {"train", "train the refinement network from a config (checkpoints, --resume, loss plot)", RunTrain},
   };
 }
 

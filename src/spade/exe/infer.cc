@@ -6,6 +6,7 @@
 
 #include "spade/exe/run_functions.h"
 #include "spade/geometry/alignment_options.h"
+#include "spade/io/depth_io.h"
 #include "spade/io/frame_list.h"
 #include "spade/pipeline/frame_pipeline.h"
 #include "spade/util/atomic_file.h"
@@ -48,7 +49,10 @@ int RunInfer(int argc, char** argv) {
                  "Depth Anything V2 Small checkpoint, when --weights lacks it (depth_anything_v2_vits.pth or the "
                  "Hugging Face model.safetensors)");
   app.add_option("--out", job.depth_out,
-                 "output metric depth, metres, format from the extension: .npy / .tif(f) float32, .png uint16 mm");
+                 "output metric depth, metres, format from the extension: .npy / .tif(f) float32, .png uint16 (--png-unit)");
+  std::string png_unit = "mm";
+  app.add_option("--png-unit", png_unit, "unit of a .png depth output: mm (millimetres) or kitti (metres x 256)")
+      ->capture_default_str();
   app.add_option("--net-out", job.network_out, "also write metric depth at the network size (336x448), .npy, m");
   app.add_option("--color", job.color_out, "also write a colour view (PNG, turbo, colour bar in metres)");
   app.add_option("--color-min", job.color_min_m, "colour range minimum, metres (with --color-max)");
@@ -67,6 +71,7 @@ int RunInfer(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
 
   est.precision = ParsePrecision(precision);
+  job.png_encoding = ParseDepthEncoding(png_unit);
   if (!sparse_frame.empty()) {
     const auto hw = ParseHeightWidth(sparse_frame, "--sparse-frame");
     job.sparse_frame = {hw.first, hw.second};

@@ -9,5 +9,6 @@ int RunInfer(int argc, char** argv);
 int RunRelative(int argc, char** argv);
 int RunInspectCheckpoint(int argc, char** argv);
 int RunStereo(int argc, char** argv);
+int RunTrain(int argc, char** argv);
 
 }  // namespace spade

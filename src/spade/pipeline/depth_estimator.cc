@@ -4,6 +4,8 @@
 
 #include <chrono>
 
+#include "spade/checkpoint/hashinit.h"
+#include "spade/checkpoint/load.h"
 #include "spade/geometry/sparse_raster.h"
 #include "spade/nn/device.h"
 #include "spade/nn/spade_model.h"
@@ -14,6 +16,9 @@ namespace spade {
 
 void DepthEstimatorOptions::Check() const {
   SPADE_CHECK(num_threads >= 0, "DepthEstimatorOptions.num_threads must be >= 0, got ", num_threads);
+  const bool files = !weights_path.empty() || !backbone_path.empty();
+  SPADE_CHECK(int{files} + int{!hashinit_table.empty()} + int{random_weights} <= 1,
+              "DepthEstimatorOptions: give weight files, hashinit_table or random_weights, not several");
   preprocess.Check();
   ParseDevice(device);
 }
@@ -34,7 +39,19 @@ DepthEstimator::DepthEstimator(const DepthEstimatorOptions& options) : impl_(std
   model_options.refinement.input_height = options.preprocess.fixed_size.height;
   model_options.refinement.input_width = options.preprocess.fixed_size.width;
   impl_->model = SpadeModel(model_options);
-  impl_->weights = LoadSpadeWeights(*impl_->model, {options.weights_path, options.backbone_path});
+  auto& w = impl_->weights;
+  if (!options.hashinit_table.empty()) {
+    LoadOptions load;
+    load.source = options.hashinit_table + " (hashinit)";
+    LoadStrict(*impl_->model, MakeHashinitStateDict(ReadKeyTable(options.hashinit_table)), load);
+    w.backbone_loaded = w.refinement_loaded = true;
+    w.backbone_source = w.refinement_source = "synthetic hashinit weights (" + options.hashinit_table + ")";
+  } else if (options.random_weights) {
+    w.backbone_loaded = w.refinement_loaded = true;
+    w.backbone_source = w.refinement_source = "random weights (LibTorch default initialisation)";
+  } else {
+    w = LoadSpadeWeights(*impl_->model, {options.weights_path, options.backbone_path});
+  }
   impl_->model->eval();
   impl_->model->to(impl_->device);
   const auto dtype = NetworkDtype(options.precision, impl_->device);
@@ -55,9 +72,18 @@ std::string DepthEstimator::WeightsSummary() const {
 }
 
 DepthEstimate DepthEstimator::Estimate(const ImageU8& rgb, const SparsePoints& sparse) {
+  return std::move(EstimateBatch({rgb}, {sparse}).front());
+}
+
+std::vector<DepthEstimate> DepthEstimator::EstimateBatch(const std::vector<ImageU8>& rgb,
+                                                         const std::vector<SparsePoints>& sparse) {
+  SPADE_CHECK(!rgb.empty(), "DepthEstimator: empty batch");
+  SPADE_CHECK(rgb.size() == sparse.size(), "DepthEstimator: ", rgb.size(), " images but ", sparse.size(),
+              " sparse point sets");
   torch::NoGradGuard no_grad;
   auto& model = impl_->model;
   const auto& device = impl_->device;
+  const size_t n = rgb.size();
   using Clock = std::chrono::steady_clock;
   auto mark = Clock::now();
   const auto start = mark;
@@ -68,42 +94,60 @@ DepthEstimate DepthEstimator::Estimate(const ImageU8& rgb, const SparsePoints& s
     mark = now;
     return ms;
   };
-  DepthEstimate estimate;
+  std::vector<DepthEstimate> estimates(n);
+  StageTimings timings;
 
-  // 1. Image → normalised tensor at the network size; sparse points → raster at the same size.
+  // 1. Images → normalised tensor at the network size; sparse points → rasters at the same size.
   const auto backbone_dtype = model->backbone()->parameters().front().scalar_type();
-  const auto image = PreprocessImage(rgb, impl_->options.preprocess).to(device, backbone_dtype);
-  const ImageSize net_size{static_cast<int>(image.size(2)), static_cast<int>(image.size(3))};
-  RasterStats raster;
-  const auto sparse_m = RasterizeSparse(sparse, net_size, &raster).to(device);
-  estimate.sparse_pixels = raster.written - raster.overwritten;
-  estimate.sparse_dropped = raster.dropped_outside + raster.dropped_invalid;
-  estimate.timings.preprocess_ms = lap();
+  std::vector<at::Tensor> images(n), rasters(n);
+  for (size_t i = 0; i < n; ++i) {
+    images[i] = PreprocessImage(rgb[i], impl_->options.preprocess);
+    SPADE_CHECK(i == 0 || images[i].sizes() == images[0].sizes(), "DepthEstimator: batch element ", i,
+                " has network size ", images[i].sizes(), ", element 0 ", images[0].sizes());
+  }
+  const ImageSize net_size{static_cast<int>(images[0].size(2)), static_cast<int>(images[0].size(3))};
+  for (size_t i = 0; i < n; ++i) {
+    RasterStats raster;
+    rasters[i] = RasterizeSparse(sparse[i], net_size, &raster);
+    estimates[i].sparse_pixels = raster.written - raster.overwritten;
+    estimates[i].sparse_dropped = raster.dropped_outside + raster.dropped_invalid;
+  }
+  // One host→device copy per input (no cat for a single frame); the dtype cast rides on the same copy.
+  const auto image = (n == 1 ? images[0] : torch::cat(images, 0)).to(device, backbone_dtype);
+  const auto sparse_m = (n == 1 ? rasters[0] : torch::cat(rasters, 0)).to(device);
+  timings.preprocess_ms = lap();
 
   // 2. Relative inverse depth and the four DPT maps.
   const auto stage1 = model->backbone()->Forward(image);
-  estimate.timings.backbone_ms = lap();
+  timings.backbone_ms = lap();
 
   // 3-5. Alignment, scale map, filter, refinement (or the weight-free stage 2), clamp.
   const bool refine = HasRefinement();
   const auto out = model->ForwardFromRelative(stage1.relative.unsqueeze(1), stage1.layers_rn, sparse_m, refine);
   const double after_backbone_ms = lap();
-  estimate.timings.alignment_ms = after_backbone_ms;  // split below when the network ran
-  estimate.alignment = out.alignment.front();
-  estimate.stage2 = refine ? "refinement network" : "GA + filtered scale map (no refinement weights)";
-
-  // 6. Metric depth at the image resolution (the metric map is upsampled, as the authors' evaluation does).
-  const auto depth_full = ResizeAlignCorners(out.depth_m, rgb.size);
-  estimate.depth = TensorToDepthMap(depth_full);
-  estimate.network_inverse = TensorToInverseDepth(out.inverse, /*metric=*/true);
-  estimate.relative = TensorToInverseDepth(out.relative, /*metric=*/false);
-  estimate.timings.postprocess_ms = lap();
+  timings.alignment_ms = after_backbone_ms;  // split below when the network ran
   if (refine) {
-    estimate.timings.refinement_ms = out.refinement_ms;
-    estimate.timings.alignment_ms = std::max(0.0, after_backbone_ms - out.refinement_ms);
+    timings.refinement_ms = out.refinement_ms;
+    timings.alignment_ms = std::max(0.0, after_backbone_ms - out.refinement_ms);
   }
-  estimate.timings.total_ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-  return estimate;
+
+  // 6. Metric depth at each image's resolution (the metric map is upsampled, as the authors' evaluation does).
+  // One device→host copy per map for the whole batch.
+  const auto depth_m = out.depth_m.to(torch::kCPU);
+  const auto inverse = out.inverse.to(torch::kCPU);
+  const auto relative = out.relative.to(torch::kCPU);
+  for (size_t i = 0; i < n; ++i) {
+    const auto k = static_cast<int64_t>(i);
+    estimates[i].depth = TensorToDepthMap(ResizeAlignCorners(depth_m.slice(0, k, k + 1), rgb[i].size));
+    estimates[i].network_inverse = TensorToInverseDepth(inverse.slice(0, k, k + 1), /*metric=*/true);
+    estimates[i].relative = TensorToInverseDepth(relative.slice(0, k, k + 1), /*metric=*/false);
+    estimates[i].alignment = out.alignment[i];
+    estimates[i].stage2 = refine ? "refinement network" : "GA + filtered scale map (no refinement weights)";
+  }
+  timings.postprocess_ms = lap();
+  timings.total_ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+  for (auto& e : estimates) e.timings = timings;
+  return estimates;
 }
 
 }  // namespace spade

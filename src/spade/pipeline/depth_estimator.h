@@ -10,6 +10,7 @@
 
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "spade/core/depth_map.h"
 #include "spade/core/image.h"
@@ -27,6 +28,10 @@ struct SpadeWeightsReport;
 struct DepthEstimatorOptions {
   std::string weights_path;    // SPADE checkpoint (full or refinement only); "" = stage 1 + weight-free stage 2
   std::string backbone_path;   // DA V2 Small checkpoint when weights_path lacks it (or has none)
+  // Synthetic weights instead of files (benchmarks, tests); both networks run. At most one of these and the
+  // paths above may be given.
+  std::string hashinit_table;  // key table (shared/fixtures/spade_keys.tsv): the deterministic hashinit weights
+  bool random_weights = false;  // LibTorch's default initialisation (seeded by the caller): speed only
   std::string device = "cpu";  // "cpu" or "cuda[:N]" (when LibTorch has CUDA)
   Precision precision = Precision::kFloat32;  // networks' precision; alignment and filtering stay float32
   int num_threads = 0;         // CPU threads for LibTorch; 0 = LibTorch's default
@@ -34,7 +39,8 @@ struct DepthEstimatorOptions {
   void Check() const;
 };
 
-// Wall-clock milliseconds per step of one Estimate call (device synchronised at each boundary).
+// Wall-clock milliseconds per step of one Estimate call (device synchronised at each boundary); for a batch, the
+// whole batch's times.
 struct StageTimings {
   double preprocess_ms = 0;   // image → normalised tensor, sparse rasterisation, upload
   double backbone_ms = 0;     // Depth Anything V2
@@ -65,6 +71,9 @@ class DepthEstimator {
 
   // rgb: 8-bit RGB at any size; sparse: points in their own frame (rescaled to the network size here).
   DepthEstimate Estimate(const ImageU8& rgb, const SparsePoints& sparse);
+  // The same for a batch run through the networks together (images may differ in size; each output is at its
+  // image's resolution). Every estimate carries the batch's timings. Throws when the counts differ or are 0.
+  std::vector<DepthEstimate> EstimateBatch(const std::vector<ImageU8>& rgb, const std::vector<SparsePoints>& sparse);
 
   bool HasRefinement() const;
   std::string WeightsSummary() const;  // which file gave which part

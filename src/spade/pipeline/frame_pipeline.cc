@@ -17,6 +17,8 @@ void FrameJob::Check() const {
   SPADE_CHECK(ply_out.empty() || !intrinsics_path.empty(), "--ply needs --intrinsics (fx, fy, cx, cy)");
   SPADE_CHECK(network_out.empty() || FileExtension(network_out) == ".npy", network_out,
               ": the network-size output is written as .npy");
+  SPADE_CHECK(png_encoding == DepthEncoding::kMillimetresU16 || png_encoding == DepthEncoding::kKittiU16,
+              "FrameJob.png_encoding must be mm or kitti");
   sparse_read.Check();
 }
 
@@ -36,7 +38,8 @@ FrameResult ProcessFrame(const FrameJob& job, DepthEstimator& estimator) {
   const DepthEstimate& estimate = result.estimate;
 
   // 3. Write the outputs.
-  WriteDepth(job.depth_out, estimate.depth);
+  WriteDepth(job.depth_out, estimate.depth,
+             FileExtension(job.depth_out) == ".png" ? job.png_encoding : DepthEncoding::kAuto);
   result.written.push_back(job.depth_out);
   if (!job.network_out.empty()) {
     WriteDepth(job.network_out, InverseToDepth(estimate.network_inverse));

@@ -19,7 +19,8 @@ struct FrameJob {
   std::string sparse_path;     // sparse points: CSV/TXT `row,column,depth` or a sparse depth image
   ImageSize sparse_frame;      // frame of the text point coordinates (e.g. 240x320 for FLSea); 0x0 = the image's
   SparseReadOptions sparse_read;  // unit conventions of the sparse file
-  std::string depth_out;       // metric depth at the image resolution: .npy / .tif(f) float32 m / .png uint16 mm
+  std::string depth_out;       // metric depth at the image resolution: .npy / .tif(f) float32 m / .png uint16
+  DepthEncoding png_encoding = DepthEncoding::kMillimetresU16;  // unit of a .png depth output: mm or kitti (m x 256)
   std::string network_out;     // optional .npy: metric depth at the network size (336x448), metres
   std::string color_out;       // optional colour view PNG (turbo, fixed range, colour bar in metres)
   std::string ply_out;         // optional PLY point cloud (needs intrinsics_path)

@@ -60,7 +60,8 @@ TrainOptions::TrainOptions() {
 
 void TrainOptions::Check() const {
   SPADE_CHECK(!out_dir.empty(), "TrainOptions.out_dir must not be empty");
-  SPADE_CHECK(!backbone.empty(), "TrainOptions.backbone must be a DA V2 checkpoint path, 'hashinit' or 'random-init'");
+  SPADE_CHECK(!backbone.empty(), "TrainOptions.backbone must be set: a DA V2 Small .pth, or 'hashinit' / ",
+              "'random-init' (synthetic or random backbone weights, for smoke tests only)");
   SPADE_CHECK(network_size.height >= 28 && network_size.width >= 28 && network_size.height % 14 == 0 &&
                   network_size.width % 14 == 0,
               "TrainOptions.network_size must be multiples of 14 and >= 28, got ", network_size.ToString());

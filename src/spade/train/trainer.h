@@ -63,8 +63,9 @@ struct TrainOptions {
   std::string out_dir = "runs/spade";  // output folder (created)
   std::uint64_t seed = 0;              // data order, augmentation and LibTorch's generator
   // Backbone weights: a DA V2 Small .pth (or a full SPADE checkpoint), "hashinit" (synthetic weights from
-  // backbone_keys) or "random-init" (LibTorch's default initialisation, for smoke tests only).
-  std::string backbone = "random-init";
+  // backbone_keys) or "random-init" (LibTorch's default initialisation, for smoke tests only). Required: no
+  // silent default, since the last two make the relative depth meaningless.
+  std::string backbone;
   std::string backbone_keys = "../shared/fixtures/dav2_vits_keys.tsv";  // key table for "hashinit"
   std::string init_weights;            // optional refinement start (`scale_map_learner.*` keys); "" = SPEC §5 init
   ImageSize network_size{336, 448};    // network input (multiples of 14)

@@ -71,9 +71,7 @@ std::vector<double> Losses(const std::string& metrics) {
 TEST(Trainer, OverfitsASingleBatch) {
   TrainOptions o = Tiny(testing::TempDir(), 2, 2);
   o.max_steps = 30;
-  Trainer t(o);
   std::vector<double> losses;
-  TrainCallbacks cb;
   Trainer trainer(o, TrainCallbacks{[&](const StepStats& s) { losses.push_back(s.loss); }});
   const TrainResult r = trainer.Run();
   ASSERT_EQ(losses.size(), 30u);
@@ -135,7 +133,9 @@ TEST(Trainer, ResumeFromAKilledRunGivesTheSameWeights) {
   const TrainResult r = resumed.Run();
   EXPECT_EQ(r.resumed_from, 4);
   EXPECT_EQ(r.steps, 8);
-  EXPECT_LT(MaxAbsDiff(full.refinement(), resumed.refinement()), 1e-6);
+  const double diff = MaxAbsDiff(full.refinement(), resumed.refinement());
+  RecordProperty("resume_max_abs_diff", std::to_string(diff));
+  EXPECT_LT(diff, 1e-6);
   // The rewritten log has one line per step.
   EXPECT_EQ(Losses(k.out_dir + "/metrics.jsonl").size(), 8u);
 
@@ -173,7 +173,7 @@ TEST(Trainer, CheckpointAndWeightsHaveTheDocumentedKeys) {
 }
 
 TEST(TrainOptions, ConfigFilesAreValidatedNamingTheField) {
-  const TrainOptions j = ParseTrainOptions(R"({"batch_size": 4, "lr_schedule": "one-cycle", "loss": {"silog_lambda": 0.15}})",
+  const TrainOptions j = ParseTrainOptions(R"({"backbone": "random-init", "batch_size": 4, "lr_schedule": "one-cycle", "loss": {"silog_lambda": 0.15}})",
                                            false, "c.json");
   EXPECT_EQ(j.batch_size, 4);
   EXPECT_EQ(j.lr_schedule, "one-cycle");
@@ -187,13 +187,14 @@ TEST(TrainOptions, ConfigFilesAreValidatedNamingTheField) {
     }
     return std::string("no error");
   };
-  EXPECT_NE(message("batch_size: four\n", true).find("batch_size: expected an integer"), std::string::npos);
+  EXPECT_NE(message("backbone: hashinit\nbatch_size: four\n", true).find("batch_size: expected an integer"), std::string::npos);
   EXPECT_NE(message("loss:\n  rmse_wieght: 1\n", true).find("unknown key 'loss.rmse_wieght'"), std::string::npos);
-  EXPECT_NE(message("lr_schedule: cosine\n", true).find("lr_schedule"), std::string::npos);
-  EXPECT_NE(message("network_size: [300, 448]\n", true).find("network_size"), std::string::npos);
-  EXPECT_NE(message("{\"epochs\": 0}", false).find("epochs"), std::string::npos);
+  EXPECT_NE(message("backbone: hashinit\nlr_schedule: cosine\n", true).find("lr_schedule"), std::string::npos);
+  EXPECT_NE(message("backbone: hashinit\nnetwork_size: [300, 448]\n", true).find("network_size"), std::string::npos);
+  EXPECT_NE(message("{\"epochs\": 0, \"backbone\": \"hashinit\"}", false).find("epochs"), std::string::npos);
+  EXPECT_NE(message("{}", false).find("backbone must be set"), std::string::npos);
   EXPECT_NE(message("{bad json", false).find("not valid JSON"), std::string::npos);
-  EXPECT_NE(message("train_data:\n  type: tartanair\n", true).find("train_data.root"), std::string::npos);
+  EXPECT_NE(message("backbone: hashinit\ntrain_data:\n  type: tartanair\n", true).find("train_data.root"), std::string::npos);
   EXPECT_THROW(LoadTrainOptions("/nonexistent/train.yaml"), Error);
 }
 

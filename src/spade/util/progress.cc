@@ -83,7 +83,9 @@ void ProgressBar::Draw(bool force) {
     std::fprintf(stream_, "\r\033[K%s", Render().c_str());
   } else {
     if (!force && since < plain_interval_s) return;
+    if (force && drawn_done_ == done_) return;
     std::fprintf(stream_, "%s\n", Render().c_str());
+    drawn_done_ = done_;
   }
   std::fflush(stream_);
   last_draw_ = now;

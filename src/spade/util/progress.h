@@ -35,6 +35,7 @@ class ProgressBar {
   bool terminal_;
   bool finished_ = false;
   long long done_ = 0;
+  long long drawn_done_ = -1;  // done_ at the last plain-text line (no repeat at Finish)
   std::string suffix_;
   std::chrono::steady_clock::time_point start_;
   std::chrono::steady_clock::time_point last_draw_;

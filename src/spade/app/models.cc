@@ -1,0 +1,146 @@
+#include "spade/app/models.h"
+
+#include <cstdlib>
+#include <filesystem>
+
+#include "spade/util/atomic_file.h"
+#include "spade/util/check.h"
+
+namespace spade {
+
+const std::vector<KnownModel>& KnownModels() {
+  static const KnownModelSizes sizes;
+  static const std::vector<KnownModel> models = {
+      {"dav2-small", "Depth Anything V2 Small (ViT-S), official PyTorch checkpoint: the stage-1 backbone",
+       {"depth_anything_v2_vits.pth"},
+       "https://huggingface.co/depth-anything/Depth-Anything-V2-Small/resolve/main/depth_anything_v2_vits.pth",
+       "Depth Anything V2 release (github.com/DepthAnything/Depth-Anything-V2)", "Apache-2.0", "backbone",
+       sizes.dav2_small_parameters, 0},
+      {"dav2-small-hf", "Depth Anything V2 Small, Hugging Face transformers port (safetensors; names mapped)",
+       {"depth_anything_v2_vits.safetensors", "model.safetensors"},
+       "https://huggingface.co/depth-anything/Depth-Anything-V2-Small-hf/resolve/main/model.safetensors",
+       "huggingface.co/depth-anything/Depth-Anything-V2-Small-hf", "Apache-2.0", "backbone",
+       sizes.dav2_small_parameters, 0},
+      {"spade", "SPADE authors' trained model (refinement network + DA V2 Small), full state dict",
+       {"underwater_depth_pipeline.pt", "spade.pt"}, "",
+       "the SPADE authors' release (github.com/Jayzhang2333/Sparsity-Adaptive-Depth-Estimator)",
+       "see the authors' release", "weights", sizes.dav2_small_parameters, sizes.spade_refinement_parameters},
+      {"trained", "refinement weights written by `spade train` (weights_final.pt; needs a dav2-small backbone)",
+       {"weights_final.pt", "spade_refinement.pt"}, "", "your own `spade train` run (<out_dir>/weights_final.pt)",
+       "yours", "weights", 0, sizes.spade_refinement_parameters},
+  };
+  return models;
+}
+
+const KnownModel& FindKnownModel(const std::string& name) {
+  std::string names;
+  for (const KnownModel& m : KnownModels()) {
+    if (m.name == name) return m;
+    names += (names.empty() ? "" : ", ") + m.name;
+  }
+  SPADE_THROW("unknown model '", name, "'; known models: ", names);
+}
+
+std::vector<std::string> ModelSearchDirs(const std::string& models_dir) {
+  std::vector<std::string> dirs;
+  const auto add = [&dirs](const std::string& d) {
+    if (d.empty()) return;
+    for (const auto& x : dirs)
+      if (x == d) return;
+    dirs.push_back(d);
+  };
+  add(models_dir);
+  if (const char* env = std::getenv("SPADE_MODELS_DIR")) add(env);
+  add("models");
+  return dirs;
+}
+
+std::string FindModelFile(const KnownModel& model, const std::vector<std::string>& dirs) {
+  for (const std::string& d : dirs)
+    for (const std::string& f : model.file_names) {
+      const std::string p = (std::filesystem::path(d) / f).string();
+      if (FileExists(p) && !IsDirectory(p)) return p;
+    }
+  return "";
+}
+
+ResolvedWeights ResolveWeights(const std::string& weights_path, const std::string& backbone_path,
+                               const std::string& models_dir) {
+  ResolvedWeights r;
+  r.searched = ModelSearchDirs(models_dir);
+  if (!weights_path.empty()) {
+    SPADE_CHECK(FileExists(weights_path), weights_path, ": --weights file not found");
+    r.weights_path = weights_path;
+    r.weights_have_backbone = InspectCheckpoint(weights_path).dav2_tensors > 0;
+  } else if (std::string p = FindModelFile(FindKnownModel("spade"), r.searched); !p.empty()) {
+    r.weights_path = p;
+    r.weights_have_backbone = true;
+  } else if (p = FindModelFile(FindKnownModel("trained"), r.searched); !p.empty()) {
+    r.weights_path = p;
+  }
+  if (!backbone_path.empty()) {
+    SPADE_CHECK(FileExists(backbone_path), backbone_path, ": --backbone file not found");
+    r.backbone_path = backbone_path;
+  } else if (!r.weights_have_backbone) {
+    r.backbone_path = FindModelFile(FindKnownModel("dav2-small"), r.searched);
+    if (r.backbone_path.empty()) r.backbone_path = FindModelFile(FindKnownModel("dav2-small-hf"), r.searched);
+  }
+  return r;
+}
+
+std::string FormatCount(std::int64_t n) {
+  std::string digits = std::to_string(n < 0 ? -n : n), out;
+  for (size_t i = 0; i < digits.size(); ++i) {
+    if (i > 0 && (digits.size() - i) % 3 == 0) out += ',';
+    out += digits[i];
+  }
+  return n < 0 ? "-" + out : out;
+}
+
+std::string ModelVerification::Summary() const {
+  std::string s = ok ? "OK: " : "FAILED: ";
+  if (!summary.tensors.empty())
+    s += StrCat(summary.model, ", ", summary.tensors.size(), " tensors, ", FormatCount(summary.parameter_values),
+                " parameters (DA V2 ", FormatCount(summary.dav2_parameters), ", refinement ",
+                FormatCount(summary.refinement_parameters), ")");
+  std::string sep = summary.tensors.empty() ? "" : "; ";
+  for (const std::string& p : problems) {
+    s += sep + p;
+    sep = "; ";
+  }
+  return s;
+}
+
+ModelVerification VerifyModelFile(const std::string& path, const KnownModel* expected) {
+  ModelVerification v;
+  v.path = path;
+  if (expected) v.expected = expected->name;
+  if (!FileExists(path)) {
+    v.problems.push_back(path + ": no such file");
+    return v;
+  }
+  try {
+    v.summary = InspectCheckpoint(path);
+  } catch (const std::exception& e) {
+    v.problems.push_back(std::string("not a readable checkpoint: ") + e.what());
+    return v;
+  }
+  const KnownModelSizes sizes;
+  const auto check = [&v](const char* what, std::int64_t want, std::int64_t got) {
+    if (want > 0 && got != want)
+      v.problems.push_back(StrCat(what, " parameters: expected ", FormatCount(want), ", found ", FormatCount(got)));
+  };
+  if (expected) {
+    check("DA V2", expected->dav2_parameters, v.summary.dav2_parameters);
+    if (expected->dav2_parameters > 0 && v.summary.dav2_tensors != sizes.dav2_small_tensors)
+      v.problems.push_back(StrCat("DA V2 tensors: expected ", sizes.dav2_small_tensors, ", found ",
+                                  v.summary.dav2_tensors));
+    check("refinement", expected->refinement_parameters, v.summary.refinement_parameters);
+  } else if (v.summary.model == "unknown") {
+    v.problems.push_back("not a model SPADE knows (no Depth Anything V2 Small or refinement-network key set)");
+  }
+  v.ok = v.problems.empty();
+  return v;
+}
+
+}  // namespace spade

@@ -1,0 +1,153 @@
+#include "spade/checkpoint/torch_records.h"
+
+#include <algorithm>
+#include <map>
+#include <set>
+
+#include "spade/util/check.h"
+#include "spade/util/string_util.h"
+
+namespace spade {
+
+namespace {
+
+using Type = PickleValue::Type;
+
+// The data.pkl entry: exactly one "<stem>/data.pkl".
+const ZipEntry& FindDataPkl(const ZipArchive& zip) {
+  const ZipEntry* found = nullptr;
+  for (const ZipEntry& e : zip.entries()) {
+    const std::string& n = e.name;
+    if (!EndsWith(n, "/data.pkl")) continue;
+    if (n.find('/') != n.size() - 9) continue;  // only the archive's top folder
+    SPADE_CHECK(found == nullptr, zip.name(), ": two data.pkl entries ('", found->name, "', '", n, "')");
+    found = &e;
+  }
+  if (found == nullptr) {
+    std::string names;
+    for (size_t i = 0; i < zip.entries().size() && i < 5; ++i) names += (i ? ", " : "") + zip.entries()[i].name;
+    SPADE_THROW(zip.name(), ": zip archive has no <stem>/data.pkl entry, so it is not a torch.save checkpoint (",
+                "entries: ", names.empty() ? "none" : names, ")");
+  }
+  return *found;
+}
+
+bool HasTensorValue(const PickleValue& dict) {
+  for (const auto& kv : dict.entries)
+    if (kv.second->type == Type::kTensor) return true;
+  return false;
+}
+
+// Picks the state dict out of the top-level object.
+const PickleValue& SelectStateDict(const PickleValue& root, const std::string& file, TorchCheckpointInfo& info) {
+  SPADE_CHECK(root.type == Type::kDict, file, ": the checkpoint holds a ", root.TypeName(),
+              ", not a state dict (dict of tensors)");
+  if (root.entries.empty() || HasTensorValue(root)) {
+    info.structure = root.ordered ? "OrderedDict" : "dict";
+    info.has_metadata = root.state != nullptr;
+    return root;
+  }
+  for (const auto& kv : root.entries)
+    info.top_level_keys.push_back(kv.first->type == Type::kString ? kv.first->text : kv.first->TypeName());
+  for (const char* wrapper : {"model", "state_dict"}) {
+    PickleValuePtr inner = root.Get(wrapper);
+    if (inner == nullptr) continue;
+    SPADE_CHECK(inner->type == Type::kDict, file, ": '", wrapper, "' holds a ", inner->TypeName(),
+                ", not a state dict");
+    info.structure = StrCat("dict['", wrapper, "']");
+    info.has_metadata = inner->state != nullptr;
+    return *inner;
+  }
+  std::string keys;
+  for (const auto& k : info.top_level_keys) keys += (keys.empty() ? "" : ", ") + k;
+  SPADE_THROW(file, ": the top-level dict holds no tensors and no 'model' or 'state_dict' entry (keys: ", keys,
+              ")");
+}
+
+// Checks that the view (offset, sizes, strides) stays inside a storage of `numel` elements.
+void CheckView(const PickleTensor& t, const std::string& file, const std::string& key) {
+  const int64_t numel_storage = t.storage->numel;
+  SPADE_CHECK(t.storage_offset >= 0, file, ": tensor '", key, "' has negative storage offset ", t.storage_offset);
+  __int128 last = t.storage_offset;
+  __int128 count = 1;
+  for (size_t d = 0; d < t.sizes.size(); ++d) {
+    SPADE_CHECK(t.sizes[d] >= 0, file, ": tensor '", key, "' has negative size ", t.sizes[d], " in dimension ", d);
+    SPADE_CHECK(t.strides[d] >= 0, file, ": tensor '", key, "' has negative stride ", t.strides[d]);
+    count *= t.sizes[d];
+    SPADE_CHECK(count <= (__int128{1} << 62), file, ": tensor '", key, "' is impossibly large");
+    if (t.sizes[d] > 0) last += static_cast<__int128>(t.sizes[d] - 1) * t.strides[d];
+  }
+  if (count == 0) {
+    SPADE_CHECK(t.storage_offset <= numel_storage, file, ": tensor '", key, "' starts past its storage");
+    return;
+  }
+  SPADE_CHECK(last < numel_storage, file, ": tensor '", key, "' (offset ", t.storage_offset,
+              ") reaches element ", static_cast<int64_t>(std::min<__int128>(last, INT64_MAX)),
+              " of a storage of ", numel_storage, " elements");
+}
+
+}  // namespace
+
+size_t StorageElementSize(const std::string& dtype) {
+  static const std::map<std::string, size_t> kSizes = {
+      {"float32", 4}, {"float16", 2}, {"bfloat16", 2}, {"float64", 8}, {"int64", 8},
+      {"int32", 4},   {"int16", 2},   {"int8", 1},     {"uint8", 1},   {"bool", 1}};
+  auto it = kSizes.find(dtype);
+  SPADE_CHECK(it != kSizes.end(), "unknown tensor dtype '", dtype, "'");
+  return it->second;
+}
+
+TorchCheckpointRecords ReadTorchCheckpointRecords(const ZipArchive& zip, const UnpickleLimits& limits) {
+  const std::string& path = zip.name();
+  TorchCheckpointRecords out;
+  TorchCheckpointInfo& info = out.info;
+  const ZipEntry& pkl = FindDataPkl(zip);
+  info.archive_prefix = pkl.name.substr(0, pkl.name.size() - 8);
+  if (const ZipEntry* v = zip.Find(info.archive_prefix + "version")) info.version = Trim(std::string(zip.Read(*v)));
+
+  const PickleValuePtr root = Unpickle(zip.Read(pkl), path + " (" + pkl.name + ")", limits);
+  const PickleValue& dict = SelectStateDict(*root, path, info);
+
+  std::set<std::string> keys;
+  for (const auto& [k, v] : dict.entries) {
+    SPADE_CHECK(k->type == Type::kString, path, ": state dict key of type ", k->TypeName(), " (not a string)");
+    std::string key = k->text;
+    SPADE_CHECK(v->type == Type::kTensor, path, ": state dict value '", key, "' is a ", v->TypeName(),
+                ", not a tensor");
+    if (StartsWith(key, "module.")) {
+      key = key.substr(7);
+      info.stripped_prefix = "module.";
+    }
+    SPADE_CHECK(keys.insert(key).second, path, ": key '", key, "' appears twice after stripping 'module.'");
+    CheckView(*v->tensor, path, key);
+    out.tensors.push_back({key, v->tensor});
+  }
+
+  // Each distinct storage: its entry must exist, be intact and hold numel elements (in 128 bits: a hostile
+  // numel times the element size must not wrap around).
+  std::map<std::string, TorchStorageRecord> storages;
+  for (const TorchTensorRecord& item : out.tensors) {
+    const std::shared_ptr<const PickleStorage>& s = item.tensor->storage;
+    if (storages.count(s->key)) continue;
+    const __int128 bytes = static_cast<__int128>(s->numel) * StorageElementSize(s->dtype);
+    const std::string entry_name = info.archive_prefix + "data/" + s->key;
+    const ZipEntry* entry = zip.Find(entry_name);
+    SPADE_CHECK(entry != nullptr, path, ": storage '", s->key, "' of tensor '", item.key, "' has no entry '",
+                entry_name, "'");
+    SPADE_CHECK(static_cast<__int128>(entry->size) >= bytes, path, ": storage entry '", entry_name, "' holds ",
+                entry->size, " bytes, but ", s->numel, " ", s->dtype, " elements need ",
+                bytes > static_cast<__int128>(UINT64_MAX) ? std::string("more than 2^64")
+                                                           : std::to_string(static_cast<uint64_t>(bytes)));
+    const std::string_view data = zip.Read(*entry);
+    if (s->dtype == "bool")
+      for (int64_t i = 0; i < s->numel; ++i)
+        SPADE_CHECK(static_cast<unsigned char>(data[i]) <= 1, path, ": bool storage '", s->key, "' holds byte ",
+                    static_cast<int>(static_cast<unsigned char>(data[i])));
+    storages[s->key] = {s, data};
+  }
+  for (auto& kv : storages) out.storages.push_back(std::move(kv.second));
+  info.num_storages = static_cast<int64_t>(out.storages.size());
+  return out;
+}
+
+}  // namespace spade

@@ -1,0 +1,98 @@
+// The network methods of the harness end to end on the fixture frame with deterministic (hashinit) weights:
+// `spade` must reproduce the authors' evaluation of that frame (fixtures/metrics_case.json).
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "spade/checkpoint/hashinit.h"
+#include "spade/checkpoint/torch_checkpoint.h"
+#include "spade/eval/harness.h"
+#include "spade/testing/testing.h"
+#include "spade/util/atomic_file.h"
+#include "spade/util/string_util.h"
+
+namespace spade {
+namespace {
+
+constexpr char kFrame[] = "16233044541765633";
+
+struct Fixture {
+  std::string dir, list, weights;
+};
+
+const Fixture& SharedSetup() {
+  static Fixture f = [] {
+    Fixture x;
+    x.dir = testing::TempDir();
+    const std::string flsea = testing::FlseaDir();
+    x.list = x.dir + "/list.txt";
+    WriteBytesAtomically(x.list, flsea + "/rgb/" + kFrame + ".tiff " + flsea + "/gt_depth/" + kFrame +
+                                     "_SeaErra_abs_depth.tif " + flsea + "/sparse_csv/" + kFrame + "_features.csv\n");
+    x.weights = x.dir + "/spade_hashinit.pt";
+    SaveTorchCheckpoint(x.weights, MakeHashinitStateDict(ReadKeyTable(testing::FixturePath("spade_keys.tsv"))));
+    return x;
+  }();
+  return f;
+}
+
+EvalOptions Options(const std::string& method, const std::string& weights) {
+  EvalOptions o;
+  o.list = SharedSetup().list;
+  o.sparse_frame = ImageSize{240, 320};
+  MethodOptions m;
+  m.name = method;
+  m.weights = weights;
+  o.methods = {m};
+  return o;
+}
+
+TEST(NetworkMethods, SpadeReproducesTheAuthorsMetricsOnTheFixtureFrame) {
+  SPADE_REQUIRE_SHARED();
+  const EvalResult r = RunEvaluation(Options("spade", SharedSetup().weights));
+  ASSERT_EQ(r.runs.size(), 1u);
+  ASSERT_EQ(r.runs[0].frames.size(), 1u);
+  std::ifstream in(testing::FixturePath("metrics_case.json"));
+  const auto expected = nlohmann::json::parse(in).at("ranges");
+  const auto& summary = r.runs[0].summary;
+  ASSERT_EQ(summary.size(), 3u);
+  for (const RangeSummary& s : summary) {
+    const auto& e = expected.at(std::to_string(static_cast<int>(s.range_m))).at("float64");
+    // The prediction agrees with the authors' to ~1e-6 relative (nn_spade_model_test); metrics to 1e-4.
+    EXPECT_NEAR(s.mean.mae, e.at("mae").get<double>(), 1e-4 * e.at("mae").get<double>()) << s.range_m;
+    EXPECT_NEAR(s.mean.rmse, e.at("rmse").get<double>(), 1e-4 * e.at("rmse").get<double>()) << s.range_m;
+    EXPECT_NEAR(s.mean.abs_rel, e.at("abs_rel").get<double>(), 1e-4 * e.at("abs_rel").get<double>());
+    EXPECT_NEAR(s.mean.silog, e.at("silog").get<double>(), 1e-4 * e.at("silog").get<double>());
+    EXPECT_NEAR(s.mean.delta1, e.at("a1").get<double>(), 1e-4);
+    std::printf("range %g m: MAE %.6f (authors %.6f), AbsRel %.6f (authors %.6f)\n", s.range_m, s.mean.mae,
+                e.at("mae").get<double>(), s.mean.abs_rel, e.at("abs_rel").get<double>());
+  }
+}
+
+TEST(NetworkMethods, WeightFreeStageTwoAndAlignmentOnlyRunFromTheSameCheckpoint) {
+  SPADE_REQUIRE_SHARED();
+  for (const char* method : {"ga", "ga-scalemap"}) {
+    const EvalResult r = RunEvaluation(Options(method, SharedSetup().weights));
+    ASSERT_EQ(r.runs[0].frames.size(), 1u) << method;
+    EXPECT_TRUE(std::isfinite(r.runs[0].summary[0].mean.mae)) << method;
+    EXPECT_GT(r.runs[0].summary[0].mean.mae, 0.0) << method;
+  }
+}
+
+TEST(NetworkMethods, SpadeWithoutRefinementWeightsSaysWhatToDo) {
+  SPADE_REQUIRE_SHARED();
+  StateDict backbone;
+  for (const auto& [key, value] : MakeHashinitStateDict(ReadKeyTable(testing::FixturePath("dav2_vits_keys.tsv"))).items)
+    backbone.Add(key, value);
+  const std::string path = SharedSetup().dir + "/dav2.pth";
+  SaveTorchCheckpoint(path, backbone);
+  try {
+    RunEvaluation(Options("spade", path));
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("ga-scalemap"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace spade

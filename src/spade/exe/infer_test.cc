@@ -1,0 +1,167 @@
+// `spade infer` and `spade relative` as a user runs them: real FLSea frame, checkpoints written in the authors'
+// format from deterministic weights, outputs compared with the reference fixtures.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <string>
+
+#include "spade/checkpoint/hashinit.h"
+#include "spade/checkpoint/torch_checkpoint.h"
+#include "spade/io/depth_io.h"
+#include "spade/io/npy.h"
+#include "spade/io/ply.h"
+#include "spade/testing/testing.h"
+#include "spade/util/atomic_file.h"
+#include "spade/util/string_util.h"
+
+namespace spade {
+namespace {
+
+constexpr char kFrame[] = "16233044541765633";
+
+struct RunResult {
+  int exit_code = -1;
+  std::string output;  // stdout and stderr
+};
+
+RunResult RunSpade(const std::string& args) {
+  RunResult r;
+  const std::string command = std::string(SPADE_EXE_PATH) + " " + args + " 2>&1";
+  FILE* pipe = ::popen(command.c_str(), "r");
+  if (pipe == nullptr) return r;
+  char buffer[4096];
+  size_t n;
+  while ((n = std::fread(buffer, 1, sizeof(buffer), pipe)) > 0) r.output.append(buffer, n);
+  const int status = ::pclose(pipe);
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  return r;
+}
+
+struct Files {
+  std::string dir, full, backbone, image, csv, gt;
+};
+
+const Files& SharedFiles() {
+  static Files f = [] {
+    Files x;
+    x.dir = testing::TempDir();
+    const StateDict full = MakeHashinitStateDict(ReadKeyTable(testing::FixturePath("spade_keys.tsv")));
+    x.full = x.dir + "/underwater_depth_pipeline.pt";
+    SaveTorchCheckpoint(x.full, full);
+    StateDict backbone;
+    for (const auto& [key, value] : full.items) {
+      if (!StartsWith(key, "scale_map_learner.")) backbone.Add(key, value);
+    }
+    x.backbone = x.dir + "/depth_anything_v2_vits.pth";
+    SaveTorchCheckpoint(x.backbone, backbone);
+    x.image = testing::FlseaDir() + "/rgb/" + kFrame + ".tiff";
+    x.csv = testing::FlseaDir() + "/sparse_csv/" + kFrame + "_features.csv";
+    x.gt = testing::FlseaDir() + "/gt_depth/" + kFrame + "_SeaErra_abs_depth.tif";
+    return x;
+  }();
+  return f;
+}
+
+std::vector<float> ReadFloats(const std::string& path) { return ReadNpy(path).ToFloat32(); }
+
+double MaxRelativeError(const std::vector<float>& a, const std::vector<float>& b) {
+  double err = 0, scale = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    err = std::max(err, static_cast<double>(std::abs(a[i] - b[i])));
+    scale = std::max(scale, static_cast<double>(std::abs(b[i])));
+  }
+  return err / scale;
+}
+
+TEST(InferCommand, FullCheckpointReproducesTheAuthorsMetricDepthAndWritesEveryOutput) {
+  SPADE_REQUIRE_SHARED();
+  const Files& f = SharedFiles();
+  const std::string out = testing::TempDir();
+  WriteBytesAtomically(out + "/K.txt", "1000 0 483.5\n0 1000 303.5\n0 0 1\n968 608\n");
+  const RunResult r = RunSpade("infer --image " + f.image + " --sparse " + f.csv + " --sparse-frame 240x320 --weights " +
+                               f.full + " --out " + out + "/depth.npy --net-out " + out + "/net.npy --color " + out +
+                               "/depth.png --ply " + out + "/cloud.ply --intrinsics " + out + "/K.txt");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("mode affine"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("398 used"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("refinement network"), std::string::npos) << r.output;
+
+  const NpyArray net = ReadNpy(out + "/net.npy");
+  EXPECT_EQ(net.shape, (std::vector<int64_t>{336, 448}));
+  const double err = MaxRelativeError(net.ToFloat32(), ReadFloats(testing::FixturePath("spade_metric.npy")));
+  std::printf("network-size metric depth vs spade_metric.npy: max |error| / max = %.3g\n", err);
+  EXPECT_LT(err, 1e-4);
+  const NpyArray full = ReadNpy(out + "/depth.npy");
+  EXPECT_EQ(full.shape, (std::vector<int64_t>{608, 968}));
+  for (float d : full.ToFloat32()) {
+    ASSERT_TRUE(d >= 0.1f - 1e-6f && d <= 12.0f + 1e-4f) << d;  // metres, within the clamp
+  }
+  EXPECT_TRUE(FileExists(out + "/depth.png"));
+  EXPECT_EQ(ReadPly(out + "/cloud.ply").size(), 608u * 968u);
+}
+
+TEST(InferCommand, WithoutRefinementWeightsRunsTheWeightFreeStageTwoAndSaysSo) {
+  SPADE_REQUIRE_SHARED();
+  const Files& f = SharedFiles();
+  const std::string out = testing::TempDir();
+  const RunResult r = RunSpade("infer --image " + f.image + " --sparse " + f.csv +
+                               " --sparse-frame 240x320 --backbone " + f.backbone + " --out " + out + "/depth.tiff");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("GA + filtered scale map"), std::string::npos) << r.output;
+  const DepthMap depth = ReadDepth(out + "/depth.tiff");
+  EXPECT_EQ(depth.size, (ImageSize{608, 968}));
+  EXPECT_EQ(depth.NumValid(), 608 * 968);
+}
+
+TEST(InferCommand, ListModeWritesOneFilePerFrame) {
+  SPADE_REQUIRE_SHARED();
+  const Files& f = SharedFiles();
+  const std::string out = testing::TempDir();
+  WriteBytesAtomically(out + "/list.txt", f.image + " " + f.gt + " " + f.csv + "\n" + f.image + " " + f.gt + " " +
+                                              f.csv + "\n");
+  const RunResult r = RunSpade("infer --list " + out + "/list.txt --sparse-frame 240x320 --weights " + f.full +
+                               " --out-dir " + out + "/pred --out-ext .png");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("2 frames, 0 failed"), std::string::npos) << r.output;
+  DepthReadOptions mm;
+  mm.encoding = DepthEncoding::kMillimetresU16;
+  EXPECT_EQ(ReadDepth(out + "/pred/" + kFrame + "_depth.png", mm).size, (ImageSize{608, 968}));
+}
+
+TEST(InferCommand, MissingWeightsAndBadFrameAreExplained) {
+  SPADE_REQUIRE_SHARED();
+  const Files& f = SharedFiles();
+  const std::string out = testing::TempDir();
+  RunResult r = RunSpade("infer --image " + f.image + " --sparse " + f.csv + " --out " + out + "/d.npy");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.output.find("--backbone"), std::string::npos) << r.output;
+  // Points read in the image's own frame (no --sparse-frame) are fine; a frame smaller than the points drops them.
+  r = RunSpade("infer --image " + f.image + " --sparse " + f.csv + " --sparse-frame 10x10 --weights " + f.full +
+               " --out " + out + "/d.npy");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find(f.csv), std::string::npos) << r.output;
+  EXPECT_FALSE(FileExists(out + "/d.npy"));
+}
+
+TEST(RelativeCommand, OfficialAndFixedPathsMatchTheReference) {
+  SPADE_REQUIRE_SHARED();
+  const Files& f = SharedFiles();
+  const std::string out = testing::TempDir();
+  RunResult r = RunSpade("relative --image " + f.image + " --backbone " + f.backbone + " --out " + out +
+                         "/rel.npy --net-out " + out + "/rel_net.npy --color " + out + "/rel.png");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_LT(MaxRelativeError(ReadFloats(out + "/rel.npy"), ReadFloats(testing::FixturePath("dav2_rel_full.npy"))),
+            1e-4);
+  EXPECT_LT(MaxRelativeError(ReadFloats(out + "/rel_net.npy"), ReadFloats(testing::FixturePath("dav2_rel_net.npy"))),
+            1e-4);
+  r = RunSpade("relative --image " + f.image + " --backbone " + f.backbone + " --size 336x448 --out " + out +
+               "/rel2.npy --net-out " + out + "/rel2_net.npy");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_LT(MaxRelativeError(ReadFloats(out + "/rel2_net.npy"),
+                             ReadFloats(testing::FixturePath("dav2_rel_336x448.npy"))),
+            1e-4);
+}
+
+}  // namespace
+}  // namespace spade

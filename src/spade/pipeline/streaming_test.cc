@@ -1,0 +1,194 @@
+// The streaming pipeline with fake (tensor-free, fast) estimators and stereo functions: push order kept,
+// drop-oldest counts under a slow network, block never drops, shutdown with frames in flight, errors per frame.
+#include "spade/pipeline/streaming.h"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <thread>
+
+#include "spade/util/check.h"
+
+namespace spade {
+namespace {
+
+using namespace std::chrono_literals;
+
+// A 2x2 image whose pixels carry a tag, so a result can be traced to its frame.
+ImageU8 Tagged(int tag) { return ImageU8(ImageSize{2, 2}, 3, static_cast<std::uint8_t>(tag)); }
+int TagOf(const ImageU8& image) { return image.at(0, 0); }
+
+SparsePoints Points(int n) {
+  SparsePoints p;
+  p.frame = {2, 2};
+  p.points.assign(static_cast<size_t>(n), SparsePoint{1, 1, 2.0f});
+  return p;
+}
+
+// Fake network: records the image tag in alignment.points_used, optionally sleeps, fails on tag 250.
+EstimateFunction FakeEstimator(std::chrono::milliseconds delay, std::atomic<int>* calls = nullptr) {
+  return [delay, calls](const ImageU8& rgb, const SparsePoints& sparse) {
+    if (calls) ++*calls;
+    std::this_thread::sleep_for(delay);
+    SPADE_CHECK(TagOf(rgb) != 250, "unlucky frame");
+    DepthEstimate e;
+    e.alignment.points_used = TagOf(rgb);
+    e.sparse_pixels = static_cast<long long>(sparse.size());
+    return e;
+  };
+}
+
+// Fake stereo: the pair's right tag gives the number of points; a random-ish delay makes workers finish out of
+// order; right tag 0 throws.
+StereoSparseFunction FakeStereo() {
+  return [](const ImageU8& left, const ImageU8& right) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1 + (TagOf(left) * 7) % 5));
+    SPADE_CHECK(TagOf(right) != 0, "no matches");
+    return Points(TagOf(right));
+  };
+}
+
+std::vector<StreamResult> Drain(Pipeline& p) {
+  std::vector<StreamResult> out;
+  while (auto r = p.Next()) out.push_back(std::move(*r));
+  return out;
+}
+
+TEST(StreamingPipeline, StereoFramesComeOutInPushOrderWithTimings) {
+  StreamingOptions o;
+  o.queue_capacity = 64;
+  o.stereo_threads = 3;
+  Pipeline p(o, FakeEstimator(0ms), FakeStereo());
+  for (int i = 1; i <= 30; ++i) EXPECT_EQ(p.PushStereo(Tagged(i), Tagged(i % 4 + 1)), i - 1);
+  p.Close();
+  const auto results = Drain(p);
+  ASSERT_EQ(results.size(), 30u);
+  for (int i = 0; i < 30; ++i) {
+    const StreamResult& r = results[static_cast<size_t>(i)];
+    EXPECT_EQ(r.frame_id, i);
+    ASSERT_TRUE(r.ok) << r.error;
+    EXPECT_EQ(r.estimate.alignment.points_used, i + 1);  // the right frame reached the network
+    EXPECT_EQ(r.sparse_points, (i + 1) % 4 + 1);         // with its own stereo points
+    EXPECT_EQ(r.estimate.sparse_pixels, r.sparse_points);
+    EXPECT_GE(r.sparse_ms, 1.0);
+    EXPECT_GE(r.latency_ms, r.sparse_ms + r.estimate_ms - 1e-6);
+  }
+  const StreamingCounts c = p.Counts();
+  EXPECT_EQ(c.pushed, 30);
+  EXPECT_EQ(c.completed, 30);
+  EXPECT_EQ(c.dropped, 0);
+}
+
+TEST(StreamingPipeline, DropOldestUnderASlowNetworkCountsDrops) {
+  StreamingOptions o;
+  o.queue_capacity = 2;
+  o.policy = OverflowPolicy::kDropOldest;
+  std::atomic<int> calls{0};
+  Pipeline p(o, FakeEstimator(20ms, &calls));
+  // 20 frames pushed at once while each estimate takes 20 ms: at most capacity + 1 (the one running) survive
+  // the burst, and the newest frames are the ones kept.
+  for (int i = 0; i < 20; ++i) p.PushWithSparse(Tagged(i), Points(3));
+  p.Close();
+  const auto results = Drain(p);
+  const StreamingCounts c = p.Counts();
+  EXPECT_EQ(c.pushed, 20);
+  EXPECT_EQ(c.dropped + c.completed, 20);
+  EXPECT_EQ(static_cast<long long>(results.size()), c.completed);
+  EXPECT_GE(c.dropped, 16);
+  EXPECT_LE(c.completed, 4);
+  EXPECT_EQ(calls.load(), c.completed);
+  ASSERT_FALSE(results.empty());
+  EXPECT_EQ(results.back().frame_id, 19);  // the newest frame is never the one dropped
+  for (size_t i = 1; i < results.size(); ++i) EXPECT_LT(results[i - 1].frame_id, results[i].frame_id);
+}
+
+TEST(StreamingPipeline, BlockPolicyNeverDrops) {
+  StreamingOptions o;
+  o.queue_capacity = 1;
+  o.policy = OverflowPolicy::kBlock;
+  o.stereo_threads = 2;
+  Pipeline p(o, FakeEstimator(2ms), FakeStereo());
+  const auto start = std::chrono::steady_clock::now();
+  for (int i = 1; i <= 12; ++i) p.PushStereo(Tagged(i), Tagged(2));
+  // Pushing waited for the network: 12 frames of >= 2 ms each, minus the queue slot and the running one.
+  EXPECT_GE(std::chrono::steady_clock::now() - start, 10 * 2ms);
+  p.Close();
+  const auto results = Drain(p);
+  ASSERT_EQ(results.size(), 12u);
+  for (int i = 0; i < 12; ++i) EXPECT_EQ(results[static_cast<size_t>(i)].frame_id, i);
+  EXPECT_EQ(p.Counts().dropped, 0);
+  EXPECT_EQ(p.Counts().completed, 12);
+}
+
+TEST(StreamingPipeline, ShutdownWithFramesInFlight) {
+  StreamingOptions o;
+  o.queue_capacity = 50;
+  std::atomic<int> calls{0};
+  {
+    // Destroyed with 40 frames queued and one in the network: returns promptly, runs nothing more.
+    Pipeline p(o, FakeEstimator(30ms, &calls), FakeStereo());
+    for (int i = 1; i <= 40; ++i) p.PushStereo(Tagged(i), Tagged(1));
+    std::this_thread::sleep_for(10ms);
+    const auto start = std::chrono::steady_clock::now();
+    p.Close(/*drain=*/false);
+    EXPECT_LT(std::chrono::steady_clock::now() - start, 500ms);
+    const StreamingCounts c = p.Counts();
+    EXPECT_EQ(c.completed + c.failed + c.discarded, 40);
+    EXPECT_GE(c.discarded, 35);
+    EXPECT_EQ(static_cast<long long>(Drain(p).size()), c.completed);
+    EXPECT_THROW(p.PushStereo(Tagged(1), Tagged(1)), Error);
+  }
+  EXPECT_LE(calls.load(), 5);
+  {
+    // Draining close: every queued frame is processed.
+    Pipeline p(o, FakeEstimator(1ms), FakeStereo());
+    for (int i = 1; i <= 10; ++i) p.PushStereo(Tagged(i), Tagged(1));
+    p.Close(/*drain=*/true);
+    EXPECT_EQ(Drain(p).size(), 10u);
+  }
+  {
+    // Destructor alone with frames in flight.
+    Pipeline p(o, FakeEstimator(5ms), FakeStereo());
+    for (int i = 1; i <= 10; ++i) p.PushStereo(Tagged(i), Tagged(1));
+  }
+}
+
+TEST(StreamingPipeline, ErrorsInOneFrameAreReportedNotFatal) {
+  StreamingOptions o;
+  o.queue_capacity = 16;
+  Pipeline p(o, FakeEstimator(0ms), FakeStereo());
+  p.PushStereo(Tagged(12), Tagged(3));
+  p.PushStereo(Tagged(250), Tagged(3));  // the network throws
+  p.PushStereo(Tagged(14), Tagged(0));  // stereo throws
+  p.PushStereo(Tagged(15), Tagged(3));
+  p.Close();
+  const auto r = Drain(p);
+  ASSERT_EQ(r.size(), 4u);
+  EXPECT_TRUE(r[0].ok);
+  EXPECT_FALSE(r[1].ok);
+  EXPECT_NE(r[1].error.find("network: unlucky frame"), std::string::npos) << r[1].error;
+  EXPECT_FALSE(r[2].ok);
+  EXPECT_NE(r[2].error.find("stereo: no matches"), std::string::npos) << r[2].error;
+  EXPECT_TRUE(r[3].ok);
+  EXPECT_EQ(r[3].estimate.alignment.points_used, 15);
+  EXPECT_EQ(p.Counts().failed, 2);
+  EXPECT_EQ(p.Counts().completed, 2);
+}
+
+TEST(StreamingPipeline, RejectsBadOptionsAndMissingStereo) {
+  StreamingOptions o;
+  o.queue_capacity = 0;
+  EXPECT_THROW(o.Check(), Error);
+  o = StreamingOptions();
+  o.stereo_threads = 0;
+  EXPECT_THROW(Pipeline(o, FakeEstimator(0ms)), Error);
+  Pipeline p(StreamingOptions(), FakeEstimator(0ms));
+  EXPECT_THROW(p.PushStereo(Tagged(1), Tagged(1)), Error);
+  EXPECT_FALSE(p.TryNext().has_value());
+  EXPECT_EQ(ParseOverflowPolicy("block"), OverflowPolicy::kBlock);
+  EXPECT_THROW(ParseOverflowPolicy("lifo"), Error);
+}
+
+}  // namespace
+}  // namespace spade
