@@ -320,6 +320,36 @@ TEST(Pickle, LimitsAreEnforced) {
   ExpectErrorContains([&] { Unpickle("\x80\x02I1\n."s, "text"); }, "opcode");
 }
 
+// Review of the unpickler (hardening issue): depth was checked only when a child was inserted, so a list filled
+// after it was nested grew without bound (a 7-byte step per level; a deep enough chain overflows the stack when
+// it is freed), and two lists could contain each other (a cycle, leaked).
+TEST(Pickle, ContainersCannotChangeOnceNested) {
+  std::string chain = "\x80\x02]"s;
+  for (int i = 0; i < 300; ++i) chain += "]q\x00" "a0h\x00"s;  // new list Y; X.append(Y); keep only Y
+  chain += ".";
+  ExpectErrorContains([&] { Unpickle(chain, "chain.pkl"); },
+                      "chain.pkl: pickle byte 13: APPEND on a list that is already inside another container");
+  // A = [], B = [], B.append(A), A.append(B)
+  const std::string cycle = "\x80\x02]q\x00]q\x01h\x00" "a0h\x01" "a."s;
+  ExpectErrorContains([&] { Unpickle(cycle, "cycle.pkl"); }, "already inside another container");
+  // {} nested in a list, then SETITEM on it
+  const std::string dict = "\x80\x02]}q\x00" "a0h\x00" "NNs."s;
+  ExpectErrorContains([&] { Unpickle(dict, "dict.pkl"); }, "SETITEM on a dict that is already inside");
+  // Filling a container before nesting it (what Python's pickler does) still works.
+  const PickleValuePtr ok = Unpickle("\x80\x02]](NNea."s, "ok.pkl");
+  ASSERT_EQ(ok->type, PickleValue::Type::kList);
+  ASSERT_EQ(ok->items.size(), 1u);
+  EXPECT_EQ(ok->items[0]->items.size(), 2u);
+  EXPECT_EQ(ok->depth, 2);
+}
+
+TEST(Pickle, TotalValuesAreLimited) {
+  UnpickleLimits small;
+  small.max_values = 3;
+  EXPECT_NO_THROW(Unpickle("\x80\x02NN0."s, "two", small));
+  ExpectErrorContains([&] { Unpickle("\x80\x02]NaNaNa."s, "many.pkl", small); }, "more than 3 values");
+}
+
 TEST(Pickle, WriterIntegersRoundTrip) {
   for (int64_t v : {int64_t{0}, int64_t{255}, int64_t{256}, int64_t{65535}, int64_t{65536}, int64_t{-1},
                     int64_t{INT32_MIN}, int64_t{INT32_MAX} + 1, int64_t{-(1ll << 40)}, INT64_MAX, INT64_MIN}) {
@@ -388,6 +418,9 @@ TEST(TorchCheckpoint, ViewsOutsideTheirStorageAreRefused) {
   ExpectErrorContains([&] { ReadTorchCheckpoint(path); }, "holds 20 bytes");
   WriteFile(path, ArchiveWithView(1ll << 40, 6, 0, {2}, {1}));
   ExpectErrorContains([&] { ReadTorchCheckpoint(path); }, "elements need");
+  // numel × 4 bytes = 2^64 wrapped to 0 in 64 bits and passed the size check; at::empty then threw c10::Error.
+  WriteFile(path, ArchiveWithView(1ll << 62, 6, 0, {2}, {1}));
+  ExpectErrorContains([&] { ReadTorchCheckpoint(path); }, "elements need more than 2^64");
 }
 
 // Patches a little-endian field of the central directory (found through the end record).

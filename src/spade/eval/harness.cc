@@ -7,6 +7,7 @@
 #include <fstream>
 #include <iomanip>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 
 #include "spade/eval/sampling.h"
@@ -14,6 +15,7 @@
 #include "spade/io/depth_io.h"
 #include "spade/io/frame_list.h"
 #include "spade/io/image_io.h"
+#include "spade/io/intrinsics_io.h"
 #include "spade/io/sparse_io.h"
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
@@ -98,6 +100,8 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
   std::vector<std::unique_ptr<DepthMethod>> methods;
   for (const MethodOptions& m : options.methods) methods.push_back(MakeDepthMethod(m));
   const std::vector<SparseSampling> samplings = options.Samplings();
+  std::optional<Intrinsics> intrinsics;
+  if (!options.intrinsics_path.empty()) intrinsics = ReadIntrinsics(options.intrinsics_path);
 
   EvalResult result;
   result.frames_listed = static_cast<long long>(entries.size());
@@ -121,6 +125,11 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
     EvalFrame frame;
     frame.id = entry.id;
     frame.rgb = ReadRgbImage(entry.rgb);
+    if (intrinsics) {
+      // Intrinsics without a size refer to the image they come with.
+      frame.intrinsics = *intrinsics;
+      if (frame.intrinsics->size.Empty()) frame.intrinsics->size = frame.rgb.size;
+    }
     std::string skip_reason;
     try {
       frame.gt = ReadDepth(entry.gt);
@@ -153,7 +162,8 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
         if (s.pattern.empty() && !sparse_problem.empty()) {
           reason = sparse_problem;
         } else {
-          sampled = SampleSparsePoints(file_points, frame.gt, s, entry.id, &reason);
+          const Intrinsics* k = frame.intrinsics ? &*frame.intrinsics : nullptr;
+          sampled = SampleSparsePoints(file_points, frame.gt, s, entry.id, k, &reason);
         }
         if (reason.empty() && CountInRange(sampled, options.sparse_min_m, options.sparse_max_m) == 0) {
           reason = "no sparse point in " + Range(options.sparse_min_m, options.sparse_max_m) + " (of " +
@@ -166,6 +176,7 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
             continue;
           }
           frame.sparse = sampled;
+          frame.laser = s.pattern == "laser";
           const auto t0 = std::chrono::steady_clock::now();
           const DepthMap pred = method->Predict(frame);
           run.predict_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -44,6 +44,8 @@ struct EvalOptions {
   double gt_min_m = 0.1;                 // ... and a ground-truth pixel in [min, max] (m)
   double gt_max_m = 18.0;
   int max_frames = 0;                    // evaluate only the first N listed frames (0 = all)
+  std::string intrinsics_path;           // camera intrinsics of the RGB/GT frame (pixels); needed by the laser
+                                         //   pattern, whose frames the methods then align with the laser formula
   std::string out_dir;                   // where to write metrics.json, metrics.md, frames.csv (and the sweep
                                          //   plot sweep.png); "" = write nothing
 

@@ -205,9 +205,9 @@ TEST(Harness, PointSweepSubsetsAreSeededAndPlotted) {
   const SparsePoints all = ReadSparsePoints(csv, ImageSize{240, 320});
   SparseSampling s{50, ""};
   std::string reason;
-  const SparsePoints a = SampleSparsePoints(all, DepthMap(), s, "f", &reason);
-  const SparsePoints b = SampleSparsePoints(all, DepthMap(), s, "f", &reason);
-  const SparsePoints c = SampleSparsePoints(all, DepthMap(), s, "g", &reason);
+  const SparsePoints a = SampleSparsePoints(all, DepthMap(), s, "f", nullptr, &reason);
+  const SparsePoints b = SampleSparsePoints(all, DepthMap(), s, "f", nullptr, &reason);
+  const SparsePoints c = SampleSparsePoints(all, DepthMap(), s, "g", nullptr, &reason);
   ASSERT_EQ(a.size(), 50u);
   EXPECT_TRUE(reason.empty());
   bool same = true, differs = false;
@@ -217,7 +217,7 @@ TEST(Harness, PointSweepSubsetsAreSeededAndPlotted) {
   }
   EXPECT_TRUE(same);     // same seed and frame: same subset
   EXPECT_TRUE(differs);  // another frame id: another subset
-  EXPECT_EQ(SampleSparsePoints(all, DepthMap(), SparseSampling{100000, ""}, "f", &reason).size(), all.size());
+  EXPECT_EQ(SampleSparsePoints(all, DepthMap(), SparseSampling{100000, ""}, "f", nullptr, &reason).size(), all.size());
 
   const std::string tmp = testing::TempDir();
   RegisterTestMethods(tmp);

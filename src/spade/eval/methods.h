@@ -7,11 +7,13 @@
 
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "spade/core/depth_map.h"
 #include "spade/core/image.h"
+#include "spade/core/intrinsics.h"
 #include "spade/core/sparse_points.h"
 #include "spade/io/depth_io.h"
 
@@ -24,6 +26,8 @@ struct EvalFrame {
   DepthMap gt;           // ground truth (metres); methods must not read it except for its size
   SparsePoints sparse;   // sparse points after the harness's subsampling / pattern, in their source frame
                          // (FLSea: 240x320; patterns: the ground-truth frame)
+  std::optional<Intrinsics> intrinsics;  // camera intrinsics of the RGB frame when known (pixels)
+  bool laser = false;    // the two points are laser-scaler spots: methods that align use the laser formula
 };
 
 class DepthMethod {

@@ -6,9 +6,11 @@
 #include <torch/torch.h>
 
 #include <map>
+#include <optional>
 #include <string>
 
 #include "spade/eval/methods.h"
+#include "spade/geometry/patterns.h"
 #include "spade/geometry/sparse_raster.h"
 #include "spade/nn/device.h"
 #include "spade/nn/preprocess.h"
@@ -55,8 +57,15 @@ class NetworkMethod : public DepthMethod {
     const auto image = PreprocessImage(frame.rgb, preprocess_).to(device_);
     const auto sparse = RasterizeSparse(frame.sparse, preprocess_.fixed_size, nullptr).to(device_);
     const auto stage1 = model_->backbone()->Forward(image);
+    std::optional<LaserCamera> laser;
+    if (frame.laser) {
+      SPADE_CHECK(frame.intrinsics.has_value(), "method ", Name(), ": frame ", frame.id,
+                  " has laser spots but no camera intrinsics");
+      const Intrinsics k = frame.intrinsics->ScaledTo(preprocess_.fixed_size);
+      laser = LaserCamera{{LaserSpotsIn(frame.sparse, preprocess_.fixed_size)}, k.fx, k.cx, {}};
+    }
     const auto out = model_->ForwardFromRelative(stage1.relative.unsqueeze(1), stage1.layers_rn, sparse,
-                                                 stage2_ == NetworkStage2::kRefinement);
+                                                 stage2_ == NetworkStage2::kRefinement, laser ? &*laser : nullptr);
     const at::Tensor depth = stage2_ == NetworkStage2::kAlignmentOnly ? 1.0 / out.ga_inverse : out.depth_m;
     return TensorToDepthMap(depth);
   }

@@ -96,3 +96,37 @@ TEST(NetworkMethods, SpadeWithoutRefinementWeightsSaysWhatToDo) {
 
 }  // namespace
 }  // namespace spade
+
+namespace spade {
+namespace {
+
+TEST(NetworkMethods, LaserPatternUsesTheLaserAlignment) {
+  SPADE_REQUIRE_SHARED();
+  const std::string dir = testing::TempDir();
+  // FLSea publishes no intrinsics with these frames: a plausible pinhole (about 52 degrees horizontal field).
+  WriteBytesAtomically(dir + "/K.txt", "1000 0 483.5\n0 1000 303.5\n0 0 1\n968 608\n");
+  EvalOptions o;
+  o.list = testing::FlseaDir() + "/list.txt";
+  o.sparse_frame = ImageSize{240, 320};
+  o.sampling.pattern = "laser";
+  o.intrinsics_path = dir + "/K.txt";
+  MethodOptions m;
+  m.name = "ga";
+  m.weights = SharedSetup().weights;
+  o.methods = {m};
+  const EvalResult r = RunEvaluation(o);
+  const EvalRun& run = r.runs[0];
+  EXPECT_EQ(run.frames.size() + run.skipped.size(), 15u);
+  ASSERT_GT(run.frames.size(), 0u) << "no frame has GT within 3 m at the laser spots";
+  for (const auto& s : run.skipped) EXPECT_FALSE(s.reason.empty());
+  for (long long n : run.frame_points) EXPECT_EQ(n, 2);
+  std::printf("laser pattern: %zu frames used, %zu skipped\n", run.frames.size(), run.skipped.size());
+  // Without intrinsics every frame is skipped with the reason.
+  o.intrinsics_path.clear();
+  const EvalResult none = RunEvaluation(o);
+  ASSERT_EQ(none.runs[0].skipped.size(), 15u);
+  EXPECT_NE(none.runs[0].skipped[0].reason.find("intrinsics"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace spade

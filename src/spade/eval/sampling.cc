@@ -12,7 +12,7 @@ void CheckPatternName(const std::string& name) {
 }
 
 SparsePoints SampleSparsePoints(const SparsePoints& file_points, const DepthMap& gt, const SparseSampling& sampling,
-                                const std::string& frame_id, std::string* skip_reason) {
+                                const std::string& frame_id, const Intrinsics* intrinsics, std::string* skip_reason) {
   if (skip_reason) skip_reason->clear();
   if (sampling.pattern.empty()) {
     if (sampling.points <= 0) return file_points;
@@ -24,11 +24,13 @@ SparsePoints SampleSparsePoints(const SparsePoints& file_points, const DepthMap&
   if (sampling.pattern == "sonar") pattern = SparsePattern::kSonar;
   if (sampling.pattern == "dvl") pattern = SparsePattern::kDvl;
   if (sampling.pattern == "laser") {
-    // The laser pattern places its spots with the camera intrinsics, which the harness does not take yet.
-    if (skip_reason) *skip_reason = "laser pattern needs camera intrinsics (not given)";
-    return SparsePoints{gt.size, {}};
+    if (intrinsics == nullptr) {
+      if (skip_reason) *skip_reason = "laser pattern needs camera intrinsics (--intrinsics)";
+      return SparsePoints{gt.size, {}};
+    }
+    pattern = SparsePattern::kLaser;
   }
-  PatternResult r = GeneratePattern(pattern, gt, frame_id, options, nullptr);
+  PatternResult r = GeneratePattern(pattern, gt, frame_id, options, intrinsics);
   if (!r.kept) {
     if (skip_reason) *skip_reason = "pattern " + sampling.pattern + ": " + r.reason;
     return SparsePoints{gt.size, {}};

@@ -14,6 +14,8 @@ std::vector<Command> AllCommands() {
       {"inspect-checkpoint", "list a checkpoint's tensors, parameter count, format and model", RunInspectCheckpoint},
       {"stereo", "sparse metric depth points (CSV) from a stereo pair or a folder of pairs (SIFT)", RunStereo},
       {"train", "train the refinement network from a config (checkpoints, --resume, loss plot)", RunTrain},
+      {"bench", "speed of each pipeline stage (median, spread), CPU/CUDA, fp32/bf16/fp16; JSON", RunBench},
+      {"stream", "folder of stereo pairs through the streaming pipeline: throughput and latency", RunStream},
   };
 }
 

@@ -49,6 +49,9 @@ int RunEval(int argc, char** argv) {
   app.add_option("--sweep", options.sweep, "sweep 'points' (200,100,50,10) or 'patterns' (grid,sonar,dvl,laser)")
       ->excludes(points)
       ->excludes(pattern);
+  app.add_option("--intrinsics", options.intrinsics_path,
+                 "camera intrinsics of the RGB frame (OpenCV YAML/XML, ROS camera_info, K.txt; pixels): needed by "
+                 "the laser pattern, which network methods then align with the laser-scaler formula");
   app.add_option("--max-frames", options.max_frames, "evaluate only the first N frames (0 = all)")
       ->capture_default_str();
   app.add_option("--out", options.out_dir, "output folder: metrics.json, metrics.md, frames.csv (sweep.png)")

@@ -41,7 +41,8 @@ SpadeOutput SpadeModelImpl::ForwardWithoutRefinement(const at::Tensor& image, co
 
 SpadeOutput SpadeModelImpl::ForwardFromRelative(const at::Tensor& relative,
                                                 const std::array<at::Tensor, 4>& layers_rn,
-                                                const at::Tensor& sparse_m, bool refine) {
+                                                const at::Tensor& sparse_m, bool refine,
+                                                const LaserCamera* laser) {
   SPADE_CHECK(relative.dim() == 4 && relative.size(1) == 1, "relative depth must be [B, 1, H, W], got ",
               relative.sizes());
   SPADE_CHECK(sparse_m.sizes() == relative.sizes(), "sparse depth ", sparse_m.sizes(),
@@ -52,7 +53,14 @@ SpadeOutput SpadeModelImpl::ForwardFromRelative(const at::Tensor& relative,
   out.relative = relative.to(torch::kFloat32);
   out.layers_rn = layers_rn;
   const auto sparse = sparse_m.to(out.relative.device(), torch::kFloat32);
-  out.ga_inverse = GlobalAlign(out.relative, sparse, align, &out.alignment);
+  if (laser != nullptr) {
+    SPADE_CHECK(static_cast<int64_t>(laser->spots.size()) == out.relative.size(0), "laser alignment needs one pair of ",
+                "spots per batch element: ", laser->spots.size(), " for a batch of ", out.relative.size(0));
+    out.ga_inverse = LaserAlign(out.relative, laser->spots, laser->fx, laser->cx, laser->options, align,
+                                &out.alignment);
+  } else {
+    out.ga_inverse = GlobalAlign(out.relative, sparse, align, &out.alignment);
+  }
   out.sparse_scale = SparseScaleMap(out.ga_inverse, sparse, out.relative, align);
   out.scale_filtered = JointBilateralFilter(out.sparse_scale, out.ga_inverse, options_.scale_map);
   at::Tensor corrected;

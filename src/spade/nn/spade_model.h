@@ -23,6 +23,14 @@
 
 namespace spade {
 
+// Laser-scaler input of a batch: the two spots of each element and the camera at the network size.
+struct LaserCamera {
+  std::vector<LaserSpots> spots;  // one per batch element, in the network frame
+  double fx = 0;                  // focal length at the network size, pixels
+  double cx = 0;                  // principal point column at the network size, pixels (OpenCV convention)
+  LaserAlignmentOptions options;  // baseline (0.10 m) and trusted range (3 m)
+};
+
 struct SpadeModelOptions {
   DepthAnythingOptions backbone;      // stage 1 network
   RefinementOptions refinement;       // stage 2 network (its input size is the network input size)
@@ -58,8 +66,10 @@ class SpadeModelImpl : public torch::nn::Module {
   SpadeOutput ForwardWithoutRefinement(const at::Tensor& image, const at::Tensor& sparse_m);
   // Stages after the backbone, from a relative depth [B, 1, H, W] and the four rn maps (for training with
   // cached backbone outputs, and for tests).
+  // With `laser` set, stage 1 uses the laser-scaler alignment (two spots per element, SPEC §3) instead of least
+  // squares; the scale map and refinement then run as usual on the sparse map.
   SpadeOutput ForwardFromRelative(const at::Tensor& relative, const std::array<at::Tensor, 4>& layers_rn,
-                                  const at::Tensor& sparse_m, bool refine);
+                                  const at::Tensor& sparse_m, bool refine, const LaserCamera* laser = nullptr);
 
   DepthAnythingV2& backbone() { return backbone_; }
   RefinementNet& refinement() { return refinement_; }

@@ -1,0 +1,119 @@
+#include "spade/app/models.h"
+
+#include <ATen/ATen.h>
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+
+#include "spade/checkpoint/hashinit.h"
+#include "spade/checkpoint/torch_checkpoint.h"
+#include "spade/testing/testing.h"
+#include "spade/util/atomic_file.h"
+
+namespace spade {
+namespace {
+
+TEST(Models, KnownModelsHaveNamesFilesAndSizes) {
+  const auto& models = KnownModels();
+  ASSERT_EQ(models.size(), 4u);
+  EXPECT_EQ(models[0].name, "dav2-small");
+  EXPECT_EQ(models[0].file_names.at(0), "depth_anything_v2_vits.pth");
+  EXPECT_EQ(models[0].dav2_parameters, 24785089);
+  EXPECT_EQ(FindKnownModel("spade").file_names.at(0), "underwater_depth_pipeline.pt");
+  EXPECT_EQ(FindKnownModel("spade").refinement_parameters, 29356547);
+  EXPECT_EQ(FindKnownModel("trained").dav2_parameters, 0);
+  try {
+    FindKnownModel("dav3");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("dav2-small, dav2-small-hf, spade, trained"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Models, SearchOrderIsExplicitThenEnvironmentThenLocal) {
+  ::setenv("SPADE_MODELS_DIR", "/env/models", 1);
+  EXPECT_EQ(ModelSearchDirs("/mine"), (std::vector<std::string>{"/mine", "/env/models", "models"}));
+  EXPECT_EQ(ModelSearchDirs("models"), (std::vector<std::string>{"models", "/env/models"}));
+  ::unsetenv("SPADE_MODELS_DIR");
+  EXPECT_EQ(ModelSearchDirs(""), (std::vector<std::string>{"models"}));
+
+  const std::string a = testing::TempDir() + "/a", b = testing::TempDir() + "/b";
+  CreateDirectories(a);
+  CreateDirectories(b);
+  const KnownModel& hf = FindKnownModel("dav2-small-hf");
+  EXPECT_EQ(FindModelFile(hf, {a, b}), "");
+  WriteBytesAtomically(b + "/model.safetensors", "x");
+  EXPECT_EQ(FindModelFile(hf, {a, b}), b + "/model.safetensors");
+  WriteBytesAtomically(a + "/model.safetensors", "x");  // an earlier folder wins
+  EXPECT_EQ(FindModelFile(hf, {a, b}), a + "/model.safetensors");
+  WriteBytesAtomically(b + "/depth_anything_v2_vits.safetensors", "x");  // folder order before name order
+  EXPECT_EQ(FindModelFile(hf, {a, b}), a + "/model.safetensors");
+}
+
+TEST(Models, ResolveWeightsPrefersExplicitPathsAndNamesMissingFiles) {
+  const std::string dir = testing::TempDir() + "/resolve";
+  CreateDirectories(dir);
+  ::unsetenv("SPADE_MODELS_DIR");
+  ResolvedWeights none = ResolveWeights("", "", dir);
+  EXPECT_FALSE(none.HasBackbone());
+  EXPECT_EQ(none.searched.front(), dir);
+  WriteBytesAtomically(dir + "/depth_anything_v2_vits.pth", "x");
+  WriteBytesAtomically(dir + "/weights_final.pt", "x");
+  const ResolvedWeights found = ResolveWeights("", "", dir);
+  EXPECT_EQ(found.backbone_path, dir + "/depth_anything_v2_vits.pth");
+  EXPECT_EQ(found.weights_path, dir + "/weights_final.pt");
+  EXPECT_FALSE(found.weights_have_backbone);
+  EXPECT_TRUE(found.HasBackbone());
+  try {
+    ResolveWeights("", dir + "/nope.pth", dir);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("nope.pth: --backbone file not found"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Models, VerifyReportsUnreadableAndMismatchedFiles) {
+  const std::string dir = testing::TempDir();
+  EXPECT_FALSE(VerifyModelFile(dir + "/absent.pth").ok);
+  WriteBytesAtomically(dir + "/garbage.pth", "not a checkpoint at all");
+  const ModelVerification garbage = VerifyModelFile(dir + "/garbage.pth", &FindKnownModel("dav2-small"));
+  EXPECT_FALSE(garbage.ok);
+  EXPECT_NE(garbage.Summary().find("not a readable checkpoint"), std::string::npos) << garbage.Summary();
+
+  StateDict small;
+  small.Add("pretrained.patch_embed.proj.weight", at::zeros({384, 3, 14, 14}));
+  SaveTorchCheckpoint(dir + "/small.pth", small);
+  const ModelVerification v = VerifyModelFile(dir + "/small.pth", &FindKnownModel("dav2-small"));
+  EXPECT_FALSE(v.ok);
+  EXPECT_NE(v.Summary().find("DA V2 parameters: expected 24,785,089, found 225,792"), std::string::npos)
+      << v.Summary();
+  EXPECT_NE(v.Summary().find("DA V2 tensors: expected 239, found 1"), std::string::npos) << v.Summary();
+}
+
+TEST(Models, VerifyAcceptsAFullSizeDepthAnythingCheckpoint) {
+  SPADE_REQUIRE_SHARED();
+  StateDict dict = MakeHashinitStateDict(ReadKeyTable(testing::FixturePath("dav2_vits_keys.tsv")));
+  const std::string path = testing::TempDir() + "/depth_anything_v2_vits.pth";
+  SaveTorchCheckpoint(path, dict);
+  const ModelVerification v = VerifyModelFile(path, &FindKnownModel("dav2-small"));
+  EXPECT_TRUE(v.ok) << v.Summary();
+  EXPECT_EQ(v.summary.dav2_parameters, 24785089);
+  EXPECT_EQ(v.Summary().rfind("OK: Depth Anything V2 Small, 239 tensors, 24,785,089 parameters", 0), 0u)
+      << v.Summary();
+  // The same file is not the SPADE authors' model: the refinement network is missing.
+  const ModelVerification s = VerifyModelFile(path, &FindKnownModel("spade"));
+  EXPECT_FALSE(s.ok);
+  EXPECT_NE(s.Summary().find("refinement parameters: expected 29,356,547, found 0"), std::string::npos);
+}
+
+TEST(Models, FormatCount) {
+  EXPECT_EQ(FormatCount(0), "0");
+  EXPECT_EQ(FormatCount(999), "999");
+  EXPECT_EQ(FormatCount(1000), "1,000");
+  EXPECT_EQ(FormatCount(24785089), "24,785,089");
+  EXPECT_EQ(FormatCount(-1234567), "-1,234,567");
+}
+
+}  // namespace
+}  // namespace spade

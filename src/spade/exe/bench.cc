@@ -1,0 +1,120 @@
+// `spade bench`: per-stage speed of the SPADE pipeline (pipeline/benchmark.h) and the agreement of reduced
+// precision with float32.
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <string>
+#include <thread>
+
+#include "spade/exe/run_functions.h"
+#include "spade/nn/device.h"
+#include "spade/pipeline/benchmark.h"
+#include "spade/util/atomic_file.h"
+#include "spade/util/check.h"
+#include "spade/util/string_util.h"
+
+#ifdef SPADE_HAVE_OPENCV
+#include <memory>
+
+#include "spade/io/image_io.h"
+#include "spade/stereo/stereo_calibration.h"
+#include "spade/stereo/stereo_sparse.h"
+#endif
+
+namespace spade {
+namespace {
+
+constexpr char kSkimageDir[] = "/usr/lib/python3/dist-packages/skimage/data/";
+// Middlebury Motorcycle at skimage's 741x500 (skimage.data.stereo_motorcycle docstring): f, B (m), cx, cy, doffs.
+constexpr double kMotorcycle[5] = {994.978, 0.193001, 311.193, 254.877, 31.086};
+
+}  // namespace
+
+int RunBench(int argc, char** argv) {
+  CLI::App app{
+      "Speed of the SPADE pipeline, stage by stage, after warm-up: median, p10, p90 and MAD over --runs runs\n"
+      "(milliseconds, wall clock, device synchronised at every stage boundary). The frame is the Middlebury\n"
+      "Motorcycle pair of python3-skimage resized to --frame (or --left/--right), its stereo SIFT points feed the\n"
+      "estimator; without a pair: a synthetic image and points. Without checkpoint files the networks run on\n"
+      "random (or --hashinit) weights of the right shapes: timings are valid, depth values are not. With a\n"
+      "precision other than fp32 a float32 model of the same weights also runs, and the metric-depth agreement\n"
+      "(median |d - d_fp32| / d_fp32) is reported."};
+  BenchmarkOptions o;
+  auto& est = o.estimator;
+  est.num_threads = static_cast<int>(std::thread::hardware_concurrency());
+  std::string precision = "fp32", size = "336x448", frame = "608x968", json_out, left, right;
+  double focal = 0, baseline = 0;
+  bool no_stereo = false, no_compare = false;
+  app.add_option("--weights", est.weights_path, "SPADE checkpoint (full or refinement-only); default: none");
+  app.add_option("--backbone", est.backbone_path, "Depth Anything V2 Small checkpoint; default: none");
+  app.add_option("--hashinit", est.hashinit_table,
+                 "instead of checkpoints: hashinit weights from a key table (shared/fixtures/spade_keys.tsv); "
+                 "default without any: random weights");
+  app.add_option("--device", est.device, "cpu, cuda or cuda:N")->capture_default_str();
+  app.add_option("--precision", precision, "network precision: fp32, bf16 (CPU and CUDA), fp16 (CUDA only)")
+      ->capture_default_str();
+  app.add_option("--threads", est.num_threads, "CPU threads for LibTorch (default: all cores)")->capture_default_str();
+  app.add_option("--size", size, "network input HEIGHTxWIDTH, pixels")->capture_default_str();
+  app.add_option("--frame", frame, "camera frame HEIGHTxWIDTH the images are resized to, pixels")
+      ->capture_default_str();
+  app.add_option("--batch", o.batch, "frames per network call")->capture_default_str();
+  app.add_option("--runs", o.runs, "timed runs")->capture_default_str();
+  app.add_option("--warmup", o.warmup, "untimed warm-up runs")->capture_default_str();
+  app.add_option("--left", left, "left rectified image (default: skimage's motorcycle_left.png)");
+  app.add_option("--right", right, "right rectified image (with --left, --focal and --baseline)");
+  app.add_option("--focal", focal, "rectified focal length at the given images' size, pixels");
+  app.add_option("--baseline", baseline, "stereo baseline, metres");
+  app.add_flag("--no-stereo", no_stereo, "skip the stereo stage (synthetic sparse points)");
+  app.add_flag("--no-compare", no_compare, "skip the float32 agreement run");
+  app.add_option("--json", json_out, "also write the report as JSON (written atomically)");
+  CLI11_PARSE(app, argc, argv);
+
+  est.precision = ParsePrecision(precision);
+  const auto net = ParseHeightWidth(size, "--size");
+  est.preprocess.fixed_size = {net.first, net.second};
+  const auto fr = ParseHeightWidth(frame, "--frame");
+  const ImageSize frame_size{fr.first, fr.second};
+  est.random_weights = est.weights_path.empty() && est.backbone_path.empty() && est.hashinit_table.empty();
+  o.compare_fp32 = !no_compare;
+  SPADE_CHECK(left.empty() == right.empty(), "give both --left and --right, or neither");
+  SPADE_CHECK(left.empty() || (focal > 0 && baseline > 0), "--left/--right need --focal and --baseline");
+  o.Check();
+
+  BenchmarkInput input = SyntheticBenchmarkInput(frame_size, 200, 1);
+  StereoSparseFunction stereo;
+#ifdef SPADE_HAVE_OPENCV
+  if (!no_stereo) {
+    std::string lp = left, rp = right;
+    if (lp.empty() && FileExists(std::string(kSkimageDir) + "motorcycle_left.png")) {
+      lp = std::string(kSkimageDir) + "motorcycle_left.png";
+      rp = std::string(kSkimageDir) + "motorcycle_right.png";
+    }
+    if (!lp.empty()) {
+      const ImageU8 l = ReadRgbImage(lp), r = ReadRgbImage(rp);
+      const bool motorcycle = left.empty();
+      const StereoCalibration cal =
+          motorcycle ? StereoCalibration::FromRectified(l.size, kMotorcycle[0], kMotorcycle[1], kMotorcycle[2],
+                                                        kMotorcycle[3], kMotorcycle[4])
+                     : StereoCalibration::FromRectified(l.size, focal, baseline);
+      auto rig = std::make_shared<StereoRectifier>(cal.ScaledTo(frame_size));
+      input.left = ResizeImage(l, frame_size);
+      input.right = ResizeImage(r, frame_size);
+      input.description = (motorcycle ? std::string("Middlebury Motorcycle (skimage)") : lp + " + " + rp) +
+                          " resized to " + frame_size.ToString();
+      stereo = [rig](const ImageU8& a, const ImageU8& b) { return ComputeStereoSparse(a, b, *rig).points; };
+    }
+  }
+#else
+  SPADE_CHECK(left.empty(), "--left/--right need OpenCV (this build has SPADE_WITH_OPENCV=OFF)");
+#endif
+
+  const BenchmarkReport report = RunBenchmark(o, input, stereo);
+  std::fputs(FormatBenchmarkTable(report).c_str(), stdout);
+  if (!json_out.empty()) {
+    WriteBytesAtomically(json_out, BenchmarkJson(report));
+    std::printf("wrote %s\n", json_out.c_str());
+  }
+  return 0;
+}
+
+}  // namespace spade

@@ -1,0 +1,206 @@
+// `spade stream`: a folder of stereo pairs through the streaming pipeline (pipeline/streaming.h): stereo SIFT
+// points on worker threads overlapped with the networks; reports throughput and latency percentiles.
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <string>
+
+#include "spade/exe/run_functions.h"
+#include "spade/util/check.h"
+
+#ifdef SPADE_HAVE_OPENCV
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <thread>
+#include <vector>
+
+#include "spade/io/depth_io.h"
+#include "spade/io/image_io.h"
+#include "spade/nn/device.h"
+#include "spade/pipeline/benchmark.h"
+#include "spade/pipeline/depth_estimator.h"
+#include "spade/pipeline/streaming.h"
+#include "spade/stereo/stereo_calibration.h"
+#include "spade/stereo/stereo_sparse.h"
+#include "spade/util/atomic_file.h"
+#include "spade/util/string_util.h"
+#endif
+
+namespace spade {
+
+#ifndef SPADE_HAVE_OPENCV
+int RunStream(int, char**) {
+  std::fprintf(stderr, "spade stream: this build has no OpenCV (SPADE_WITH_OPENCV=OFF): no image reading or SIFT\n");
+  return 1;
+}
+#else
+namespace {
+
+bool IsImageFile(const std::filesystem::path& p) {
+  const std::string e = FileExtension(p.string());
+  return e == ".png" || e == ".jpg" || e == ".jpeg" || e == ".tif" || e == ".tiff" || e == ".bmp";
+}
+
+}  // namespace
+
+int RunStream(int argc, char** argv) {
+  CLI::App app{
+      "Metric depth for a folder of rectified stereo pairs through the streaming pipeline: sparse points from\n"
+      "SIFT stereo (depth = f*B/(d + doffs), metres) on --stereo-threads CPU workers, overlapped with Depth\n"
+      "Anything V2 + alignment + refinement on the network thread. Pairs are matched by file name; results come\n"
+      "out in order. Writes <name>.npy (metric depth, metres, at the image size) and stream_summary.json to\n"
+      "--out-dir, and prints throughput (frames/s) and latency percentiles (ms, push to result)."};
+  std::string left_dir, right_dir, out_dir, calib, precision = "fp32", policy = "block";
+  double focal = 0, baseline = 0, cx = -1, cy = -1, doffs = 0, t_unit = 1.0, fps = 0;
+  DepthEstimatorOptions est;
+  est.num_threads = static_cast<int>(std::thread::hardware_concurrency());
+  StreamingOptions so;
+  bool no_write = false;
+  app.add_option("--left-dir", left_dir, "folder of left rectified images")->required();
+  app.add_option("--right-dir", right_dir, "folder of right images (same file names)")->required();
+  app.add_option("--out-dir", out_dir, "output folder")->required();
+  app.add_option("--calib", calib, "stereo calibration file (OpenCV YAML/XML or Middlebury calib.txt)");
+  app.add_option("--t-unit", t_unit, "metres per unit of T in --calib")->capture_default_str();
+  app.add_option("--focal", focal, "rectified focal length, pixels");
+  app.add_option("--baseline", baseline, "baseline, metres");
+  app.add_option("--cx", cx, "principal point x, pixels (default image centre)");
+  app.add_option("--cy", cy, "principal point y, pixels (default image centre)");
+  app.add_option("--doffs", doffs, "cx_right - cx_left, pixels")->capture_default_str();
+  app.add_option("--weights", est.weights_path, "SPADE checkpoint (full or refinement-only)");
+  app.add_option("--backbone", est.backbone_path, "Depth Anything V2 Small checkpoint");
+  app.add_option("--hashinit", est.hashinit_table,
+                 "instead of checkpoints: hashinit weights (shared/fixtures/spade_keys.tsv); with no weights at "
+                 "all: random weights (speed only)");
+  app.add_option("--device", est.device, "cpu, cuda or cuda:N")->capture_default_str();
+  app.add_option("--precision", precision, "fp32, bf16, fp16 (CUDA)")->capture_default_str();
+  app.add_option("--threads", est.num_threads, "CPU threads for LibTorch (default: all cores)")->capture_default_str();
+  app.add_option("--queue", so.queue_capacity, "frames waiting for the network at most")->capture_default_str();
+  app.add_option("--policy", policy, "full queue: block (process every frame) or drop-oldest (real time)")
+      ->capture_default_str();
+  app.add_option("--stereo-threads", so.stereo_threads, "CPU worker threads for stereo")->capture_default_str();
+  app.add_option("--fps", fps, "push pairs at this camera rate, frames/s (0 = as fast as possible)")
+      ->capture_default_str();
+  app.add_flag("--no-write", no_write, "do not write depth maps (timing only)");
+  CLI11_PARSE(app, argc, argv);
+
+  est.precision = ParsePrecision(precision);
+  so.policy = ParseOverflowPolicy(policy);
+  so.Check();
+  SPADE_CHECK(calib.empty() != (focal == 0 && baseline == 0), "give either --calib or --focal and --baseline");
+  SPADE_CHECK(fps >= 0, "--fps must be >= 0");
+  SPADE_CHECK(IsDirectory(left_dir), left_dir, ": not a folder");
+  SPADE_CHECK(IsDirectory(right_dir), right_dir, ": not a folder");
+  std::vector<std::string> names;
+  for (const auto& e : std::filesystem::directory_iterator(left_dir)) {
+    const std::string name = e.path().filename().string();
+    if (e.is_regular_file() && IsImageFile(e.path()) && FileExists(right_dir + "/" + name)) names.push_back(name);
+  }
+  std::sort(names.begin(), names.end());
+  SPADE_CHECK(!names.empty(), left_dir, ": no image with a same-named pair in ", right_dir);
+  CreateDirectories(out_dir);
+
+  StereoCalibration calibration;
+  if (!calib.empty()) {
+    StereoCalibrationReadOptions ro;
+    ro.translation_unit_m = t_unit;
+    calibration = ReadStereoCalibration(calib, ro);
+  } else {
+    calibration =
+        StereoCalibration::FromRectified(ReadRgbImage(left_dir + "/" + names.front()).size, focal, baseline, cx, cy,
+                                         doffs);
+  }
+  calibration.Check();
+  auto rig = std::make_shared<StereoRectifier>(calibration);
+  est.random_weights = est.weights_path.empty() && est.backbone_path.empty() && est.hashinit_table.empty();
+  if (est.random_weights) std::printf("note: no weights given: random weights, timings only\n");
+  DepthEstimator estimator(est);
+  std::printf("%s; %s %s, %d threads; %zu pairs; queue %d, %s, %d stereo threads\n",
+              estimator.WeightsSummary().c_str(), est.device.c_str(), PrecisionName(est.precision), est.num_threads,
+              names.size(), so.queue_capacity, OverflowPolicyName(so.policy), so.stereo_threads);
+
+  StereoSparseFunction stereo = [rig](const ImageU8& l, const ImageU8& r) {
+    StereoSparseResult s = ComputeStereoSparse(l, r, *rig);
+    SPADE_CHECK(!s.too_few_matches, s.message);
+    return std::move(s.points);
+  };
+  EstimateFunction estimate = [&estimator](const ImageU8& rgb, const SparsePoints& sparse) {
+    return estimator.Estimate(rgb, sparse);
+  };
+  Pipeline pipeline(so, estimate, stereo);
+
+  using Clock = std::chrono::steady_clock;
+  const auto start = Clock::now();
+  std::string push_error;
+  std::thread pusher([&] {
+    try {
+      for (size_t i = 0; i < names.size(); ++i) {
+        if (fps > 0) std::this_thread::sleep_until(start + std::chrono::duration<double>(i / fps));
+        pipeline.PushStereo(ReadRgbImage(left_dir + "/" + names[i]), ReadRgbImage(right_dir + "/" + names[i]));
+      }
+    } catch (const std::exception& e) {
+      push_error = e.what();
+    }
+    pipeline.Close(/*drain=*/true);
+  });
+
+  std::vector<double> latency, sparse_ms, network_ms;
+  nlohmann::json frames = nlohmann::json::array();
+  Clock::time_point last = start;
+  while (auto r = pipeline.Next()) {
+    last = Clock::now();
+    const std::string& name = names[static_cast<size_t>(r->frame_id)];
+    const std::string stem = std::filesystem::path(name).stem().string();
+    nlohmann::json f = {{"name", name}, {"ok", r->ok}, {"latency_ms", r->latency_ms}, {"sparse_ms", r->sparse_ms},
+                        {"wait_ms", r->wait_ms}, {"estimate_ms", r->estimate_ms}, {"points", r->sparse_points}};
+    if (r->ok) {
+      latency.push_back(r->latency_ms);
+      sparse_ms.push_back(r->sparse_ms);
+      network_ms.push_back(r->estimate_ms);
+      f["alignment"] = AlignmentModeName(r->estimate.alignment.mode);
+      if (!no_write) WriteDepth(out_dir + "/" + stem + ".npy", r->estimate.depth);
+    } else {
+      f["error"] = r->error;
+      std::fprintf(stderr, "%s: %s\n", name.c_str(), r->error.c_str());
+    }
+    frames.push_back(f);
+  }
+  pusher.join();
+  const double seconds = std::chrono::duration<double>(last - start).count();
+  const StreamingCounts c = pipeline.Counts();
+  const StageStats lat = SummariseSamples("latency", "", latency);
+  std::sort(latency.begin(), latency.end());
+  const double p99 = latency.empty() ? 0.0 : latency[static_cast<size_t>(0.99 * (latency.size() - 1))];
+  const double throughput = seconds > 0 ? c.completed / seconds : 0.0;
+  std::printf("%lld pairs pushed, %lld done, %lld failed, %lld dropped in %.2f s: %.2f frames/s\n", c.pushed,
+              c.completed, c.failed, c.dropped, seconds, throughput);
+  std::printf("latency (push to result) ms: median %.1f, p10 %.1f, p90 %.1f, p99 %.1f; stereo median %.1f ms, "
+              "network median %.1f ms\n",
+              lat.median_ms, lat.p10_ms, lat.p90_ms, p99, SummariseSamples("", "", sparse_ms).median_ms,
+              SummariseSamples("", "", network_ms).median_ms);
+  nlohmann::json summary = {{"pushed", c.pushed},
+                            {"completed", c.completed},
+                            {"failed", c.failed},
+                            {"dropped", c.dropped},
+                            {"seconds", seconds},
+                            {"frames_per_s", throughput},
+                            {"latency_ms", {{"median", lat.median_ms}, {"p10", lat.p10_ms}, {"p90", lat.p90_ms},
+                                            {"p99", p99}}},
+                            {"queue", so.queue_capacity},
+                            {"policy", OverflowPolicyName(so.policy)},
+                            {"stereo_threads", so.stereo_threads},
+                            {"threads", est.num_threads},
+                            {"precision", PrecisionName(est.precision)},
+                            {"device", est.device},
+                            {"weights", estimator.WeightsSummary()},
+                            {"frames", frames}};
+  WriteBytesAtomically(out_dir + "/stream_summary.json", summary.dump(2) + "\n");
+  std::printf("wrote %s/stream_summary.json\n", out_dir.c_str());
+  SPADE_CHECK(push_error.empty(), "reading pairs: ", push_error);
+  return c.failed > 0 ? 3 : 0;
+}
+#endif
+
+}  // namespace spade
