@@ -10,6 +10,7 @@
 #include "spade/checkpoint/torch_checkpoint.h"
 #include "spade/testing/testing.h"
 #include "spade/util/atomic_file.h"
+#include "spade/util/check.h"
 
 namespace spade {
 namespace {

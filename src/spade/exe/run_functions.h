@@ -10,6 +10,8 @@ int RunRelative(int argc, char** argv);
 int RunInspectCheckpoint(int argc, char** argv);
 int RunStereo(int argc, char** argv);
 int RunTrain(int argc, char** argv);
+int RunDemo(int argc, char** argv);
+int RunModels(int argc, char** argv);
 int RunBench(int argc, char** argv);
 int RunStream(int argc, char** argv);
 

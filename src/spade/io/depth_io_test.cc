@@ -25,20 +25,10 @@
 namespace spade {
 namespace {
 
-void WriteRaw(const std::string& path, const std::string& bytes) {
-  std::ofstream out(path, std::ios::binary);
-  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-}
+using testing::WriteRaw;
 
 void ExpectReadError(const std::string& path, const std::string& problem, const DepthReadOptions& options = {}) {
-  try {
-    ReadDepth(path, options);
-    FAIL() << "ReadDepth(" << path << ") did not throw";
-  } catch (const Error& e) {
-    const std::string message = e.what();
-    EXPECT_NE(message.find(path), std::string::npos) << message;
-    EXPECT_NE(message.find(problem), std::string::npos) << "expected '" << problem << "' in: " << message;
-  }
+  testing::ExpectErrorContaining([&] { ReadDepth(path, options); }, {path, problem});
 }
 
 // 3x4 map: varied depths, pixel (0, 1) invalid.

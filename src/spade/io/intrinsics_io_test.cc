@@ -10,20 +10,10 @@
 namespace spade {
 namespace {
 
-void WriteRaw(const std::string& path, const std::string& bytes) {
-  std::ofstream out(path, std::ios::binary);
-  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-}
+using testing::WriteRaw;
 
 void ExpectError(const std::string& path, const std::string& problem) {
-  try {
-    ReadIntrinsics(path);
-    FAIL() << "ReadIntrinsics(" << path << ") did not throw";
-  } catch (const Error& e) {
-    const std::string message = e.what();
-    EXPECT_NE(message.find(path), std::string::npos) << message;
-    EXPECT_NE(message.find(problem), std::string::npos) << "expected '" << problem << "' in: " << message;
-  }
+  testing::ExpectErrorContaining([&] { ReadIntrinsics(path); }, {path, problem});
 }
 
 void ExpectCamera(const Intrinsics& k, ImageSize size, size_t num_distortion) {

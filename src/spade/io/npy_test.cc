@@ -14,21 +14,11 @@
 namespace spade {
 namespace {
 
-void WriteRaw(const std::string& path, const std::string& bytes) {
-  std::ofstream out(path, std::ios::binary);
-  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-}
+using testing::WriteRaw;
 
 // Expects ReadNpy(path) to throw with a message containing the path and `problem`.
 void ExpectReadError(const std::string& path, const std::string& problem) {
-  try {
-    ReadNpy(path);
-    FAIL() << "ReadNpy(" << path << ") did not throw";
-  } catch (const Error& e) {
-    const std::string message = e.what();
-    EXPECT_NE(message.find(path), std::string::npos) << message;
-    EXPECT_NE(message.find(problem), std::string::npos) << "expected '" << problem << "' in: " << message;
-  }
+  testing::ExpectErrorContaining([&] { ReadNpy(path); }, {path, problem});
 }
 
 // A hand-made v1.0 file with the given header dict and data bytes.

@@ -13,20 +13,10 @@
 namespace spade {
 namespace {
 
-void WriteRaw(const std::string& path, const std::string& bytes) {
-  std::ofstream out(path, std::ios::binary);
-  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-}
+using testing::WriteRaw;
 
 void ExpectReadError(const std::string& path, ImageSize frame, const std::string& problem) {
-  try {
-    ReadSparsePoints(path, frame);
-    FAIL() << "ReadSparsePoints(" << path << ") did not throw";
-  } catch (const Error& e) {
-    const std::string message = e.what();
-    EXPECT_NE(message.find(path), std::string::npos) << message;
-    EXPECT_NE(message.find(problem), std::string::npos) << "expected '" << problem << "' in: " << message;
-  }
+  testing::ExpectErrorContaining([&] { ReadSparsePoints(path, frame); }, {path, problem});
 }
 
 constexpr ImageSize kFrame{240, 320};

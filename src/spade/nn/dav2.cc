@@ -4,6 +4,7 @@
 
 #include <cmath>
 
+#include "spade/nn/device.h"
 #include "spade/util/check.h"
 
 namespace spade {
@@ -55,9 +56,9 @@ at::Tensor VitBlockImpl::forward(const at::Tensor& x) {
   const int64_t head_dim = c / num_heads_;
   // qkv output is laid out [3][heads][head_dim].
   auto qkv = qkv_(norm1_(x)).reshape({b, n, 3, num_heads_, head_dim}).permute({2, 0, 3, 1, 4});
-  auto q = qkv[0] * (1.0 / std::sqrt(static_cast<double>(head_dim)));
-  auto attn = torch::matmul(q, qkv[1].transpose(-2, -1)).softmax(-1);
-  auto y = torch::matmul(attn, qkv[2]).transpose(1, 2).reshape({b, n, c});
+  auto y = ScaledDotProductAttention(qkv[0], qkv[1], qkv[2], 1.0 / std::sqrt(static_cast<double>(head_dim)))
+               .transpose(1, 2)
+               .reshape({b, n, c});
   auto h = x + proj_(y) * ls1_gamma_;
   return h + fc2_(F::gelu(fc1_(norm2_(h)))) * ls2_gamma_;
 }

@@ -1,5 +1,5 @@
 // Parity of the LibTorch Depth Anything V2 Small with the official Python code on deterministic weights
-// (fixtures/README.md §3). CPU, float32, eval mode.
+// (fixtures/README.md §3). Float32, eval mode, on CPU or the device named by SPADE_TEST_DEVICE (e.g. cuda).
 #include "spade/nn/dav2.h"
 
 #include <gtest/gtest.h>
@@ -12,6 +12,7 @@
 #include "spade/checkpoint/load.h"
 #include "spade/io/image_io.h"
 #include "spade/io/npy.h"
+#include "spade/nn/device.h"
 #include "spade/nn/preprocess.h"
 #include "spade/nn/tensor_io.h"
 #include "spade/testing/testing.h"
@@ -24,6 +25,12 @@ constexpr char kFrame[] = "16233044541765633";
 
 
 at::Tensor Fixture(const std::string& name) { return NpyToTensor(ReadNpy(testing::FixturePath(name))); }
+
+// SPADE_TEST_DEVICE (default cpu): where the network runs; results are compared on the CPU.
+c10::Device TestDevice() {
+  static const c10::Device device = DeviceFromEnvironment("SPADE_TEST_DEVICE");
+  return device;
+}
 
 // max |a − b| / max |b|: the relative error measure used for network maps.
 double RelativeMaxError(const at::Tensor& a, const at::Tensor& b) {
@@ -39,6 +46,8 @@ class DepthAnythingParity : public ::testing::Test {
     const auto table = ReadKeyTable(testing::FixturePath("dav2_vits_keys.tsv"));
     LoadStrict(**model_, MakeHashinitStateDict(table));
     (*model_)->eval();
+    (*model_)->to(TestDevice());
+    if (TestDevice().is_cuda()) SetAllowTf32(false);  // TF32 would round to ~1e-3
   }
   static void TearDownTestSuite() {
     delete model_;
@@ -79,7 +88,9 @@ TEST(DepthAnything, OfficialNetworkSize) {
 // Tolerance: 1e-4 of the map's maximum (float32 on another BLAS/thread count agrees to rounding, SPEC).
 TEST_F(DepthAnythingParity, At336x448RelativeDepthAndRnMaps) {
   torch::NoGradGuard no_grad;
-  const auto out = (*model_)->Forward(Fixture("spade_image_336x448.npy"));
+  auto out = (*model_)->Forward(Fixture("spade_image_336x448.npy").to(TestDevice()));
+  out.relative = out.relative.cpu();
+  for (auto& l : out.layers_rn) l = l.cpu();
   const auto expected = Fixture("dav2_rel_336x448.npy");
   ASSERT_EQ(out.relative.sizes(), expected.sizes());
   const double err = RelativeMaxError(out.relative, expected);
@@ -108,7 +119,7 @@ TEST_F(DepthAnythingParity, OfficialPathAt518) {
   std::printf("official preprocessing 518x826: max |error| = %.3g\n", input_err);
   EXPECT_LT(input_err, 1e-4) << "preprocessed input";
 
-  const auto relative = (*model_)->forward(expected_input);
+  const auto relative = (*model_)->forward(expected_input.to(TestDevice())).cpu();
   const auto expected = Fixture("dav2_rel_net.npy");
   ASSERT_EQ(relative.sizes(), expected.sizes());
   const double net_err = RelativeMaxError(relative, expected);
@@ -130,7 +141,7 @@ TEST_F(DepthAnythingParity, SpadeFixedPathPreprocessing) {
 
 TEST_F(DepthAnythingParity, BatchOfTwoEqualsTwoSingles) {
   torch::NoGradGuard no_grad;
-  auto a = Fixture("spade_image_336x448.npy").slice(2, 0, 112).slice(3, 0, 154);
+  auto a = Fixture("spade_image_336x448.npy").slice(2, 0, 112).slice(3, 0, 154).to(TestDevice());
   auto b = a.flip({3}).contiguous();
   const auto both = (*model_)->forward(torch::cat({a, b}, 0));
   EXPECT_LT((both[0] - (*model_)->forward(a)[0]).abs().max().item<double>(), 1e-5);

@@ -2,6 +2,9 @@
 
 #include <torch/cuda.h>
 #include <torch/torch.h>
+#include <torch/version.h>
+
+#include <cstdlib>
 
 #include "spade/util/check.h"
 
@@ -56,6 +59,36 @@ c10::ScalarType NetworkDtype(Precision precision, const c10::Device& device) {
       return c10::kHalf;
   }
   SPADE_THROW("unknown precision");
+}
+
+c10::Device DeviceFromEnvironment(const char* variable, const std::string& fallback) {
+  const char* value = std::getenv(variable);
+  return ParseDevice(value != nullptr && *value != '\0' ? std::string(value) : fallback);
+}
+
+void SetAllowTf32(bool allow) {
+  at::globalContext().setAllowTF32CuDNN(allow);
+  at::globalContext().setAllowTF32CuBLAS(allow);
+}
+
+#if TORCH_VERSION_MAJOR > 2 || (TORCH_VERSION_MAJOR == 2 && TORCH_VERSION_MINOR >= 1)
+#define SPADE_FUSED_ATTENTION 1
+#endif
+
+bool HasFusedAttention() {
+#ifdef SPADE_FUSED_ATTENTION
+  return true;
+#else
+  return false;
+#endif
+}
+
+at::Tensor ScaledDotProductAttention(const at::Tensor& q, const at::Tensor& k, const at::Tensor& v, double scale) {
+#ifdef SPADE_FUSED_ATTENTION
+  return at::scaled_dot_product_attention(q, k, v, /*attn_mask=*/{}, /*dropout_p=*/0.0, /*is_causal=*/false, scale);
+#else
+  return at::matmul(at::softmax(at::matmul(q * scale, k.transpose(-2, -1)), -1), v);
+#endif
 }
 
 }  // namespace spade

@@ -2,6 +2,7 @@
 // CUDA-enabled LibTorch 2.x (the API differences are confined to device.cc).
 #pragma once
 
+#include <ATen/core/Tensor.h>
 #include <c10/core/Device.h>
 #include <c10/core/ScalarType.h>
 
@@ -19,5 +20,19 @@ const char* PrecisionName(Precision precision);
 // fp32 → Float, bf16 → BFloat16, fp16 → Half; fp16 on CPU is refused (LibTorch 1.13 lacks the kernels).
 c10::ScalarType NetworkDtype(Precision precision, const c10::Device& device);
 bool CudaAvailable();
+
+// The device named by an environment variable (e.g. SPADE_TEST_DEVICE=cuda for the parity tests), `fallback`
+// when it is unset or empty. Throws like ParseDevice.
+c10::Device DeviceFromEnvironment(const char* variable, const std::string& fallback = "cpu");
+// CUDA only: allow (true, LibTorch's default for convolutions) or forbid TF32 tensor-core arithmetic in float32
+// convolutions and matmuls. Parity tests forbid it (TF32 rounds to ~1e-3). No-op on CPU-only builds.
+void SetAllowTf32(bool allow);
+
+// Attention softmax(q·kᵀ·scale)·v over the last two dimensions ([..., N, D] x [..., M, D] x [..., M, Dv]).
+// LibTorch >= 2.1: at::scaled_dot_product_attention (fused flash / memory-efficient kernels, no N x M matrix
+// kept); older LibTorch: the explicit matmul → softmax → matmul, with q scaled first (as the official code).
+at::Tensor ScaledDotProductAttention(const at::Tensor& q, const at::Tensor& k, const at::Tensor& v, double scale);
+// Whether ScaledDotProductAttention uses the fused kernel in this build.
+bool HasFusedAttention();
 
 }  // namespace spade

@@ -1,5 +1,6 @@
 // Parity of the full SPADE model with the authors' code on deterministic weights (fixtures/README.md §4), stage
-// by stage; strict loading with the authors' names; freezing; per-element alignment fallback in a batch.
+// by stage; strict loading with the authors' names; freezing; per-element alignment fallback in a batch. The
+// parity suite runs on CPU or the device named by SPADE_TEST_DEVICE (e.g. cuda); results are compared on the CPU.
 #include "spade/nn/spade_model.h"
 
 #include <gtest/gtest.h>
@@ -13,6 +14,7 @@
 #include "spade/checkpoint/load.h"
 #include "spade/checkpoint/torch_checkpoint.h"
 #include "spade/io/npy.h"
+#include "spade/nn/device.h"
 #include "spade/nn/tensor_io.h"
 #include "spade/testing/testing.h"
 
@@ -25,6 +27,11 @@ double RelativeMaxError(const at::Tensor& a, const at::Tensor& b) {
   return (a - b).abs().max().item<double>() / b.abs().max().item<double>();
 }
 
+c10::Device TestDevice() {
+  static const c10::Device device = DeviceFromEnvironment("SPADE_TEST_DEVICE");
+  return device;
+}
+
 StateDict HashinitSpade() { return MakeHashinitStateDict(ReadKeyTable(testing::FixturePath("spade_keys.tsv"))); }
 
 class SpadeParity : public ::testing::Test {
@@ -35,9 +42,11 @@ class SpadeParity : public ::testing::Test {
     model_ = new SpadeModel();
     LoadStrict(**model_, HashinitSpade());
     (*model_)->eval();
+    (*model_)->to(TestDevice());
+    if (TestDevice().is_cuda()) SetAllowTf32(false);  // TF32 would round to ~1e-3
     torch::NoGradGuard no_grad;
-    output_ = new SpadeOutput((*model_)->Forward(Fixture("spade_image_336x448.npy"),
-                                                 Fixture("spade_sparse_336x448.npy")));
+    output_ = new SpadeOutput((*model_)->Forward(Fixture("spade_image_336x448.npy").to(TestDevice()),
+                                                 Fixture("spade_sparse_336x448.npy").to(TestDevice())));
   }
   static void TearDownTestSuite() {
     delete output_;
@@ -45,7 +54,8 @@ class SpadeParity : public ::testing::Test {
   }
   void SetUp() override { SPADE_REQUIRE_SHARED(); }
   // Tolerance for every float32 map: 1e-4 of its maximum (SPEC: ~1e-5 expected from BLAS/thread differences).
-  static void ExpectClose(const at::Tensor& actual, const std::string& fixture, double tolerance = 1e-4) {
+  static void ExpectClose(const at::Tensor& actual_on_device, const std::string& fixture, double tolerance = 1e-4) {
+    const auto actual = actual_on_device.cpu();
     const auto expected = Fixture(fixture);
     ASSERT_EQ(actual.sizes(), expected.sizes()) << fixture;
     const double err = RelativeMaxError(actual, expected);
@@ -89,8 +99,9 @@ TEST_F(SpadeParity, AlignmentMatchesTheAuthorsFit) {
 
 TEST_F(SpadeParity, BatchFallsBackPerElement) {
   torch::NoGradGuard no_grad;
-  const auto image = Fixture("spade_image_336x448.npy");
-  const auto sparse = torch::cat({Fixture("spade_sparse_336x448.npy"), Fixture("spade_sparse_negative_336x448.npy")});
+  const auto image = Fixture("spade_image_336x448.npy").to(TestDevice());
+  const auto sparse = torch::cat({Fixture("spade_sparse_336x448.npy"), Fixture("spade_sparse_negative_336x448.npy")})
+                          .to(TestDevice());
   const auto out = (*model_)->Forward(torch::cat({image, image}), sparse);
   ASSERT_EQ(out.alignment.size(), 2u);
   EXPECT_EQ(out.alignment[0].mode, AlignmentMode::kAffine);

@@ -1,9 +1,12 @@
 #include "spade/testing/testing.h"
 
+#include "spade/util/check.h"
+
 #include <unistd.h>
 
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <mutex>
 #include <vector>
 
@@ -46,6 +49,25 @@ std::string TempDir() {
   if (made == nullptr) throw std::runtime_error("cannot create a temporary folder");
   TempDirs().push_back(made);
   return made;
+}
+
+void WriteRaw(const std::string& path, const std::string& bytes) {
+  std::ofstream out(path, std::ios::binary);
+  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+}
+
+void ExpectErrorContaining(const std::function<void()>& call, const std::vector<std::string>& needles) {
+  try {
+    call();
+    ADD_FAILURE() << "expected an error mentioning '" << (needles.empty() ? "" : needles.front()) << "', got none";
+  } catch (const spade::Error& e) {
+    const std::string message = e.what();
+    for (const auto& needle : needles) {
+      EXPECT_NE(message.find(needle), std::string::npos) << "expected '" << needle << "' in: " << message;
+    }
+  } catch (const std::exception& e) {
+    ADD_FAILURE() << "expected spade::Error, got another exception: " << e.what();
+  }
 }
 
 }  // namespace spade::testing

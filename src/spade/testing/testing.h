@@ -3,7 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <functional>
 #include <string>
+#include <vector>
 
 namespace spade::testing {
 
@@ -15,6 +17,13 @@ std::string FlseaDir();                            // SharedDir()/data/flsea
 
 // A fresh, empty temporary folder for this test, removed at process exit.
 std::string TempDir();
+
+// Writes bytes to path as they are (tests make broken files on purpose, so not through the atomic writer).
+void WriteRaw(const std::string& path, const std::string& bytes);
+
+// Expects call() to throw a spade::Error whose message contains every one of `needles` (for example the file's
+// path and the problem), and reports the message otherwise.
+void ExpectErrorContaining(const std::function<void()>& call, const std::vector<std::string>& needles);
 
 }  // namespace spade::testing
 

@@ -1,0 +1,384 @@
+// The bad-input catalogue: every `spade` command run with the inputs users get wrong (missing, empty, garbage or
+// truncated files, a folder where a file belongs, sizes that disagree, sparse points that are all outside the
+// image or invalid, checkpoints of the wrong model, output paths that cannot be written, malformed options).
+// Each case asserts: a non-zero exit code that is not a signal (no crash, no uncaught exception), a message
+// naming the file (or option) and the problem, and no output file, not even a partial or temporary one.
+// Tests run as root, so "unreadable" is a folder, an empty, truncated or garbage file rather than chmod 000.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "spade/checkpoint/hashinit.h"
+#include "spade/checkpoint/safetensors.h"
+#include "spade/checkpoint/torch_checkpoint.h"
+#include "spade/core/depth_map.h"
+#include "spade/io/depth_io.h"
+#include "spade/io/image_io.h"
+#include "spade/testing/testing.h"
+#include "spade/util/string_util.h"
+
+namespace spade {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct RunResult {
+  int exit_code = -1;
+  std::string output;  // stdout and stderr
+};
+
+RunResult RunSpade(const std::string& args) {
+  RunResult r;
+  const std::string command = std::string(SPADE_EXE_PATH) + " " + args + " 2>&1";
+  FILE* pipe = ::popen(command.c_str(), "r");
+  if (pipe == nullptr) return r;
+  char buffer[4096];
+  size_t n;
+  while ((n = std::fread(buffer, 1, sizeof(buffer), pipe)) > 0) r.output.append(buffer, n);
+  const int status = ::pclose(pipe);
+  // sh reports a child killed by signal N as exit status 128 + N.
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  return r;
+}
+
+void WriteBytes(const std::string& path, const std::string& bytes) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+}
+
+std::string Quote(const std::string& s) { return "'" + s + "'"; }
+
+// The files every case draws on, made once: a small RGB image, sparse points, a hashinit DA V2 Small backbone
+// (torch.save zip, like depth_anything_v2_vits.pth) and a tiny unrelated checkpoint.
+struct Inputs {
+  std::string dir;
+  std::string image;        // 48 x 64 PNG
+  std::string image_other;  // 40 x 64 PNG (a different size)
+  std::string sparse;       // CSV, points inside 48 x 64
+  std::string backbone;     // DA V2 Small, hashinit
+  std::string tiny;         // fixtures/tiny_state_dict.pth (not a model)
+  std::string garbage;      // text that is no file format
+  std::string empty;        // 0 bytes
+  std::string truncated_backbone;
+  std::string folder;       // an existing folder, passed where a file belongs
+  std::string regular;      // a regular file, used as a parent folder of outputs
+};
+
+const Inputs& GetInputs() {
+  static const Inputs in = [] {
+    Inputs x;
+    x.dir = testing::TempDir();
+    ImageU8 image({48, 64}, 3);
+    for (size_t i = 0; i < image.data.size(); ++i) image.data[i] = static_cast<uint8_t>((i * 37) % 251);
+    x.image = x.dir + "/frame.png";
+    WriteRgbImage(x.image, image);
+    x.image_other = x.dir + "/other.png";
+    WriteRgbImage(x.image_other, ImageU8({40, 64}, 3, 128));
+    x.sparse = x.dir + "/points.csv";
+    WriteBytes(x.sparse, "row,column,depth\n10.5,20.5,1.5\n30.5,40.5,2.0\n20.5,50.5,2.5\n40.5,10.5,3.0\n");
+    x.backbone = x.dir + "/depth_anything_v2_vits.pth";
+    SaveTorchCheckpoint(x.backbone, MakeHashinitStateDict(ReadKeyTable(testing::FixturePath("dav2_vits_keys.tsv"))));
+    x.tiny = testing::FixturePath("tiny_state_dict.pth");
+    x.garbage = x.dir + "/garbage.pth";
+    WriteBytes(x.garbage, "this is not a checkpoint, an image, a table or a config\n");
+    x.empty = x.dir + "/empty.bin";
+    WriteBytes(x.empty, "");
+    x.truncated_backbone = x.dir + "/truncated_vits.pth";
+    const std::string full = ReadFileToString(x.backbone);
+    WriteBytes(x.truncated_backbone, full.substr(0, full.size() / 2));
+    x.folder = x.dir + "/a_folder.png";
+    fs::create_directories(x.folder);
+    x.regular = x.dir + "/regular_file";
+    WriteBytes(x.regular, "x");
+    return x;
+  }();
+  return in;
+}
+
+// A fresh, empty folder for one case's outputs.
+std::string OutDir() { return testing::TempDir(); }
+
+// Runs `spade args`, expects a clean failure whose message holds every needle, and that `out_dir` is still
+// empty afterwards (no output, no partial or temporary file).
+void ExpectCleanFailure(const std::string& args, const std::vector<std::string>& needles,
+                        const std::string& out_dir) {
+  SCOPED_TRACE("spade " + args);
+  const RunResult r = RunSpade(args);
+  EXPECT_NE(r.exit_code, 0) << r.output;
+  EXPECT_LT(r.exit_code, 128) << "killed by a signal or aborted:\n" << r.output;
+  EXPECT_EQ(r.output.find("terminate called"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("Segmentation"), std::string::npos) << r.output;
+  for (const std::string& needle : needles)
+    EXPECT_NE(r.output.find(needle), std::string::npos) << "expected '" << needle << "' in:\n" << r.output;
+  if (!out_dir.empty()) {
+    std::vector<std::string> left;
+    for (const auto& e : fs::recursive_directory_iterator(out_dir)) left.push_back(e.path().string());
+    EXPECT_TRUE(left.empty()) << "left behind: " << (left.empty() ? "" : left[0]) << "\n" << r.output;
+  }
+}
+
+// --- infer -----------------------------------------------------------------------------------------------------
+
+std::string InferArgs(const Inputs& in, const std::string& image, const std::string& sparse,
+                      const std::string& backbone, const std::string& out, const std::string& extra = "") {
+  return "infer --image " + Quote(image) + " --sparse " + Quote(sparse) + " --backbone " + Quote(backbone) +
+         " --out " + Quote(out) + " --threads 2 " + extra;
+}
+
+TEST(BadInput, InferImageFiles) {
+  SPADE_REQUIRE_SHARED();
+  const Inputs& in = GetInputs();
+  const std::string o = OutDir();
+  const std::string out = o + "/depth.npy";
+  ExpectCleanFailure(InferArgs(in, in.dir + "/missing.png", in.sparse, in.backbone, out),
+                     {in.dir + "/missing.png", "cannot open"}, o);
+  const std::string fake_png = in.dir + "/text.png";
+  WriteBytes(fake_png, "not a png\n");
+  ExpectCleanFailure(InferArgs(in, fake_png, in.sparse, in.backbone, out), {fake_png, "cannot decode"}, o);
+  ExpectCleanFailure(InferArgs(in, in.empty, in.sparse, in.backbone, out), {in.empty, "empty"}, o);
+  ExpectCleanFailure(InferArgs(in, in.folder, in.sparse, in.backbone, out), {in.folder, "folder"}, o);
+}
+
+TEST(BadInput, InferSparseFiles) {
+  SPADE_REQUIRE_SHARED();
+  const Inputs& in = GetInputs();
+  const std::string o = OutDir();
+  const std::string out = o + "/depth.npy";
+  ExpectCleanFailure(InferArgs(in, in.image, in.dir + "/missing.csv", in.backbone, out),
+                     {in.dir + "/missing.csv", "cannot open"}, o);
+  const std::string empty_csv = in.dir + "/empty.csv";
+  WriteBytes(empty_csv, "");
+  ExpectCleanFailure(InferArgs(in, in.image, empty_csv, in.backbone, out), {empty_csv, "empty"}, o);
+  const std::string outside = in.dir + "/outside.csv";
+  WriteBytes(outside, "row,column,depth\n100,20,1.5\n30,500,2\n-4,10,3\n");
+  ExpectCleanFailure(InferArgs(in, in.image, outside, in.backbone, out), {outside, "no valid point", "outside"}, o);
+  const std::string zero = in.dir + "/zero.csv";
+  WriteBytes(zero, "row,column,depth\n10,20,0\n30,40,-2\n");
+  ExpectCleanFailure(InferArgs(in, in.image, zero, in.backbone, out), {zero, "no valid point"}, o);
+  const std::string nan = in.dir + "/nan.csv";
+  WriteBytes(nan, "row,column,depth\n10,20,nan\n30,40,inf\n");
+  ExpectCleanFailure(InferArgs(in, in.image, nan, in.backbone, out), {nan, "no valid point"}, o);
+  const std::string header = in.dir + "/header.csv";
+  WriteBytes(header, "x_px,y_px,range\n1,2,3\n");
+  ExpectCleanFailure(InferArgs(in, in.image, header, in.backbone, out), {header, "column"}, o);
+  ExpectCleanFailure(InferArgs(in, in.image, in.garbage, in.backbone, out), {in.garbage}, o);
+  // A sparse depth image of another size than the RGB image.
+  DepthMap small({24, 30});
+  small.depth_m[5] = 2.0f;
+  small.valid[5] = 1;
+  const std::string sparse_npy = in.dir + "/sparse_24x30.npy";
+  WriteDepth(sparse_npy, small);
+  ExpectCleanFailure(InferArgs(in, in.image, sparse_npy, in.backbone, out), {sparse_npy, "24x30", "48x64"}, o);
+  // Points given in a frame whose aspect differs from the image's.
+  ExpectCleanFailure(InferArgs(in, in.image, in.sparse, in.backbone, out, "--sparse-frame 48x48"),
+                     {"--sparse-frame", "48x48", "48x64"}, o);
+  ExpectCleanFailure(InferArgs(in, in.image, in.sparse, in.backbone, out, "--sparse-frame 48by64"),
+                     {"--sparse-frame", "48by64"}, o);
+}
+
+TEST(BadInput, InferCheckpoints) {
+  SPADE_REQUIRE_SHARED();
+  const Inputs& in = GetInputs();
+  const std::string o = OutDir();
+  const std::string out = o + "/depth.npy";
+  ExpectCleanFailure(InferArgs(in, in.image, in.sparse, in.dir + "/missing.pth", out),
+                     {in.dir + "/missing.pth", "cannot open"}, o);
+  ExpectCleanFailure(InferArgs(in, in.image, in.sparse, in.garbage, out), {in.garbage, "not a"}, o);
+  ExpectCleanFailure(InferArgs(in, in.image, in.sparse, in.empty, out), {in.empty}, o);
+  ExpectCleanFailure(InferArgs(in, in.image, in.sparse, in.truncated_backbone, out),
+                     {in.truncated_backbone, "truncated"}, o);
+  ExpectCleanFailure(InferArgs(in, in.image, in.sparse, in.folder, out), {in.folder}, o);
+  // The wrong model: a tiny unrelated checkpoint as the backbone, the backbone as the SPADE weights.
+  ExpectCleanFailure(InferArgs(in, in.image, in.sparse, in.tiny, out), {in.tiny, "Depth Anything"}, o);
+  ExpectCleanFailure(InferArgs(in, in.image, in.sparse, in.backbone, out, "--weights " + Quote(in.backbone)),
+                     {in.backbone, "refinement"}, o);
+  ExpectCleanFailure(InferArgs(in, in.image, in.sparse, in.backbone, out, "--weights " + Quote(in.tiny)),
+                     {in.tiny}, o);
+}
+
+TEST(BadInput, InferOutputsAndOptions) {
+  SPADE_REQUIRE_SHARED();
+  const Inputs& in = GetInputs();
+  const std::string o = OutDir();
+  // An output under a regular file cannot be created.
+  const std::string under_file = in.regular + "/depth.npy";
+  ExpectCleanFailure(InferArgs(in, in.image, in.sparse, in.backbone, under_file), {under_file}, o);
+  EXPECT_FALSE(fs::exists(under_file));
+  ExpectCleanFailure(InferArgs(in, in.image, in.sparse, in.backbone, o + "/depth.xyz"), {"depth.xyz"}, o);
+  ExpectCleanFailure(InferArgs(in, in.image, in.sparse, in.backbone, o + "/depth.png", "--png-unit cm"),
+                     {"--png-unit", "cm"}, o);
+  ExpectCleanFailure(InferArgs(in, in.image, in.sparse, in.backbone, o + "/d.npy", "--ply " + Quote(o + "/p.ply")),
+                     {"--intrinsics"}, o);
+  ExpectCleanFailure(InferArgs(in, in.image, in.sparse, in.backbone, o + "/d.npy",
+                               "--ply " + Quote(o + "/p.ply") + " --intrinsics " + Quote(in.dir + "/K.txt")),
+                     {in.dir + "/K.txt", "cannot open"}, o);
+  ExpectCleanFailure(InferArgs(in, in.image, in.sparse, in.backbone, o + "/d.npy", "--device tpu"),
+                     {"tpu"}, o);
+  ExpectCleanFailure(InferArgs(in, in.image, in.sparse, in.backbone, o + "/d.npy", "--precision fp8"),
+                     {"fp8"}, o);
+  ExpectCleanFailure("infer --sparse " + Quote(in.sparse) + " --backbone " + Quote(in.backbone) + " --out " +
+                         Quote(o + "/d.npy"),
+                     {"--image"}, o);
+  ExpectCleanFailure("infer --list " + Quote(in.dir + "/missing_list.txt") + " --backbone " + Quote(in.backbone) +
+                         " --out-dir " + Quote(o),
+                     {in.dir + "/missing_list.txt"}, o);
+}
+
+// --- relative --------------------------------------------------------------------------------------------------
+
+TEST(BadInput, Relative) {
+  SPADE_REQUIRE_SHARED();
+  const Inputs& in = GetInputs();
+  const std::string o = OutDir();
+  const std::string out = o + "/rel.npy";
+  auto args = [&](const std::string& image, const std::string& backbone, const std::string& output,
+                  const std::string& extra = "") {
+    return "relative --image " + Quote(image) + " --backbone " + Quote(backbone) + " --out " + Quote(output) + " " +
+           extra;
+  };
+  ExpectCleanFailure(args(in.dir + "/missing.png", in.backbone, out), {in.dir + "/missing.png", "cannot open"}, o);
+  ExpectCleanFailure(args(in.garbage, in.backbone, out), {in.garbage}, o);
+  ExpectCleanFailure(args(in.image, in.tiny, out), {in.tiny, "Depth Anything"}, o);
+  ExpectCleanFailure(args(in.image, in.garbage, out), {in.garbage, "not a"}, o);
+  ExpectCleanFailure(args(in.image, in.truncated_backbone, out), {in.truncated_backbone, "truncated"}, o);
+  ExpectCleanFailure(args(in.image, in.backbone, in.regular + "/rel.npy"), {in.regular + "/rel.npy"}, o);
+  ExpectCleanFailure(args(in.image, in.backbone, out, "--size 0x448"), {"--size", "0x448"}, o);
+  ExpectCleanFailure(args(in.image, in.backbone, out, "--size 330x448"), {"330", "14"}, o);
+  ExpectCleanFailure(args(in.image, in.backbone, out, "--input-size -5"), {"--input-size"}, o);
+}
+
+// --- eval ------------------------------------------------------------------------------------------------------
+
+TEST(BadInput, Eval) {
+  SPADE_REQUIRE_SHARED();
+  const Inputs& in = GetInputs();
+  const std::string o = OutDir();
+  const std::string out = o + "/eval";
+  auto args = [&](const std::string& list, const std::string& method, const std::string& output,
+                  const std::string& extra = "") {
+    return "eval --list " + Quote(list) + " --method " + method + " --out " + Quote(output) + " " + extra;
+  };
+  const std::string flsea_list = testing::FlseaDir() + "/list.txt";
+  ExpectCleanFailure(args(in.dir + "/missing_list.txt", "nn", out), {in.dir + "/missing_list.txt", "cannot open"},
+                     o);
+  const std::string empty_list = in.dir + "/empty_list.txt";
+  WriteBytes(empty_list, "# no frames\n\n");
+  ExpectCleanFailure(args(empty_list, "nn", out), {empty_list, "no frame"}, o);
+  const std::string bad_list = in.dir + "/bad_list.txt";
+  WriteBytes(bad_list, "rgb/nope.png gt/nope.tif sparse/nope.csv\n");
+  ExpectCleanFailure(args(bad_list, "nn", out), {"nope"}, o);
+  const std::string four = in.dir + "/four_fields.txt";
+  WriteBytes(four, "a b c d\n");
+  ExpectCleanFailure(args(four, "nn", out), {four, "line 1"}, o);
+  ExpectCleanFailure(args(flsea_list, "magic", out), {"magic"}, o);
+  ExpectCleanFailure(args(flsea_list, "nn", out, "--ranges 10,abc"), {"--ranges", "abc"}, o);
+  ExpectCleanFailure(args(flsea_list, "nn", out, "--ranges -1"), {"--ranges"}, o);
+  ExpectCleanFailure(args(flsea_list, "nn", out, "--sparse-frame 0x320"), {"--sparse-frame"}, o);
+  ExpectCleanFailure(args(flsea_list, "files", out, "--pred " + Quote(in.dir + "/no_preds")),
+                     {in.dir + "/no_preds"}, o);
+  ExpectCleanFailure(args(flsea_list, "nn", out, "--pattern spiral"), {"spiral"}, o);
+  ExpectCleanFailure(args(flsea_list, "nn", out, "--pattern laser --max-frames 1"), {"--intrinsics"}, o);
+  ExpectCleanFailure(args(flsea_list, "nn", in.regular + "/eval", "--max-frames 1"), {in.regular + "/eval"}, o);
+  EXPECT_FALSE(fs::exists(in.regular + "/eval"));
+}
+
+// --- stereo ----------------------------------------------------------------------------------------------------
+
+TEST(BadInput, Stereo) {
+  const Inputs& in = GetInputs();
+  const std::string o = OutDir();
+  const std::string out = o + "/points.csv";
+  auto pair = [&](const std::string& left, const std::string& right, const std::string& output,
+                  const std::string& extra = "--focal 500 --baseline 0.1") {
+    return "stereo --left " + Quote(left) + " --right " + Quote(right) + " --out " + Quote(output) + " " + extra;
+  };
+  ExpectCleanFailure(pair(in.dir + "/missing_left.png", in.image, out), {in.dir + "/missing_left.png"}, o);
+  ExpectCleanFailure(pair(in.image, in.garbage, out), {in.garbage}, o);
+  ExpectCleanFailure(pair(in.image, in.image_other, out), {"48x64", "40x64"}, o);
+  ExpectCleanFailure(pair(in.image, in.image, out, ""), {"--focal"}, o);
+  ExpectCleanFailure(pair(in.image, in.image, out, "--focal -3 --baseline 0.1"), {"--focal"}, o);
+  ExpectCleanFailure(pair(in.image, in.image, out, "--calib " + Quote(in.dir + "/missing_calib.yaml")),
+                     {in.dir + "/missing_calib.yaml"}, o);
+  ExpectCleanFailure(pair(in.image, in.image, out, "--calib " + Quote(in.garbage)), {in.garbage}, o);
+  ExpectCleanFailure(pair(in.image, in.image, in.regular + "/points.csv"), {in.regular + "/points.csv"}, o);
+  ExpectCleanFailure("stereo --left-dir " + Quote(in.dir + "/no_left") + " --right-dir " + Quote(in.dir) +
+                         " --out-dir " + Quote(o) + " --focal 500 --baseline 0.1",
+                     {in.dir + "/no_left"}, o);
+}
+
+// --- inspect-checkpoint ----------------------------------------------------------------------------------------
+
+TEST(BadInput, InspectCheckpoint) {
+  const Inputs& in = GetInputs();
+  ExpectCleanFailure("inspect-checkpoint " + Quote(in.dir + "/missing.pth"), {in.dir + "/missing.pth"}, "");
+  ExpectCleanFailure("inspect-checkpoint " + Quote(in.garbage), {in.garbage, "not a"}, "");
+  ExpectCleanFailure("inspect-checkpoint " + Quote(in.empty), {in.empty}, "");
+  ExpectCleanFailure("inspect-checkpoint " + Quote(in.truncated_backbone), {in.truncated_backbone, "truncated"},
+                     "");
+  ExpectCleanFailure("inspect-checkpoint " + Quote(in.folder), {in.folder}, "");
+  const std::string st = in.dir + "/cut.safetensors";
+  WriteBytes(st, std::string("\x40\x00\x00\x00\x00\x00\x00\x00{\"a\":", 13));
+  ExpectCleanFailure("inspect-checkpoint " + Quote(st), {st, "larger than the file"}, "");
+  const std::string evil = in.dir + "/evil.pth";
+  {
+    std::string zip = ReadFileToString(testing::FixturePath("tiny_state_dict.pth"));
+    WriteBytes(evil, zip.substr(0, zip.size() - 30));
+  }
+  ExpectCleanFailure("inspect-checkpoint " + Quote(evil), {evil}, "");
+}
+
+// --- train -----------------------------------------------------------------------------------------------------
+
+TEST(BadInput, Train) {
+  const Inputs& in = GetInputs();
+  const std::string o = OutDir();
+  const std::string run = o + "/run";
+  auto args = [&](const std::string& config, const std::string& extra = "") {
+    return "train --config " + Quote(config) + " --out " + Quote(run) + " --backbone hashinit " + extra;
+  };
+  ExpectCleanFailure(args(in.dir + "/missing.yaml"), {in.dir + "/missing.yaml", "cannot open"}, o);
+  const std::string unknown = in.dir + "/unknown.yaml";
+  WriteBytes(unknown, "batch_size: 2\nlearning_rat: 0.1\n");
+  ExpectCleanFailure(args(unknown), {unknown, "learning_rat"}, o);
+  const std::string type = in.dir + "/type.json";
+  WriteBytes(type, "{\"batch_size\": \"two\"}");
+  ExpectCleanFailure(args(type), {type, "batch_size"}, o);
+  const std::string broken_yaml = in.dir + "/broken.yaml";
+  WriteBytes(broken_yaml, "batch_size: [1, 2\n  epochs: {\n");
+  ExpectCleanFailure(args(broken_yaml), {broken_yaml}, o);
+  const std::string broken_json = in.dir + "/broken.json";
+  WriteBytes(broken_json, "{\"batch_size\": 2,");
+  ExpectCleanFailure(args(broken_json), {broken_json}, o);
+  const std::string negative = in.dir + "/negative.yaml";
+  WriteBytes(negative, "batch_size: -4\n");
+  ExpectCleanFailure(args(negative), {"batch_size"}, o);
+  const std::string ok = in.dir + "/ok.yaml";
+  WriteBytes(ok, "batch_size: 1\n");
+  ExpectCleanFailure("train --config " + Quote(ok) + " --out " + Quote(in.regular + "/run") +
+                         " --backbone hashinit --steps 1",
+                     {in.regular + "/run"}, o);
+  ExpectCleanFailure(args(ok, "--steps 1") + " --backbone " + Quote(in.garbage), {in.garbage}, o);
+}
+
+// --- the command table -----------------------------------------------------------------------------------------
+
+TEST(BadInput, UnknownCommandsAndOptions) {
+  const RunResult none = RunSpade("");
+  EXPECT_NE(none.exit_code, 0);
+  EXPECT_NE(none.output.find("Commands:"), std::string::npos) << none.output;
+  ExpectCleanFailure("dance", {"dance"}, "");
+  ExpectCleanFailure("infer --no-such-option 3", {"--no-such-option"}, "");
+  ExpectCleanFailure("inspect-checkpoint", {"file"}, "");
+  ExpectCleanFailure("bench --runs abc", {"--runs"}, "");
+  ExpectCleanFailure("stream --no-such-option", {"--no-such-option"}, "");
+}
+
+}  // namespace
+}  // namespace spade
