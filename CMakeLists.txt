@@ -44,3 +44,37 @@ add_subdirectory(src/spade)
 if(SPADE_FUZZ)
   add_subdirectory(fuzz)
 endif()
+
+# Install: the module libraries, their public headers, the `spade` program (exe/CMakeLists.txt) and a CMake
+# package, so that another project can write find_package(spade) and link spade::spade (every module) or one
+# module, spade::<module> (spade::pipeline, spade::io, ...). examples/minimal is such a consumer.
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+get_property(_spade_modules GLOBAL PROPERTY SPADE_MODULES)
+foreach(_t ${_spade_modules})
+  string(REGEX REPLACE "^spade_" "" _export_name "${_t}")
+  set_target_properties(${_t} PROPERTIES EXPORT_NAME ${_export_name})
+endforeach()
+add_library(spade_all INTERFACE)
+set_target_properties(spade_all PROPERTIES EXPORT_NAME spade)
+target_link_libraries(spade_all INTERFACE ${_spade_modules})
+add_library(spade::spade ALIAS spade_all)
+install(TARGETS ${_spade_modules} spade_all EXPORT spadeTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        INCLUDES DESTINATION include)
+install(DIRECTORY src/spade DESTINATION include
+        FILES_MATCHING PATTERN "*.h"
+        PATTERN "testing" EXCLUDE
+        PATTERN "test_helpers.h" EXCLUDE)
+set(SPADE_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/spade)
+install(EXPORT spadeTargets NAMESPACE spade:: DESTINATION ${SPADE_CMAKE_DIR})
+find_package(ZLIB QUIET)  # stereo links it when found (stereo/CMakeLists.txt); the package must find it too
+set(SPADE_PACKAGE_NEEDS_ZLIB ${ZLIB_FOUND})
+set(SPADE_PACKAGE_NEEDS_OPENEXR ${OpenEXR_FOUND})
+configure_package_config_file(cmake/spadeConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/spadeConfig.cmake
+                              INSTALL_DESTINATION ${SPADE_CMAKE_DIR})
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/spadeConfigVersion.cmake
+                                 COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/spadeConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/spadeConfigVersion.cmake
+        DESTINATION ${SPADE_CMAKE_DIR})

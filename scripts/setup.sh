@@ -7,7 +7,7 @@ PACKAGES=(
   libtorch-dev            # LibTorch 1.13 (CPU)
   libopenblas0-openmp     # fast BLAS for LibTorch; without it matmuls fall back to reference BLAS (10x slower)
   libopencv-dev           # OpenCV 4.6: image codecs, SIFT (features2d), stereo rectification (calib3d)
-  libtiff-dev libpng-dev libopenexr-dev
+  libtiff-dev libpng-dev libopenexr-dev zlib1g-dev  # zlib: Middlebury .npz (deflated zip) reading
   libeigen3-dev nlohmann-json3-dev libcli11-dev libyaml-cpp-dev
   libspdlog-dev libfmt-dev
   libgtest-dev libgmock-dev libbenchmark-dev

@@ -6,3 +6,11 @@ if(TARGET spade_stereo)
 else()
   spade_add_module(NAME app DEPS ${_app_deps} EXCLUDE demo.cc figure.cc demo_test.cc figure_test.cc)
 endif()
+# package_test.cc installs this build and builds examples/minimal against the installed package.
+if(TARGET app_package_test)
+  target_compile_definitions(app_package_test PRIVATE SPADE_CMAKE_COMMAND="${CMAKE_COMMAND}"
+    SPADE_BINARY_DIR="${PROJECT_BINARY_DIR}" SPADE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    SPADE_CMAKE_GENERATOR="${CMAKE_GENERATOR}")
+  add_dependencies(app_package_test spade)
+  set_tests_properties(app_package_test PROPERTIES TIMEOUT 600)
+endif()

@@ -148,7 +148,7 @@ DemoResult RunDemo(const DemoOptions& o, const std::function<void(const std::str
       say("loading weights (" + (w.weights_path.empty() ? w.backbone_path : w.weights_path) + ")");
       estimator = std::make_unique<DepthEstimator>(eo);
       result.network = true;
-      result.network_name = estimator->HasRefinement() ? "spade" : "dav2+ga+scalemap";
+      result.network_name = estimator->HasRefinement() ? "spade" : "ga-scalemap";
       result.weights_summary = estimator->WeightsSummary();
     }
   } else {

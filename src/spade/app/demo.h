@@ -55,7 +55,7 @@ struct DemoOptions {
 };
 
 struct DemoMethodScore {
-  std::string method;       // "linear", "spade", "dav2+ga+scalemap", ...
+  std::string method;       // "linear", "spade", "ga-scalemap", ...
   FrameMetrics metrics;     // per range
   double seconds = 0;       // wall-clock time of the prediction
 };
@@ -76,7 +76,7 @@ struct DemoCase {
 
 struct DemoResult {
   bool network = false;        // a network ran
-  std::string network_name;    // "spade" (refinement weights), "dav2+ga+scalemap" (backbone only) or ""
+  std::string network_name;    // "spade" (refinement weights), "ga-scalemap" (backbone only) or ""
   std::string weights_summary;  // which file gave which part (network runs)
   std::vector<std::string> searched_dirs;  // the models folders looked in
   std::string rule;            // the rule that chose written_method, in words

@@ -57,9 +57,13 @@ bool Allowed(const std::string& key, const std::vector<std::string>& patterns) {
   return false;
 }
 
+// At most 10 items, then "... and N more": a checkpoint of the wrong model misses hundreds of keys, and a
+// message listing them all buries the file name and the problem.
 std::string Join(const std::vector<std::string>& items) {
+  constexpr size_t kMaxListed = 10;
   std::string s;
-  for (size_t i = 0; i < items.size(); ++i) s += (i ? ", " : "") + items[i];
+  for (size_t i = 0; i < items.size() && i < kMaxListed; ++i) s += (i ? ", " : "") + items[i];
+  if (items.size() > kMaxListed) s += StrCat(", ... and ", items.size() - kMaxListed, " more");
   return s;
 }
 

@@ -17,10 +17,11 @@
 namespace spade {
 namespace {
 
-void PrintFrameSummary(const std::string& name, const FrameResult& r) {
+// `frame`: the pixel frame the text points were checked against (named when points fell outside it).
+void PrintFrameSummary(const std::string& name, const FrameResult& r, ImageSize frame) {
   const auto& a = r.estimate.alignment;
   std::printf("%s: %lld sparse points read (%s), %lld used by alignment, mode %s (scale %.5g, shift %.5g 1/m)%s%s\n",
-              name.c_str(), r.sparse_report.kept, r.sparse_rejections.Summary(ImageSize()).c_str(), a.points_used,
+              name.c_str(), r.sparse_report.kept, r.sparse_rejections.Summary(frame).c_str(), a.points_used,
               AlignmentModeName(a.mode), a.scale, a.shift, a.reason.empty() ? "" : ": ", a.reason.c_str());
 }
 
@@ -71,6 +72,7 @@ int RunInfer(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
 
   est.precision = ParsePrecision(precision);
+  SPADE_CHECK(png_unit == "mm" || png_unit == "kitti", "--png-unit: expected mm or kitti, got '", png_unit, "'");
   job.png_encoding = ParseDepthEncoding(png_unit);
   if (!sparse_frame.empty()) {
     const auto hw = ParseHeightWidth(sparse_frame, "--sparse-frame");
@@ -85,7 +87,7 @@ int RunInfer(int argc, char** argv) {
   LogInfo(estimator.WeightsSummary());
   if (list.empty()) {
     const FrameResult r = ProcessFrame(job, estimator);
-    PrintFrameSummary(job.image_path, r);
+    PrintFrameSummary(job.image_path, r, job.sparse_frame.Empty() ? r.estimate.depth.size : job.sparse_frame);
     std::printf("stage 2: %s; %.1f ms\n", r.estimate.stage2.c_str(), r.estimate.timings.total_ms);
     for (const auto& path : r.written) std::printf("wrote %s\n", path.c_str());
     return 0;

@@ -41,6 +41,7 @@ int RunModels(int argc, char** argv) {
                "$SPADE_MODELS_DIR, ./models) and which are present.",
                "spade models"};
   app.require_subcommand(0, 1);
+  app.fallthrough();  // --models-dir may also follow the sub-command
   std::string models_dir;
   app.add_option("--models-dir", models_dir, "models folder searched first (download target: the first folder)");
 
@@ -88,6 +89,11 @@ int RunModels(int argc, char** argv) {
     const std::string dest = (std::filesystem::path(dir) / m.file_names.front()).string();
     SPADE_CHECK(!std::filesystem::exists(dest), dest, " already exists; check it with `spade models verify ", dest,
                 "` or delete it to download again");
+    if (url.rfind("https://", 0) == 0)
+      SPADE_THROW("this build downloads over plain http:// only (no TLS library); for ", url,
+                  " use curl, which resumes the same way, then verify:\n  curl -L -C - -o '", dest, ".part' '", url,
+                  "' && mv '", dest, ".part' '", dest, "' && spade models verify '", dest, "'");
+    HttpUrl::Parse(url);
     ProgressBar bar("download " + m.file_names.front(), 0, "B");
     dl.on_progress = [&bar](std::int64_t done, std::int64_t) {
       static std::int64_t last = 0;

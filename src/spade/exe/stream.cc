@@ -172,7 +172,12 @@ int RunStream(int argc, char** argv) {
   const StreamingCounts c = pipeline.Counts();
   const StageStats lat = SummariseSamples("latency", "", latency);
   std::sort(latency.begin(), latency.end());
-  const double p99 = latency.empty() ? 0.0 : latency[static_cast<size_t>(0.99 * (latency.size() - 1))];
+  double p99 = 0;  // linear interpolation between order statistics, as SummariseSamples
+  if (!latency.empty()) {
+    const double pos = 0.99 * static_cast<double>(latency.size() - 1);
+    const size_t lo = static_cast<size_t>(pos), hi = std::min(lo + 1, latency.size() - 1);
+    p99 = latency[lo] + (pos - static_cast<double>(lo)) * (latency[hi] - latency[lo]);
+  }
   const double throughput = seconds > 0 ? c.completed / seconds : 0.0;
   std::printf("%lld pairs pushed, %lld done, %lld failed, %lld dropped in %.2f s: %.2f frames/s\n", c.pushed,
               c.completed, c.failed, c.dropped, seconds, throughput);

@@ -5,6 +5,8 @@
 #include <string>
 
 #include "spade/exe/run_functions.h"
+#include "spade/train/communicator.h"
+#include "spade/train/distributed.h"
 #include "spade/train/trainer.h"
 #include "spade/util/logging.h"
 #include "spade/util/progress.h"
@@ -15,6 +17,16 @@ int RunTrain(int argc, char** argv) {
   std::string config, out_dir, backbone;
   bool resume = false;
   long long steps = 0;
+  // Data-parallel group: environment first (WORLD_SIZE, RANK, MASTER_ADDR, MASTER_PORT; Slurm's SLURM_NTASKS,
+  // SLURM_PROCID), flags override.
+  DistributedOptions dist;
+  std::string master;
+  try {
+    dist = DistributedOptionsFromEnvironment(CurrentEnvironment());
+  } catch (const Error& e) {
+    LogError(e.what());
+    return 1;
+  }
   CLI::App app{"Train the SPADE refinement network (frozen Depth Anything V2 backbone; SPEC §6). The config (JSON, or "
                "YAML for other extensions) sets every option; defaults: AdamW lr 2e-4 for 6 epochs then 5e-5 for 4 "
                "(10 epochs), weight decay 0.01, batch 16, gradient-norm clip 0.1, input 336x448, loss "
@@ -28,6 +40,21 @@ int RunTrain(int argc, char** argv) {
   app.add_option("--backbone", backbone,
                  "DA V2 Small checkpoint (.pth), or 'hashinit' / 'random-init' (smoke tests only); overrides the "
                  "config");
+  app.add_option("--world-size", dist.world_size,
+                 "processes in the data-parallel group (env WORLD_SIZE, else SLURM_NTASKS; default 1); the global "
+                 "batch is batch_size x micro_batches x world size")
+      ->capture_default_str();
+  app.add_option("--rank", dist.rank, "this process's rank, 0 .. world size - 1 (env RANK, else SLURM_PROCID)")
+      ->capture_default_str();
+  app.add_option("--master", master,
+                 "ADDR:PORT of rank 0, which hosts the rendezvous store (env MASTER_ADDR and MASTER_PORT; default "
+                 "127.0.0.1:29500)");
+  app.add_option("--dist-timeout", dist.timeout_s,
+                 "seconds to wait for the other ranks at rendezvous and in every collective before failing (env "
+                 "SPADE_DIST_TIMEOUT)")
+      ->capture_default_str();
+  app.add_option("--backend", dist.backend, "process-group backend: auto, gloo or nccl (CUDA builds only)")
+      ->capture_default_str();
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -40,14 +67,20 @@ int RunTrain(int argc, char** argv) {
     if (!backbone.empty()) options.backbone = backbone;
     options.resume = options.resume || resume;
     options.Check();
-    if (options.backbone == "random-init" || options.backbone == "hashinit")
+    if (!master.empty()) ParseMasterAddress(master, &dist);
+    dist.Check();
+    const bool rank0 = dist.rank == 0;
+    std::shared_ptr<Communicator> comm;
+    if (dist.world_size > 1) comm = ConnectProcessGroup(dist, GroupConfigJson(options));
+    if (rank0 && (options.backbone == "random-init" || options.backbone == "hashinit"))
       LogWarning("backbone: ", options.backbone, " (for smoke tests only: the relative depth is not meaningful)");
 
     std::unique_ptr<ProgressBar> bar;
     double rate_window = 0;
+    // Only rank 0 reports; the other ranks speak only through their errors.
     TrainCallbacks cb;
-    cb.on_message = [](const std::string& m) { LogInfo(m); };
-    cb.on_step = [&](const StepStats& s) {
+    if (rank0) cb.on_message = [](const std::string& m) { LogInfo(m); };
+    if (rank0) cb.on_step = [&](const StepStats& s) {
       if (!bar) bar = std::make_unique<ProgressBar>("train", 0, "step");
       rate_window = rate_window == 0 ? s.seconds : 0.9 * rate_window + 0.1 * s.seconds;
       char suffix[160];
@@ -57,15 +90,15 @@ int RunTrain(int argc, char** argv) {
       bar->SetSuffix(suffix);
       bar->Advance();
     };
-    cb.on_validation = [](const ValidationStats& v) {
+    if (rank0) cb.on_validation = [](const ValidationStats& v) {
       LogInfo("validation at step ", v.step, " (", v.frames, " frames): loss ", v.loss, "; MAE ", v.mae, " m, RMSE ",
               v.rmse, " m, AbsRel ", v.abs_rel, " | GA only MAE ", v.ga_mae, " m | GA + JBF MAE ", v.jbf_mae, " m");
     };
-    cb.on_checkpoint = [](const std::string& path) { LogInfo("checkpoint ", path); };
-    Trainer trainer(options, cb);
+    if (rank0) cb.on_checkpoint = [](const std::string& path) { LogInfo("checkpoint ", path); };
+    Trainer trainer(options, cb, comm);
     const TrainResult r = trainer.Run();
     if (bar) bar->Finish();
-    LogInfo("done: ", r.steps, " steps, final loss ", r.final_loss, "; weights ", r.weights_path, ", checkpoint ",
+    if (rank0) LogInfo("done: ", r.steps, " steps, final loss ", r.final_loss, "; weights ", r.weights_path, ", checkpoint ",
             r.checkpoint_path, ", loss plot ", r.plot_path);
     return 0;
   } catch (const Error& e) {

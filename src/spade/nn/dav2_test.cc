@@ -10,7 +10,9 @@
 
 #include "spade/checkpoint/hashinit.h"
 #include "spade/checkpoint/load.h"
+#ifdef SPADE_HAVE_OPENCV
 #include "spade/io/image_io.h"
+#endif
 #include "spade/io/npy.h"
 #include "spade/nn/device.h"
 #include "spade/nn/preprocess.h"
@@ -108,16 +110,20 @@ TEST_F(DepthAnythingParity, At336x448RelativeDepthAndRnMaps) {
 
 TEST_F(DepthAnythingParity, OfficialPathAt518) {
   torch::NoGradGuard no_grad;
+  const auto expected_input = Fixture("dav2_input_518.npy");
+  const ImageSize frame_size{608, 968};  // the FLSea frame
+#ifdef SPADE_HAVE_OPENCV  // reading the TIFF frame needs OpenCV; the network part below does not
   const auto rgb = ReadRgbImage(testing::FlseaDir() + "/rgb/" + kFrame + ".tiff");
+  ASSERT_EQ(rgb.size, frame_size);
   PreprocessOptions pre;
   pre.mode = PreprocessMode::kOfficial;
   const auto input = PreprocessImage(rgb, pre);
-  const auto expected_input = Fixture("dav2_input_518.npy");
   ASSERT_EQ(input.sizes(), expected_input.sizes());
   // Bicubic resize on float64 as OpenCV does: agreement to float32 rounding of values up to ~2.6.
   const double input_err = (input - expected_input).abs().max().item<double>();
   std::printf("official preprocessing 518x826: max |error| = %.3g\n", input_err);
   EXPECT_LT(input_err, 1e-4) << "preprocessed input";
+#endif
 
   const auto relative = (*model_)->forward(expected_input.to(TestDevice())).cpu();
   const auto expected = Fixture("dav2_rel_net.npy");
@@ -126,17 +132,21 @@ TEST_F(DepthAnythingParity, OfficialPathAt518) {
   std::printf("network output 518x826: max |error| / max = %.3g\n", net_err);
   EXPECT_LT(net_err, 1e-4) << "network output at 518x826";
 
-  const auto full = ResizeAlignCorners(relative, rgb.size);
+  const auto full = ResizeAlignCorners(relative, frame_size);
   const auto expected_full = Fixture("dav2_rel_full.npy");
   EXPECT_LT(RelativeMaxError(full.squeeze(0), expected_full), 1e-4) << "output at image resolution";
 }
 
 TEST_F(DepthAnythingParity, SpadeFixedPathPreprocessing) {
+#ifndef SPADE_HAVE_OPENCV
+  GTEST_SKIP() << "skipped: reading the TIFF frame needs OpenCV (SPADE_WITH_OPENCV=OFF)";
+#else
   const auto rgb = ReadRgbImage(testing::FlseaDir() + "/rgb/" + kFrame + ".tiff");
   const auto input = PreprocessImage(rgb, PreprocessOptions());
   const auto expected = Fixture("spade_image_336x448.npy");
   ASSERT_EQ(input.sizes(), expected.sizes());
   EXPECT_LT((input - expected).abs().max().item<double>(), 1e-5);
+#endif
 }
 
 TEST_F(DepthAnythingParity, BatchOfTwoEqualsTwoSingles) {

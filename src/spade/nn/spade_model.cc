@@ -120,17 +120,22 @@ SpadeWeightsReport LoadSpadeWeights(SpadeModelImpl& model, const SpadeWeightsOpt
     SPADE_CHECK(has_refinement || has_backbone, options.weights_path,
                 ": not a SPADE checkpoint (no `scale_map_learner.*` or `pretrained.*` keys); run "
                 "`spade inspect-checkpoint` on it to see what it holds");
+    // A Depth Anything V2 file given as the SPADE weights would otherwise be taken silently, with stage 2
+    // falling back to the weight-free filter the user did not ask for.
+    SPADE_CHECK(has_refinement, options.weights_path,
+                ": holds Depth Anything V2 only (no `scale_map_learner.*` refinement keys), not SPADE weights; "
+                "pass it as --backbone, and omit --weights for the weight-free stage 2");
     if (has_refinement) {
       LoadOptions refinement_load;
       refinement_load.strip_prefix = "scale_map_learner.";
-      refinement_load.source = options.weights_path;
+      refinement_load.source = options.weights_path + " (as the SPADE refinement network)";
       LoadStrict(*model.refinement(), dict, refinement_load);
       report.refinement_loaded = true;
       report.refinement_source = options.weights_path;
     }
     if (has_backbone) {
       LoadOptions backbone_load;
-      backbone_load.source = options.weights_path;
+      backbone_load.source = options.weights_path + " (as the Depth Anything V2 Small part)";
       LoadStrict(*model.backbone(), Select(dict, backbone_prefixes), backbone_load);
       report.backbone_loaded = true;
       report.backbone_source = options.weights_path;
@@ -138,7 +143,7 @@ SpadeWeightsReport LoadSpadeWeights(SpadeModelImpl& model, const SpadeWeightsOpt
   }
   if (!options.backbone_path.empty()) {
     LoadOptions backbone_load;
-    backbone_load.source = options.backbone_path;
+    backbone_load.source = options.backbone_path + " (as Depth Anything V2 Small)";
     LoadStrict(*model.backbone(), Select(LoadStateDict(options.backbone_path), backbone_prefixes), backbone_load);
     report.backbone_loaded = true;
     report.backbone_source = options.backbone_path;

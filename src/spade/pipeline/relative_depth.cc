@@ -27,7 +27,7 @@ RelativeDepthEstimator::RelativeDepthEstimator(const RelativeDepthOptions& optio
   impl_->options = options;
   impl_->device = ParseDevice(options.device);
   LoadOptions load;
-  load.source = options.backbone_path;
+  load.source = options.backbone_path + " (as Depth Anything V2 Small)";
   LoadStrict(*impl_->model, LoadStateDict(options.backbone_path), load);
   impl_->model->eval();
   impl_->model->to(impl_->device, NetworkDtype(options.precision, impl_->device));

@@ -9,18 +9,15 @@
 #include <string>
 #include <vector>
 
-#include "spade/checkpoint/zip_archive.h"
 #include "spade/io/image_io.h"
 #include "spade/io/npy.h"
+#include "spade/stereo/middlebury.h"
 #include "spade/stereo/sparse_overlay.h"
 #include "spade/stereo/test_helpers.h"
 #include "spade/testing/testing.h"
 #include "spade/util/atomic_file.h"
 #include "spade/util/string_util.h"
 
-#ifdef SPADE_HAVE_ZLIB
-#include <zlib.h>
-#endif
 
 namespace spade {
 namespace {
@@ -134,33 +131,6 @@ TEST(StereoSparse, DepthRangeFilters) {
   for (const SparsePoint& q : r.points.points) EXPECT_LE(q.depth_m, 1.95f);
 }
 
-#ifdef SPADE_HAVE_ZLIB
-// Reads the single array of an .npz (a zip of .npy entries, here deflated) with the project's zip directory
-// parser and .npy reader; zlib inflates the entry.
-NpyArray ReadNpzEntry(const std::string& path, const std::string& entry_name) {
-  const ZipArchive zip = ZipArchive::Open(path);
-  const ZipEntry* e = zip.Find(entry_name);
-  if (!e) throw Error(path + ": no entry " + entry_name);
-  const std::string bytes = ReadFileToString(path);
-  std::string data = bytes.substr(e->data_offset, e->compressed_size);
-  if (e->method == 8) {
-    std::string out(e->size, '\0');
-    z_stream zs{};
-    if (inflateInit2(&zs, -MAX_WBITS) != Z_OK) throw Error("inflateInit2 failed");
-    zs.next_in = reinterpret_cast<Bytef*>(data.data());
-    zs.avail_in = static_cast<uInt>(data.size());
-    zs.next_out = reinterpret_cast<Bytef*>(out.data());
-    zs.avail_out = static_cast<uInt>(out.size());
-    const int rc = inflate(&zs, Z_FINISH);
-    inflateEnd(&zs);
-    if (rc != Z_STREAM_END) throw Error(path + ": cannot inflate " + entry_name);
-    data.swap(out);
-  }
-  const std::string tmp = testing::TempDir() + "/entry.npy";
-  WriteBytesAtomically(tmp, data);
-  return ReadNpy(tmp);
-}
-#endif
 
 TEST(StereoSparse, MiddleburyMotorcycleAgainstGroundTruth) {
   const std::string left_path = kSkimage + "motorcycle_left.png", right_path = kSkimage + "motorcycle_right.png",
@@ -171,7 +141,7 @@ TEST(StereoSparse, MiddleburyMotorcycleAgainstGroundTruth) {
   GTEST_SKIP() << "skipped: built without zlib, cannot inflate " << disp_path;
 #else
   const ImageU8 left = ReadRgbImage(left_path), right = ReadRgbImage(right_path);
-  const NpyArray disp = ReadNpzEntry(disp_path, "arr_0.npy");
+  const NpyArray disp = ReadNpzArray(disp_path, "arr_0.npy");  // stereo/middlebury.h
   ASSERT_EQ(disp.shape, (std::vector<int64_t>{500, 741}));
   const std::vector<float> gt_disp = disp.ToFloat32();
   // Calibration of the 4x down-sampled images (skimage.data.stereo_motorcycle docstring).

@@ -215,6 +215,10 @@ std::string SyntheticDataset::Describe() const {
 
 void LoaderOptions::Check() const {
   SPADE_CHECK(batch_size >= 1, "LoaderOptions.batch_size must be >= 1, got ", batch_size);
+  SPADE_CHECK(chunks_per_step >= 1, "LoaderOptions.chunks_per_step must be >= 1, got ", chunks_per_step);
+  SPADE_CHECK(chunks_taken >= 1, "LoaderOptions.chunks_taken must be >= 1, got ", chunks_taken);
+  SPADE_CHECK(first_chunk >= 0 && first_chunk + chunks_taken <= chunks_per_step, "LoaderOptions.first_chunk ",
+              first_chunk, " + chunks_taken ", chunks_taken, " must not exceed chunks_per_step ", chunks_per_step);
   SPADE_CHECK(num_workers >= 1, "LoaderOptions.num_workers must be >= 1, got ", num_workers);
   SPADE_CHECK(prefetch_batches >= 1, "LoaderOptions.prefetch_batches must be >= 1, got ", prefetch_batches);
   SPADE_CHECK(gt_min_m >= 0 && gt_min_m < gt_max_m, "LoaderOptions.gt_min_m/gt_max_m must satisfy 0 <= min < max");
@@ -293,16 +297,20 @@ struct BatchLoader::Impl {
   bool stop = false;
   std::vector<std::thread> workers;
 
+  // Item k: chunk first_chunk + k % chunks_taken of step k / chunks_taken.
   TrainBatch Build(std::int64_t k) {
+    const std::int64_t step = k / options.chunks_taken;
+    const int chunk = options.first_chunk + static_cast<int>(k % options.chunks_taken);
     std::vector<TrainSample> samples;
     for (int j = 0; j < options.batch_size; ++j) {
-      const std::int64_t position = k * options.batch_size + j;
+      const std::int64_t position = (step * options.chunks_per_step + chunk) * options.batch_size + j;
       TrainRng rng(SampleSeed(options.seed, epoch, position));
       samples.push_back(dataset->Get(order[static_cast<size_t>(position)], rng));
     }
     TrainBatch b = MakeBatch(samples, options);
     b.epoch = epoch;
-    b.batch_index = k;
+    b.batch_index = step;
+    b.chunk = chunk;
     return b;
   }
 
@@ -338,11 +346,12 @@ BatchLoader::BatchLoader(const Dataset& dataset, const LoaderOptions& options, s
   impl_->dataset = &dataset;
   impl_->options = options;
   impl_->epoch = epoch;
-  impl_->num_batches = BatchesPerEpoch(dataset.Size(), options.batch_size);
-  SPADE_CHECK(first_batch >= 0 && first_batch <= impl_->num_batches, "BatchLoader: first batch ", first_batch,
-              " outside the epoch's ", impl_->num_batches, " batches");
+  const std::int64_t steps = BatchesPerEpoch(dataset.Size(), options.batch_size * options.chunks_per_step);
+  SPADE_CHECK(first_batch >= 0 && first_batch <= steps, "BatchLoader: first batch ", first_batch,
+              " outside the epoch's ", steps, " batches");
+  impl_->num_batches = steps * options.chunks_taken;
   impl_->order = EpochOrder(dataset.Size(), options.seed, epoch, options.shuffle);
-  impl_->next_to_start = impl_->next_to_return = first_batch;
+  impl_->next_to_start = impl_->next_to_return = first_batch * options.chunks_taken;
   for (int i = 0; i < options.num_workers; ++i) impl_->workers.emplace_back([this] { impl_->Work(); });
 }
 

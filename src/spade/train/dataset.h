@@ -131,11 +131,22 @@ struct TrainBatch {
   std::vector<DepthMap> gt;       // the ground truth (metres) for metrics
   std::vector<std::string> ids;   // sample ids
   std::int64_t epoch = 0;
-  std::int64_t batch_index = 0;   // position of the batch in its epoch
+  std::int64_t batch_index = 0;   // optimiser step of the batch in its epoch
+  int chunk = 0;                  // which chunk of that step's global batch (LoaderOptions)
 };
 
+// Sharding (data-parallel training and gradient accumulation): one optimiser step consumes a global batch of
+// batch_size·chunks_per_step consecutive positions of the epoch order, cut into chunks_per_step chunks of
+// batch_size; this loader yields the chunks first_chunk .. first_chunk + chunks_taken − 1 of every step, in that
+// order. Chunk c of step b holds positions (b·chunks_per_step + c)·batch_size + i, i < batch_size, and every
+// sample's augmentation seed is SampleSeed(seed, epoch, position), so the union of all ranks' chunks is the same
+// global batch whatever the number of ranks or micro-batches. An epoch has
+// floor(Size() / (batch_size·chunks_per_step)) steps. Defaults: one chunk, the whole batch.
 struct LoaderOptions {
-  int batch_size = 16;        // samples per batch; an epoch has floor(Size() / batch_size) batches
+  int batch_size = 16;        // samples per loaded batch (one chunk)
+  int chunks_per_step = 1;    // chunks in a step's global batch (world size x micro-batches)
+  int first_chunk = 0;        // the first chunk this loader takes (rank x micro-batches)
+  int chunks_taken = 1;       // chunks this loader takes per step (micro-batches)
   int num_workers = 2;        // loader threads (>= 1)
   int prefetch_batches = 4;   // at most this many finished batches wait in the queue (>= 1)
   bool shuffle = true;        // random order per epoch (false: index order)
@@ -156,8 +167,9 @@ std::int64_t BatchesPerEpoch(size_t dataset_size, int batch_size);
 // Builds one batch from samples (all ground truths must have one size; throws naming the ids otherwise).
 TrainBatch MakeBatch(const std::vector<TrainSample>& samples, const LoaderOptions& options);
 
-// Loads the batches first_batch .. BatchesPerEpoch − 1 of one epoch in order, with num_workers threads working
-// ahead (bounded by prefetch_batches). Next() rethrows a worker's exception. The destructor stops the workers.
+// Loads the chunks of steps first_batch .. BatchesPerEpoch(Size(), batch_size·chunks_per_step) − 1 of one epoch in
+// order (chunks_taken per step), with num_workers threads working ahead (bounded by prefetch_batches). Next()
+// rethrows a worker's exception. The destructor stops the workers.
 class BatchLoader {
  public:
   BatchLoader(const Dataset& dataset, const LoaderOptions& options, std::int64_t epoch, std::int64_t first_batch = 0);
@@ -166,7 +178,7 @@ class BatchLoader {
   BatchLoader& operator=(const BatchLoader&) = delete;
   // The next batch; false at the end of the epoch.
   bool Next(TrainBatch* batch);
-  std::int64_t NumBatches() const;
+  std::int64_t NumBatches() const;  // batches Next() gives from the start of the epoch (steps x chunks_taken)
 
  private:
   struct Impl;

@@ -150,6 +150,54 @@ TEST(BatchLoader, BatchesHaveTheRightShapesAndDoNotDependOnTheWorkerCount) {
   EXPECT_EQ(EpochOrder(4, 5, 2, false), (std::vector<size_t>{0, 1, 2, 3}));
 }
 
+// Data-parallel sharding: two ranks' chunks of a step are the halves of one loader's global batch, with the
+// same samples and the same augmentation; a rank can also take two micro-batch chunks.
+TEST(BatchLoader, ShardsOfAStepMakeUpTheGlobalBatch) {
+  const SyntheticDataset ds(TinyScenes(), 9);
+  LoaderOptions global = TinyLoader(1);
+  global.batch_size = 4;  // 2 steps per epoch (9 / 4)
+  std::vector<TrainBatch> whole;
+  {
+    BatchLoader loader(ds, global, 1);
+    TrainBatch b;
+    while (loader.Next(&b)) whole.push_back(b);
+  }
+  ASSERT_EQ(whole.size(), 2u);
+  for (int rank = 0; rank < 2; ++rank) {
+    LoaderOptions shard = TinyLoader(2);  // batch 2
+    shard.chunks_per_step = 2;
+    shard.first_chunk = rank;
+    BatchLoader loader(ds, shard, 1);
+    EXPECT_EQ(loader.NumBatches(), 2);
+    TrainBatch b;
+    for (int step = 0; step < 2; ++step) {
+      ASSERT_TRUE(loader.Next(&b));
+      EXPECT_EQ(b.batch_index, step);
+      EXPECT_EQ(b.chunk, rank);
+      const std::vector<std::string> half(whole[step].ids.begin() + 2 * rank, whole[step].ids.begin() + 2 * rank + 2);
+      EXPECT_EQ(b.ids, half);
+      EXPECT_TRUE(torch::equal(b.sparse_m, whole[step].sparse_m.narrow(0, 2 * rank, 2))) << "rank " << rank;
+    }
+    EXPECT_FALSE(loader.Next(&b));
+  }
+  LoaderOptions micro = TinyLoader(1);
+  micro.chunks_per_step = micro.chunks_taken = 2;
+  BatchLoader loader(ds, micro, 1, /*first_batch=*/1);  // resumes at step 1: its two chunks
+  TrainBatch b;
+  for (int chunk = 0; chunk < 2; ++chunk) {
+    ASSERT_TRUE(loader.Next(&b));
+    EXPECT_EQ(b.batch_index, 1);
+    EXPECT_EQ(b.chunk, chunk);
+    EXPECT_TRUE(torch::equal(b.image, whole[1].image.narrow(0, 2 * chunk, 2)));
+  }
+  EXPECT_FALSE(loader.Next(&b));
+  LoaderOptions bad = TinyLoader(1);
+  bad.chunks_per_step = 2;
+  bad.first_chunk = 1;
+  bad.chunks_taken = 2;
+  EXPECT_THROW(bad.Check(), Error);
+}
+
 class ThrowingDataset : public Dataset {
  public:
   size_t Size() const override { return 4; }

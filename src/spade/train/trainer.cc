@@ -17,11 +17,11 @@
 #include <sstream>
 
 #include "spade/checkpoint/hashinit.h"
+#include "spade/checkpoint/load.h"
 #include "spade/checkpoint/torch_checkpoint.h"
 #include "spade/eval/metrics.h"
-#include "spade/geometry/alignment.h"
-#include "spade/geometry/scale_map.h"
-#include "spade/nn/dav2.h"
+#include "spade/nn/spade_model.h"
+#include "spade/train/communicator.h"
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
 
@@ -68,6 +68,7 @@ void TrainOptions::Check() const {
   SPADE_CHECK(epochs >= 1, "TrainOptions.epochs must be >= 1");
   SPADE_CHECK(max_steps >= 0, "TrainOptions.max_steps must be >= 0");
   SPADE_CHECK(batch_size >= 1, "TrainOptions.batch_size must be >= 1");
+  SPADE_CHECK(micro_batches >= 1, "TrainOptions.micro_batches must be >= 1");
   SPADE_CHECK(num_workers >= 1, "TrainOptions.num_workers must be >= 1");
   SPADE_CHECK(prefetch_batches >= 1, "TrainOptions.prefetch_batches must be >= 1");
   SPADE_CHECK(num_threads >= 0, "TrainOptions.num_threads must be >= 0");
@@ -266,6 +267,7 @@ TrainOptions ParseTrainOptions(const std::string& text, bool yaml, const std::st
   f.Get("epochs", &o.epochs);
   f.Get("max_steps", &o.max_steps);
   f.Get("batch_size", &o.batch_size);
+  f.Get("micro_batches", &o.micro_batches);
   f.Get("num_workers", &o.num_workers);
   f.Get("prefetch_batches", &o.prefetch_batches);
   f.Get("num_threads", &o.num_threads);
@@ -357,6 +359,7 @@ std::string TrainOptionsToJson(const TrainOptions& o) {
   json j{{"out_dir", o.out_dir}, {"seed", o.seed}, {"backbone", o.backbone}, {"backbone_keys", o.backbone_keys},
          {"init_weights", o.init_weights}, {"network_size", {o.network_size.height, o.network_size.width}},
          {"epochs", o.epochs}, {"max_steps", o.max_steps}, {"batch_size", o.batch_size},
+         {"micro_batches", o.micro_batches},
          {"num_workers", o.num_workers}, {"prefetch_batches", o.prefetch_batches}, {"num_threads", o.num_threads},
          {"cache_backbone", o.cache_backbone}, {"lr_schedule", o.lr_schedule}, {"lr", o.lr}, {"lr_late", o.lr_late},
          {"lr_drop_epoch", o.lr_drop_epoch},
@@ -378,6 +381,13 @@ std::string TrainOptionsToJson(const TrainOptions& o) {
                          {"mlp_expansion", r.mlp_expansion}, {"drop_path_max", r.drop_path_max}}},
          {"train_data", data(o.train_data)}, {"val_data", data(o.val_data)}};
   return j.dump(2) + "\n";
+}
+
+std::string GroupConfigJson(const TrainOptions& options) {
+  TrainOptions o = options;
+  o.out_dir = "";
+  o.num_workers = o.prefetch_batches = o.num_threads = 0;
+  return TrainOptionsToJson(o);
 }
 
 double LearningRateAt(const TrainOptions& o, std::int64_t step, std::int64_t batches_per_epoch,
@@ -436,28 +446,6 @@ class Prefix : public Dataset {
   size_t n_;
 };
 
-// Copies a state dict's tensors into a module's parameters and buffers named prefix + name; strict: every
-// module tensor must be present with its shape.
-void CopyInto(torch::nn::Module& module, const StateDict& dict, const std::string& prefix, const std::string& source) {
-  torch::NoGradGuard no_grad;
-  std::vector<std::string> missing, misshaped;
-  auto copy = [&](const std::string& name, at::Tensor& t) {
-    const at::Tensor* v = dict.Find(prefix + name);
-    if (!v) return missing.push_back(prefix + name);
-    if (v->sizes() != t.sizes()) return misshaped.push_back(prefix + name);
-    t.copy_(*v);
-  };
-  for (auto& p : module.named_parameters()) copy(p.key(), p.value());
-  for (auto& b : module.named_buffers()) copy(b.key(), b.value());
-  auto list = [](const std::vector<std::string>& v) {
-    std::string s;
-    for (size_t i = 0; i < v.size() && i < 5; ++i) s += (i ? ", " : "") + v[i];
-    return s + (v.size() > 5 ? StrCat(", ... (", v.size(), " in all)") : "");
-  };
-  SPADE_CHECK(missing.empty(), source, ": missing keys: ", list(missing));
-  SPADE_CHECK(misshaped.empty(), source, ": wrong shapes for: ", list(misshaped));
-}
-
 struct CachedBackbone {
   at::Tensor relative;                  // [1, 1, H, W]
   std::array<at::Tensor, 4> layers_rn;  // [1, 64, h, w]
@@ -481,25 +469,26 @@ ImageF InverseToMetresImage(const at::Tensor& inv) {
 struct Trainer::Impl {
   TrainOptions options;
   TrainCallbacks callbacks;
-  DepthAnythingV2 backbone{nullptr};
-  RefinementNet refinement{nullptr};
+  std::shared_ptr<Communicator> comm;  // null: one process
+  int rank = 0, world_size = 1;
+  SpadeModel model{nullptr};       // the project's one forward pass; only its refinement network trains
+  RefinementNet refinement{nullptr};  // model->refinement()
   std::vector<std::pair<std::string, at::Tensor>> params;  // unique parameters with their first name
   std::unique_ptr<torch::optim::AdamW> optimizer;
   std::unique_ptr<Dataset> train_data, val_data;
   LoaderOptions loader;
-  GlobalAlignmentOptions alignment;
-  ScaleMapOptions scale_map;
   std::map<std::string, CachedBackbone> cache;
   std::int64_t step = 0;
   std::int64_t batches_per_epoch = 0;
   std::int64_t total_steps = 0;
 
+  bool Writer() const { return rank == 0; }  // only rank 0 writes files
   void Message(const std::string& m) const {
     if (callbacks.on_message) callbacks.on_message(m);
   }
 
   // Relative depth [B, 1, H, W] and the four rn maps for a batch, from the cache when every id is in it.
-  void Backbone(const TrainBatch& b, at::Tensor* relative, std::vector<at::Tensor>* layers) {
+  void Backbone(const TrainBatch& b, at::Tensor* relative, std::array<at::Tensor, 4>* layers) {
     bool cached = options.cache_backbone;
     for (const std::string& id : b.ids) cached = cached && cache.count(id) > 0;
     if (cached) {
@@ -511,16 +500,15 @@ struct Trainer::Impl {
         for (int k = 0; k < 4; ++k) rn[k].push_back(c.layers_rn[k]);
       }
       *relative = at::cat(rel, 0);
-      layers->clear();
-      for (int k = 0; k < 4; ++k) layers->push_back(at::cat(rn[k], 0));
+      for (int k = 0; k < 4; ++k) (*layers)[k] = at::cat(rn[k], 0);
       return;
     }
     torch::NoGradGuard no_grad;
-    const RelativeDepthOutput out = backbone->Forward(b.image);
+    const RelativeDepthOutput out = model->backbone()->Forward(b.image);
     *relative = out.relative.unsqueeze(1).to(at::kFloat);
     SPADE_CHECK(relative->size(2) == b.sparse_m.size(2) && relative->size(3) == b.sparse_m.size(3),
                 "backbone output ", relative->sizes(), " does not match the sparse map ", b.sparse_m.sizes());
-    layers->assign(out.layers_rn.begin(), out.layers_rn.end());
+    *layers = out.layers_rn;
     if (options.cache_backbone) {
       for (size_t i = 0; i < b.ids.size(); ++i) {
         CachedBackbone c;
@@ -532,52 +520,60 @@ struct Trainer::Impl {
     }
   }
 
-  struct Forward {
-    at::Tensor ga, filtered, pred;  // [B, 1, H, W], 1/m (filtered: ε~)
-  };
-  Forward Run(const TrainBatch& b, bool refine) {
+  // Stage 2 (SpadeModel::ForwardFromRelative) on a batch: ga_inverse = z~, scale_filtered = ε~, inverse = z^.
+  SpadeOutput Run(const TrainBatch& b, bool refine) {
     at::Tensor relative;
-    std::vector<at::Tensor> layers;
+    std::array<at::Tensor, 4> layers;
     Backbone(b, &relative, &layers);
-    Forward f;
-    f.ga = GlobalAlign(relative, b.sparse_m, alignment, nullptr);
-    const ScaleMap eps = SparseScaleMap(f.ga, b.sparse_m, relative, alignment);
-    f.filtered = JointBilateralFilter(eps, f.ga, scale_map);
-    if (refine) {
-      const at::Tensor scales = refinement->forward(f.ga, f.filtered, layers);
-      f.pred = at::clamp(f.ga * scales, alignment.clamp_min_inv, alignment.clamp_max_inv);
-    }
-    return f;
+    return model->ForwardFromRelative(relative, layers, b.sparse_m, refine);
+  }
+
+  // The refinement network's parameters and buffers (what is broadcast, saved and compared).
+  std::vector<at::Tensor> State() {
+    std::vector<at::Tensor> t;
+    for (auto& p : refinement->named_parameters()) t.push_back(p.value());
+    for (auto& b : refinement->named_buffers()) t.push_back(b.value());
+    return t;
   }
 };
 
-Trainer::Trainer(const TrainOptions& options, TrainCallbacks callbacks) : impl_(std::make_unique<Impl>()) {
+Trainer::Trainer(const TrainOptions& options, TrainCallbacks callbacks, std::shared_ptr<Communicator> comm)
+    : impl_(std::make_unique<Impl>()) {
   options.Check();
   Impl& m = *impl_;
   m.options = options;
   m.callbacks = std::move(callbacks);
+  m.comm = std::move(comm);
+  if (m.comm) m.rank = m.comm->rank(), m.world_size = m.comm->world_size();
   if (options.num_threads > 0) at::set_num_threads(options.num_threads);
   torch::manual_seed(options.seed);  // a random-init backbone and the SPEC §5 init follow the seed
 
-  m.backbone = DepthAnythingV2(DepthAnythingOptions{});
+  SpadeModelOptions mo;
+  mo.refinement = options.refinement;
+  mo.refinement.input_height = options.network_size.height;
+  mo.refinement.input_width = options.network_size.width;
+  m.model = SpadeModel(mo);  // backbone frozen (no grad) by SpadeModel
+  m.refinement = m.model->refinement();
   if (options.backbone == "random-init") {
     m.Message("backbone: random-init (for smoke tests only; the relative depth is meaningless)");
   } else if (options.backbone == "hashinit") {
-    CopyInto(*m.backbone, MakeHashinitStateDict(ReadKeyTable(options.backbone_keys)), "", options.backbone_keys);
+    LoadOptions load;
+    load.source = options.backbone_keys;
+    LoadStrict(*m.model->backbone(), MakeHashinitStateDict(ReadKeyTable(options.backbone_keys)), load);
     m.Message(StrCat("backbone: hashinit weights from ", options.backbone_keys, " (synthetic, for tests only)"));
   } else {
-    CopyInto(*m.backbone, ReadTorchCheckpoint(options.backbone), "", options.backbone);
+    SpadeWeightsOptions w;
+    w.backbone_path = options.backbone;
+    LoadSpadeWeights(*m.model, w);
     m.Message(StrCat("backbone: ", options.backbone));
   }
-  m.backbone->eval();
-  for (auto& p : m.backbone->parameters()) p.set_requires_grad(false);  // frozen
-
-  RefinementOptions r = options.refinement;
-  r.input_height = options.network_size.height;
-  r.input_width = options.network_size.width;
-  m.refinement = RefinementNet(r);
-  if (!options.init_weights.empty()) {
-    CopyInto(*m.refinement, ReadTorchCheckpoint(options.init_weights), "scale_map_learner.", options.init_weights);
+  m.model->backbone()->eval();
+  // With a group, rank 0's initial weights are broadcast below: only it needs the init_weights file.
+  if (!options.init_weights.empty() && m.Writer()) {
+    LoadOptions load;
+    load.strip_prefix = "scale_map_learner.";
+    load.source = options.init_weights;
+    LoadStrict(*m.refinement, LoadStateDict(options.init_weights), load);
     m.Message(StrCat("refinement initialised from ", options.init_weights));
   }
   m.refinement->train();
@@ -594,19 +590,36 @@ Trainer::Trainer(const TrainOptions& options, TrainCallbacks callbacks) : impl_(
   adam.weight_decay(options.weight_decay).betas({options.adam_beta1, options.adam_beta2}).eps(options.adam_eps);
   m.optimizer = std::make_unique<torch::optim::AdamW>(unique, adam);
 
+  if (m.world_size > 1) {
+    std::vector<at::Tensor> state = m.State();
+    BroadcastTensors(*m.comm, state, 0);  // every replica starts from rank 0's weights and buffers
+    // Drop path draws from LibTorch's generator: one stream per rank (rank 0 keeps the seeded one).
+    if (m.rank > 0) torch::manual_seed(SampleSeed(options.seed, -2, m.rank));
+    std::shared_ptr<Communicator> c = m.comm;
+    auto user = m.callbacks.after_backward;
+    m.callbacks.after_backward = [c, user](std::vector<at::Tensor>& p) {
+      AllReduceGradients(*c, p);  // mean gradient over the ranks, before clipping
+      if (user) user(p);
+    };
+    m.Message("data-parallel: " + m.comm->Describe());
+  }
+
   m.train_data = MakeDataset(options.train_data);
   if (options.val_data.type != "none") m.val_data = MakeDataset(options.val_data);
   m.Message("training data: " + m.train_data->Describe());
   if (m.val_data) m.Message("validation data: " + m.val_data->Describe());
 
   m.loader.batch_size = options.batch_size;
+  m.loader.chunks_per_step = options.micro_batches * m.world_size;
+  m.loader.first_chunk = options.micro_batches * m.rank;
+  m.loader.chunks_taken = options.micro_batches;
   m.loader.num_workers = options.num_workers;
   m.loader.prefetch_batches = options.prefetch_batches;
   m.loader.seed = options.seed;
   m.loader.preprocess.fixed_size = options.network_size;
   m.loader.gt_min_m = options.gt_min_m;
   m.loader.gt_max_m = options.gt_max_m;
-  m.batches_per_epoch = BatchesPerEpoch(m.train_data->Size(), options.batch_size);
+  m.batches_per_epoch = BatchesPerEpoch(m.train_data->Size(), options.batch_size * m.loader.chunks_per_step);
   m.total_steps = options.max_steps > 0 ? options.max_steps : options.epochs * m.batches_per_epoch;
 }
 
@@ -617,22 +630,38 @@ std::int64_t Trainer::step() const { return impl_->step; }
 std::int64_t Trainer::batches_per_epoch() const { return impl_->batches_per_epoch; }
 const TrainOptions& Trainer::options() const { return impl_->options; }
 
-StepStats Trainer::TrainStep(const TrainBatch& batch) {
+StepStats Trainer::TrainStep(const TrainBatch& batch) { return TrainStep(std::vector<TrainBatch>{batch}); }
+
+StepStats Trainer::TrainStep(const std::vector<TrainBatch>& micro_batches) {
   Impl& m = *impl_;
+  SPADE_CHECK(!micro_batches.empty(), "TrainStep: no batch");
   const auto start = std::chrono::steady_clock::now();
   StepStats s;
   s.lr = LearningRateAt(m.options, m.step, m.batches_per_epoch, m.total_steps);
   for (auto& group : m.optimizer->param_groups())
     static_cast<torch::optim::AdamWOptions&>(group.options()).lr(s.lr);
   m.refinement->train();
-  const Impl::Forward f = m.Run(batch, true);
-  const at::Tensor pred_full = ResizeAlignCorners(f.pred, {static_cast<int>(batch.gt_inverse.size(2)),
-                                                           static_cast<int>(batch.gt_inverse.size(3))});
-  const LossTerms loss = SpadeLoss(pred_full, batch.gt_inverse, batch.gt_valid, m.options.loss);
   m.optimizer->zero_grad();
-  loss.total.backward();
+  // Gradient accumulation: the gradients of the micro-batches' losses add up, then are divided by their number
+  // (the order of a data-parallel group's sum-then-divide, so both give the same mean gradient).
+  at::Tensor terms = at::zeros({4}, at::kDouble);  // total, rmse, silog, grad
+  for (const TrainBatch& batch : micro_batches) {
+    const SpadeOutput f = m.Run(batch, true);
+    const at::Tensor pred_full = ResizeAlignCorners(f.inverse, {static_cast<int>(batch.gt_inverse.size(2)),
+                                                                static_cast<int>(batch.gt_inverse.size(3))});
+    const LossTerms loss = SpadeLoss(pred_full, batch.gt_inverse, batch.gt_valid, m.options.loss);
+    loss.total.backward();
+    terms += at::stack({loss.total, loss.rmse, loss.silog, loss.grad}).detach().to(at::kDouble);
+  }
   std::vector<at::Tensor> params;
   for (auto& p : m.params) params.push_back(p.second);
+  const auto k = static_cast<double>(micro_batches.size());
+  if (micro_batches.size() > 1) {
+    torch::NoGradGuard no_grad;
+    for (auto& p : params)
+      if (p.grad().defined()) p.mutable_grad().div_(k);
+  }
+  terms /= k;
   if (m.callbacks.after_backward) m.callbacks.after_backward(params);
   if (m.options.grad_clip_norm > 0) {
     s.grad_norm = torch::nn::utils::clip_grad_norm_(params, m.options.grad_clip_norm);
@@ -643,13 +672,22 @@ StepStats Trainer::TrainStep(const TrainBatch& batch) {
     s.grad_norm = std::sqrt(sq);
   }
   m.optimizer->step();
+  if (m.world_size > 1) {
+    // BatchNorm: each rank normalises with its own batch statistics (as DDP without SyncBatchNorm); the running
+    // statistics are averaged over the ranks after every step, so the replicas stay identical.
+    std::vector<at::Tensor> buffers;
+    for (auto& b : m.refinement->named_buffers()) buffers.push_back(b.value());
+    std::vector<at::Tensor> reduced{terms};
+    AllReduceMean(*m.comm, buffers);
+    AllReduceMean(*m.comm, reduced);  // the logged loss is the group's mean
+  }
   ++m.step;
   s.step = m.step;
   s.epoch = (m.step - 1) / m.batches_per_epoch;
-  s.loss = loss.total.item<double>();
-  s.rmse = loss.rmse.item<double>();
-  s.silog = loss.silog.item<double>();
-  s.grad = loss.grad.item<double>();
+  s.loss = terms[0].item<double>();
+  s.rmse = terms[1].item<double>();
+  s.silog = terms[2].item<double>();
+  s.grad = terms[3].item<double>();
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return s;
 }
@@ -662,6 +700,8 @@ ValidationStats Trainer::Validate() {
   const Prefix data(*m.val_data, static_cast<size_t>(m.options.val_max_frames));
   LoaderOptions lo = m.loader;
   lo.batch_size = 1;
+  lo.chunks_per_step = lo.chunks_taken = 1;
+  lo.first_chunk = 0;
   lo.shuffle = false;
   lo.seed = 0x5EED0FF1CEull;  // the same points every validation
   MetricsOptions mo;
@@ -673,13 +713,14 @@ ValidationStats Trainer::Validate() {
     BatchLoader loader(data, lo, 0);
     TrainBatch b;
     double loss_sum = 0;
+    const GlobalAlignmentOptions& align = m.model->options().alignment;
     while (loader.Next(&b)) {
-      const Impl::Forward f = m.Run(b, true);
+      const SpadeOutput f = m.Run(b, true);
       const ImageSize gs{static_cast<int>(b.gt_inverse.size(2)), static_cast<int>(b.gt_inverse.size(3))};
-      loss_sum += SpadeLoss(ResizeAlignCorners(f.pred, gs), b.gt_inverse, b.gt_valid, m.options.loss).total.item<double>();
-      const at::Tensor jbf_inv = at::clamp(f.ga * f.filtered, m.alignment.clamp_min_inv, m.alignment.clamp_max_inv);
-      net.push_back(ComputeFrameMetrics(b.gt[0], InverseToMetresImage(f.pred[0][0]), mo, b.ids[0]));
-      ga.push_back(ComputeFrameMetrics(b.gt[0], InverseToMetresImage(f.ga[0][0]), mo, b.ids[0]));
+      loss_sum += SpadeLoss(ResizeAlignCorners(f.inverse, gs), b.gt_inverse, b.gt_valid, m.options.loss).total.item<double>();
+      const at::Tensor jbf_inv = at::clamp(f.ga_inverse * f.scale_filtered, align.clamp_min_inv, align.clamp_max_inv);
+      net.push_back(ComputeFrameMetrics(b.gt[0], InverseToMetresImage(f.inverse[0][0]), mo, b.ids[0]));
+      ga.push_back(ComputeFrameMetrics(b.gt[0], InverseToMetresImage(f.ga_inverse[0][0]), mo, b.ids[0]));
       jbf.push_back(ComputeFrameMetrics(b.gt[0], InverseToMetresImage(jbf_inv[0][0]), mo, b.ids[0]));
       ++v.frames;
     }
@@ -701,8 +742,34 @@ void Trainer::SaveWeights(const std::string& path) {
   SaveTorchCheckpoint(path, d);
 }
 
+namespace {
+
+at::Tensor GeneratorState() {
+  auto gen = at::detail::getDefaultCPUGenerator();
+  std::lock_guard<std::mutex> lock(gen.mutex());
+  return gen.get_state();
+}
+
+void SetGeneratorState(const at::Tensor& state) {
+  auto gen = at::detail::getDefaultCPUGenerator();
+  std::lock_guard<std::mutex> lock(gen.mutex());
+  gen.set_state(state);
+}
+
+}  // namespace
+
 void Trainer::SaveCheckpoint(const std::string& path) {
   Impl& m = *impl_;
+  // Every rank's generator state (drop path) goes into rank 0's file: gathered by a sum of one-hot rows.
+  at::Tensor rng = GeneratorState();
+  at::Tensor all_rng;
+  if (m.world_size > 1) {
+    std::vector<at::Tensor> rows{at::zeros({m.world_size, rng.numel()}, at::kInt)};
+    rows[0][m.rank].copy_(rng.to(at::kInt));
+    m.comm->AllReduceSum(rows);
+    all_rng = rows[0].to(at::kByte);
+  }
+  if (!m.Writer()) return;
   StateDict d;
   for (auto& p : m.refinement->named_parameters()) d.Add("scale_map_learner." + p.key(), p.value().detach());
   for (auto& b : m.refinement->named_buffers()) d.Add("scale_map_learner." + b.key(), b.value().detach());
@@ -723,48 +790,104 @@ void Trainer::SaveCheckpoint(const std::string& path) {
   d.Add("trainer.batch_in_epoch", ScalarI64(m.step % m.batches_per_epoch));
   d.Add("trainer.batches_per_epoch", ScalarI64(m.batches_per_epoch));
   d.Add("trainer.seed", ScalarI64(seed_bits));
+  d.Add("trainer.world_size", ScalarI64(m.world_size));
   d.Add("trainer.lr", at::full({}, LearningRateAt(m.options, m.step, m.batches_per_epoch, m.total_steps), at::kDouble));
-  {
-    auto gen = at::detail::getDefaultCPUGenerator();
-    std::lock_guard<std::mutex> lock(gen.mutex());
-    d.Add("trainer.torch_rng_state", gen.get_state());
-  }
+  d.Add("trainer.torch_rng_state", rng);
+  for (int r = 1; r < m.world_size; ++r) d.Add(StrCat("trainer.torch_rng_state.", r), all_rng[r].clone());
   SaveTorchCheckpoint(path, d);
 }
 
 void Trainer::LoadCheckpoint(const std::string& path) {
   Impl& m = *impl_;
-  SPADE_CHECK(FileExists(path), "checkpoint ", path, " does not exist (nothing to resume)");
-  const StateDict d = ReadTorchCheckpoint(path);
-  CopyInto(*m.refinement, d, "scale_map_learner.", path);
-  const std::int64_t bpe = ReadI64(d, "trainer.batches_per_epoch", path);
-  SPADE_CHECK(bpe == m.batches_per_epoch, "checkpoint ", path, " was made with ", bpe,
-              " batches per epoch, this configuration has ", m.batches_per_epoch, " (data set or batch size changed)");
-  std::uint64_t seed;
-  const std::int64_t seed_bits = ReadI64(d, "trainer.seed", path);
-  std::memcpy(&seed, &seed_bits, sizeof seed);
-  SPADE_CHECK(seed == m.options.seed, "checkpoint ", path, " was made with seed ", seed, ", the options say ",
-              m.options.seed);
-  auto& state = m.optimizer->state();
-  state.clear();
-  for (auto& [name, p] : m.params) {
-    const std::string k = "optimizer.scale_map_learner." + name;
-    const at::Tensor* avg = d.Find(k + ".exp_avg");
-    if (!avg) continue;
-    auto s = std::make_unique<torch::optim::AdamWParamState>();
-    s->exp_avg(avg->clone());
-    s->exp_avg_sq(d.At(k + ".exp_avg_sq").clone());
-    s->step(d.At(k + ".step").item<std::int64_t>());
-    SPADE_CHECK(s->exp_avg().sizes() == p.sizes(), "checkpoint ", path, ": optimizer state of ", name, " has shape ",
-                s->exp_avg().sizes(), ", the parameter ", p.sizes());
-    state[c10::guts::to_string(p.unsafeGetTensorImpl())] = std::move(s);
+  // Rank 0 reads its file; the group then takes every tensor from rank 0 (the other ranks need no copy).
+  at::Tensor rng_states = at::zeros({m.world_size, GeneratorState().numel()}, at::kInt);
+  std::vector<at::Tensor> status{at::zeros({2}, at::kLong)};  // ok, step
+  if (m.Writer()) {
+    try {
+      SPADE_CHECK(FileExists(path), "checkpoint ", path, " does not exist (nothing to resume)");
+      const StateDict d = ReadTorchCheckpoint(path);
+      LoadOptions load;
+      load.strip_prefix = "scale_map_learner.";
+      load.source = path;
+      LoadStrict(*m.refinement, d, load);
+      const std::int64_t bpe = ReadI64(d, "trainer.batches_per_epoch", path);
+      SPADE_CHECK(bpe == m.batches_per_epoch, "checkpoint ", path, " was made with ", bpe,
+                  " batches per epoch, this configuration has ", m.batches_per_epoch,
+                  " (data set, batch size, micro-batches or world size changed)");
+      std::uint64_t seed;
+      const std::int64_t seed_bits = ReadI64(d, "trainer.seed", path);
+      std::memcpy(&seed, &seed_bits, sizeof seed);
+      SPADE_CHECK(seed == m.options.seed, "checkpoint ", path, " was made with seed ", seed, ", the options say ",
+                  m.options.seed);
+      const std::int64_t world = d.Contains("trainer.world_size") ? ReadI64(d, "trainer.world_size", path) : 1;
+      SPADE_CHECK(world == m.world_size, "checkpoint ", path, " was made by ", world, " process(es), this run has ",
+                  m.world_size, ": resume with the same world size (each rank's generator state is saved)");
+      auto& state = m.optimizer->state();
+      state.clear();
+      for (auto& [name, p] : m.params) {
+        const std::string k = "optimizer.scale_map_learner." + name;
+        const at::Tensor* avg = d.Find(k + ".exp_avg");
+        if (!avg) continue;
+        auto s = std::make_unique<torch::optim::AdamWParamState>();
+        s->exp_avg(avg->clone());
+        s->exp_avg_sq(d.At(k + ".exp_avg_sq").clone());
+        s->step(d.At(k + ".step").item<std::int64_t>());
+        SPADE_CHECK(s->exp_avg().sizes() == p.sizes(), "checkpoint ", path, ": optimizer state of ", name,
+                    " has shape ", s->exp_avg().sizes(), ", the parameter ", p.sizes());
+        state[c10::guts::to_string(p.unsafeGetTensorImpl())] = std::move(s);
+      }
+      m.step = ReadI64(d, "trainer.step", path);
+      rng_states[0].copy_(d.At("trainer.torch_rng_state").to(at::kInt));
+      for (int r = 1; r < m.world_size; ++r)
+        rng_states[r].copy_(d.At(StrCat("trainer.torch_rng_state.", r)).to(at::kInt));
+      status[0][0] = 1;
+      status[0][1] = m.step;
+    } catch (...) {
+      if (m.world_size > 1) m.comm->Broadcast(status, 0);  // tells the others before failing
+      throw;
+    }
   }
-  m.step = ReadI64(d, "trainer.step", path);
-  {
-    auto gen = at::detail::getDefaultCPUGenerator();
-    std::lock_guard<std::mutex> lock(gen.mutex());
-    gen.set_state(d.At("trainer.torch_rng_state"));
+  if (m.world_size > 1) {
+    m.comm->Broadcast(status, 0);
+    SPADE_CHECK(status[0][0].item<std::int64_t>() == 1, "rank ", m.rank, ": rank 0 could not resume from ", path,
+                " (its log says why)");
+    m.step = status[0][1].item<std::int64_t>();
+    std::vector<at::Tensor> weights = m.State();
+    BroadcastTensors(*m.comm, weights, 0);
+    // Optimizer moments: rank 0 says which parameters have them; the others make room and receive them.
+    auto& state = m.optimizer->state();
+    std::vector<at::Tensor> has{at::zeros({static_cast<int64_t>(m.params.size())}, at::kLong)};
+    std::vector<at::Tensor> steps{at::zeros({static_cast<int64_t>(m.params.size())}, at::kLong)};
+    for (size_t i = 0; i < m.params.size(); ++i) {
+      auto it = state.find(c10::guts::to_string(m.params[i].second.unsafeGetTensorImpl()));
+      if (it == state.end()) continue;
+      has[0][static_cast<int64_t>(i)] = 1;
+      steps[0][static_cast<int64_t>(i)] = static_cast<torch::optim::AdamWParamState&>(*it->second).step();
+    }
+    m.comm->Broadcast(has, 0);
+    m.comm->Broadcast(steps, 0);
+    if (!m.Writer()) state.clear();
+    std::vector<at::Tensor> moments;
+    for (size_t i = 0; i < m.params.size(); ++i) {
+      if (has[0][static_cast<int64_t>(i)].item<std::int64_t>() == 0) continue;
+      const std::string key = c10::guts::to_string(m.params[i].second.unsafeGetTensorImpl());
+      if (!m.Writer()) {
+        auto s = std::make_unique<torch::optim::AdamWParamState>();
+        s->exp_avg(at::zeros_like(m.params[i].second));
+        s->exp_avg_sq(at::zeros_like(m.params[i].second));
+        s->step(steps[0][static_cast<int64_t>(i)].item<std::int64_t>());
+        state[key] = std::move(s);
+      }
+      auto& s = static_cast<torch::optim::AdamWParamState&>(*state.at(key));
+      moments.push_back(s.exp_avg());
+      moments.push_back(s.exp_avg_sq());
+    }
+    BroadcastTensors(*m.comm, moments, 0);
+    std::vector<at::Tensor> rng{rng_states};
+    m.comm->Broadcast(rng, 0);
+    rng_states = rng[0];
   }
+  SetGeneratorState(rng_states[m.rank].to(at::kByte));
 }
 
 namespace {
@@ -803,47 +926,55 @@ void TruncateMetrics(const std::string& path, std::int64_t step) {
 TrainResult Trainer::Run(std::int64_t stop_after) {
   Impl& m = *impl_;
   const TrainOptions& o = m.options;
-  CreateDirectories(o.out_dir);
+  const bool writer = m.Writer();
+  if (writer) CreateDirectories(o.out_dir);
   TrainResult r;
   r.checkpoint_path = o.out_dir + "/checkpoint_last.pt";
   r.weights_path = o.out_dir + "/weights_final.pt";
   r.plot_path = o.out_dir + "/loss_curve.png";
   const std::string metrics = o.out_dir + "/metrics.jsonl";
-  WriteBytesAtomically(o.out_dir + "/options.json", TrainOptionsToJson(o));
+  if (writer) WriteBytesAtomically(o.out_dir + "/options.json", TrainOptionsToJson(o));
   if (o.resume) {
     LoadCheckpoint(r.checkpoint_path);
     r.resumed_from = m.step;
-    TruncateMetrics(metrics, m.step);
+    if (writer) TruncateMetrics(metrics, m.step);
     m.Message(StrCat("resumed from ", r.checkpoint_path, " at step ", m.step, " of ", m.total_steps));
-  } else {
+  } else if (writer) {
     WriteBytesAtomically(metrics, "");
   }
   std::int64_t done = 0, last_checkpoint = -1, last_validation = -1;
   bool stopped = false;
+  const int k = o.micro_batches;
   while (m.step < m.total_steps && !stopped) {
     BatchLoader loader(*m.train_data, m.loader, m.step / m.batches_per_epoch, m.step % m.batches_per_epoch);
-    TrainBatch batch;
-    while (!stopped && m.step < m.total_steps && loader.Next(&batch)) {
-      const StepStats s = TrainStep(batch);
+    std::vector<TrainBatch> batches(static_cast<size_t>(k));
+    bool more = true;
+    while (!stopped && m.step < m.total_steps && more) {
+      for (int j = 0; j < k && more; ++j) more = loader.Next(&batches[static_cast<size_t>(j)]);
+      if (!more) break;
+      const StepStats s = TrainStep(batches);
       r.final_loss = s.loss;
       ++done;
-      if (s.step % o.log_every == 0 || s.step == m.total_steps)
+      if (writer && (s.step % o.log_every == 0 || s.step == m.total_steps))
         AppendLine(metrics, {{"type", "train"}, {"step", s.step}, {"epoch", s.epoch}, {"loss", s.loss},
                              {"rmse", s.rmse}, {"silog", s.silog}, {"grad", s.grad}, {"grad_norm", s.grad_norm},
                              {"lr", s.lr}, {"seconds", s.seconds}});
       if (m.callbacks.on_step) m.callbacks.on_step(s);
       if (o.checkpoint_every > 0 && s.step % o.checkpoint_every == 0) {
         SaveCheckpoint(r.checkpoint_path);
-        SaveWeights(o.out_dir + "/weights_last.pt");
+        if (writer) SaveWeights(o.out_dir + "/weights_last.pt");
         last_checkpoint = s.step;
-        if (m.callbacks.on_checkpoint) m.callbacks.on_checkpoint(r.checkpoint_path);
+        if (writer && m.callbacks.on_checkpoint) m.callbacks.on_checkpoint(r.checkpoint_path);
       }
+      // Every rank validates (the replicas are identical, so they agree) rather than wait idle on rank 0.
       if (m.val_data && o.val_every > 0 && s.step % o.val_every == 0) {
         r.last_validation = Validate();
         last_validation = s.step;
-        AppendLine(metrics, ValidationJson(r.last_validation));
+        if (writer) {
+          AppendLine(metrics, ValidationJson(r.last_validation));
+          WriteLossPlot(metrics, r.plot_path);
+        }
         if (m.callbacks.on_validation) m.callbacks.on_validation(r.last_validation);
-        WriteLossPlot(metrics, r.plot_path);
       }
       stopped = stop_after > 0 && done >= stop_after;
     }
@@ -852,16 +983,16 @@ TrainResult Trainer::Run(std::int64_t stop_after) {
   if (!stopped) {
     if (last_checkpoint != m.step) {
       SaveCheckpoint(r.checkpoint_path);
-      if (m.callbacks.on_checkpoint) m.callbacks.on_checkpoint(r.checkpoint_path);
+      if (writer && m.callbacks.on_checkpoint) m.callbacks.on_checkpoint(r.checkpoint_path);
     }
-    SaveWeights(r.weights_path);
+    if (writer) SaveWeights(r.weights_path);
     if (m.val_data && last_validation != m.step) {
       r.last_validation = Validate();
-      AppendLine(metrics, ValidationJson(r.last_validation));
+      if (writer) AppendLine(metrics, ValidationJson(r.last_validation));
       if (m.callbacks.on_validation) m.callbacks.on_validation(r.last_validation);
     }
   }
-  WriteLossPlot(metrics, r.plot_path);
+  if (writer) WriteLossPlot(metrics, r.plot_path);
   return r;
 }
 

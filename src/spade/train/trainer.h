@@ -21,7 +21,17 @@
 // loss_curve.png, options.json (the resolved options).
 // Checkpoint keys: `scale_map_learner.*` (parameters and buffers), `optimizer.<param key>.exp_avg`,
 // `.exp_avg_sq`, `.step`, `trainer.step`, `trainer.epoch`, `trainer.batch_in_epoch`, `trainer.seed`,
-// `trainer.batches_per_epoch`, `trainer.lr`, `trainer.torch_rng_state` (LibTorch's default CPU generator).
+// `trainer.batches_per_epoch`, `trainer.lr`, `trainer.world_size`, `trainer.torch_rng_state` (LibTorch's default CPU
+// generator; rank 0's) and `trainer.torch_rng_state.<r>` for the other ranks of a data-parallel group.
+//
+// Data-parallel training (a Communicator, train/distributed.h): every rank holds a full replica; the initial
+// weights are broadcast from rank 0; step b of an epoch takes positions [b·G, (b+1)·G) of the shared epoch order,
+// G = batch_size·micro_batches·world size, rank r the chunks r·micro_batches .. (r+1)·micro_batches − 1 of
+// batch_size each (LoaderOptions); the gradient is the mean over the ranks (all-reduce in after_backward, before
+// clipping); BatchNorm uses each rank's batch statistics and the running statistics are averaged over the ranks
+// after every step; only rank 0 writes files; a resume reads rank 0's checkpoint and broadcasts it.
+// A W-rank run therefore equals a one-process run with micro_batches multiplied by W (same parameters up to
+// float rounding; the BatchNorm running statistics differ: sequential versus averaged updates).
 #pragma once
 
 #include <ATen/core/Tensor.h>
@@ -71,7 +81,10 @@ struct TrainOptions {
   ImageSize network_size{336, 448};    // network input (multiples of 14)
   int epochs = 10;                     // epochs (paper: 10)
   std::int64_t max_steps = 0;          // > 0: stop after this many steps (the schedule still uses epochs)
-  int batch_size = 16;                 // paper: 16
+  int batch_size = 16;                 // samples per forward pass and rank (paper: 16 in all)
+  // Gradient accumulation: each optimiser step averages the gradients of this many forward/backward passes.
+  // Global batch of a step = batch_size x micro_batches x world size.
+  int micro_batches = 1;
   int num_workers = 2;                 // loader threads
   int prefetch_batches = 4;            // loader queue bound
   int num_threads = 0;                 // LibTorch intra-op threads (0 = its default)
@@ -109,6 +122,9 @@ TrainOptions LoadTrainOptions(const std::string& path);
 TrainOptions ParseTrainOptions(const std::string& text, bool yaml, const std::string& source = "config");
 // The options as JSON text (options.json).
 std::string TrainOptionsToJson(const TrainOptions& options);
+// What must agree across a data-parallel group: the options JSON without the machine-local out_dir,
+// num_workers, prefetch_batches and num_threads.
+std::string GroupConfigJson(const TrainOptions& options);
 
 // The learning rate at `step` (0-based) of a run of total_steps with batches_per_epoch.
 double LearningRateAt(const TrainOptions& options, std::int64_t step, std::int64_t batches_per_epoch,
@@ -152,9 +168,14 @@ struct TrainResult {
   std::string plot_path;          // loss_curve.png
 };
 
+class Communicator;
+
 class Trainer {
  public:
-  explicit Trainer(const TrainOptions& options, TrainCallbacks callbacks = {});
+  // comm: the data-parallel group (null or world size 1: one process). Every rank constructs its Trainer with the
+  // same options (checked at rendezvous, train/distributed.h).
+  explicit Trainer(const TrainOptions& options, TrainCallbacks callbacks = {},
+                   std::shared_ptr<Communicator> comm = nullptr);
   ~Trainer();
   Trainer(const Trainer&) = delete;
   Trainer& operator=(const Trainer&) = delete;
@@ -164,7 +185,12 @@ class Trainer {
   TrainResult Run(std::int64_t stop_after = 0);
   // One optimiser step on a batch at the current step's learning rate.
   StepStats TrainStep(const TrainBatch& batch);
+  // One optimiser step on micro-batches (gradient accumulation: the mean of their gradients). In a group every
+  // rank calls it with its own chunks.
+  StepStats TrainStep(const std::vector<TrainBatch>& micro_batches);
   ValidationStats Validate();
+  // In a group both are collective (every rank calls them): SaveCheckpoint gathers the generator states and rank 0
+  // writes; LoadCheckpoint has rank 0 read the file and broadcast weights, optimizer state, step and generators.
   void SaveCheckpoint(const std::string& path);
   void LoadCheckpoint(const std::string& path);
   // The refinement network's state under `scale_map_learner.*` keys, written with SaveTorchCheckpoint.

@@ -1,0 +1,68 @@
+// A minimal program using the installed SPADE library: metric depth from one RGB image and sparse metric points.
+//
+//   spade_minimal BACKBONE [WEIGHTS] [IMAGE SPARSE.csv]
+//
+// BACKBONE: depth_anything_v2_vits.pth (Depth Anything V2 Small); WEIGHTS: the SPADE checkpoint, or "-" for none
+// (stage 2 is then the weight-free filtered scale map). Without IMAGE the program makes a 120x160 test image and
+// 25 points on a tilted plane, so it runs with no data at all.
+#include <cstdio>
+#include <exception>
+#include <string>
+
+#include "spade/io/sparse_io.h"
+#ifdef SPADE_HAVE_OPENCV  // defined by the package when it was built with OpenCV (image codecs)
+#include "spade/io/image_io.h"
+#endif
+#include "spade/pipeline/depth_estimator.h"
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    std::fprintf(stderr, "usage: %s BACKBONE [WEIGHTS|-] [IMAGE SPARSE.csv]\n", argv[0]);
+    return 1;
+  }
+  try {
+    spade::DepthEstimatorOptions options;
+    options.backbone_path = argv[1];
+    if (argc > 2 && std::string(argv[2]) != "-") options.weights_path = argv[2];
+    spade::DepthEstimator estimator(options);  // loads and checks the weights
+
+    spade::ImageU8 image;
+    spade::SparsePoints points;
+    if (argc > 4) {
+#ifdef SPADE_HAVE_OPENCV
+      image = spade::ReadRgbImage(argv[3]);
+#else
+      throw spade::Error("this SPADE package was built without OpenCV: it cannot read images");
+#endif
+      points = spade::ReadSparsePoints(argv[4], image.size);  // row,column,depth (metres) in the image's frame
+    } else {
+      image = spade::ImageU8(spade::ImageSize{120, 160}, 3);
+      for (int r = 0; r < 120; ++r)
+        for (int c = 0; c < 160; ++c)
+          for (int ch = 0; ch < 3; ++ch) image.at(r, c, ch) = static_cast<std::uint8_t>((r + c * (ch + 1)) % 256);
+      points.frame = image.size;
+      for (int i = 0; i < 5; ++i)
+        for (int j = 0; j < 5; ++j) {
+          const float v = 12.0f + 24.0f * i, u = 16.0f + 32.0f * j;
+          points.points.push_back({u, v, 2.0f + 0.01f * v});  // metres: a plane tilted along the rows
+        }
+    }
+
+    const spade::DepthEstimate estimate = estimator.Estimate(image, points);
+    double sum = 0;
+    long long n = 0;
+    for (size_t i = 0; i < estimate.depth.depth_m.size(); ++i)
+      if (estimate.depth.valid[i]) {
+        sum += estimate.depth.depth_m[i];
+        ++n;
+      }
+    std::printf("%s\nstage 2: %s; %lld valid pixels of %s, mean depth %.3f m; alignment used %lld points; %.1f ms\n",
+                estimator.WeightsSummary().c_str(), estimate.stage2.c_str(), n,
+                estimate.depth.size.ToString().c_str(), n ? sum / n : 0.0, estimate.alignment.points_used,
+                estimate.timings.total_ms);
+    return n > 0 ? 0 : 3;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return 2;
+  }
+}
