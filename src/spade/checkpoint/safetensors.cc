@@ -54,7 +54,7 @@ StateDict ReadSafetensors(const std::string& path, SafetensorsInfo* info_out, co
     c10::ScalarType type;
     SPADE_CHECK(TypeFromCode(e.dtype, &type), path, ": tensor '", e.key, "' has unsupported dtype ", e.dtype);
     at::Tensor t = at::empty(e.shape, at::TensorOptions().dtype(type));
-    std::memcpy(t.data_ptr(), data + e.begin, e.end - e.begin);
+    if (e.end > e.begin) std::memcpy(t.data_ptr(), data + e.begin, e.end - e.begin);  // empty: data_ptr() is null
     dict.Add(e.key, t);
   }
   if (info_out) *info_out = std::move(header.info);

@@ -10,6 +10,33 @@ namespace spade {
 
 using Json = nlohmann::ordered_json;
 
+namespace {
+
+// Deepest {…} / […] nesting of JSON text, strings skipped. A real header nests 3 levels; a hostile one nested
+// hundreds of thousands deep overflowed the stack inside nlohmann::json (found by hand; its copies recurse).
+int JsonNestingDepth(std::string_view text) {
+  int depth = 0, deepest = 0;
+  bool in_string = false, escaped = false;
+  for (char c : text) {
+    if (in_string) {
+      if (escaped) escaped = false;
+      else if (c == '\\') escaped = true;
+      else if (c == '"') in_string = false;
+    } else if (c == '"') {
+      in_string = true;
+    } else if (c == '{' || c == '[') {
+      deepest = std::max(deepest, ++depth);
+    } else if (c == '}' || c == ']') {
+      --depth;
+    }
+  }
+  return deepest;
+}
+
+constexpr int kMaxHeaderDepth = 16;
+
+}  // namespace
+
 size_t SafetensorsElementSize(const std::string& dtype) {
   static const std::map<std::string, size_t> kSizes = {{"F32", 4}, {"F16", 2}, {"BF16", 2}, {"F64", 8},
                                                        {"I64", 8}, {"I32", 4}, {"I16", 2},  {"I8", 1},
@@ -28,6 +55,9 @@ SafetensorsHeader ParseSafetensorsHeader(std::string_view bytes, const std::stri
   SPADE_CHECK(n <= bytes.size() - 8, path, ": safetensors header length ", n, " is larger than the file (",
               bytes.size(), " bytes): truncated or not a safetensors file");
   SPADE_CHECK(n >= 2 && bytes[8] == '{', path, ": safetensors header does not start with '{'");
+  const int depth = JsonNestingDepth(bytes.substr(8, n));
+  SPADE_CHECK(depth <= kMaxHeaderDepth, path, ": safetensors header nests ", depth, " levels deep (more than ",
+              kMaxHeaderDepth, "): not a safetensors header");
   Json header;
   try {
     header = Json::parse(bytes.begin() + 8, bytes.begin() + 8 + static_cast<std::ptrdiff_t>(n));

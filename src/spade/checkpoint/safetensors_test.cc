@@ -89,7 +89,7 @@ TEST(Safetensors, WriteReadRoundTrip) {
     EXPECT_EQ(x.scalar_type(), y.scalar_type());
     EXPECT_EQ(x.sizes(), y.sizes());
     ASSERT_EQ(x.nbytes(), y.nbytes());
-    EXPECT_EQ(std::memcmp(x.data_ptr(), y.data_ptr(), x.nbytes()), 0);
+    if (x.nbytes() > 0) EXPECT_EQ(std::memcmp(x.data_ptr(), y.data_ptr(), x.nbytes()), 0);  // empty: null
   }
 }
 
@@ -187,6 +187,20 @@ StateDict OfficialToHf(const StateDict& official) {
     hf.Add(out, t);
   }
   return hf;
+}
+
+// Hardening review: a header nested 400000 levels deep (1.6 MB, well under max_header_bytes) overflowed the stack
+// inside nlohmann::json (AddressSanitizer stack-overflow in fuzz/fuzz_safetensors); now refused before parsing.
+TEST(Safetensors, DeeplyNestedHeaderIsRefusedBeforeParsing) {
+  const std::string path = testing::TempDir() + "/deep.safetensors";
+  const std::string deep(400000, '[');
+  WriteFile(path, Make("{\"a\":{\"dtype\":\"F32\",\"shape\":" + deep + std::string(400000, ']') +
+                           ",\"data_offsets\":[0,0]}}",
+                       0));
+  ExpectErrorContains([&] { ReadSafetensors(path); }, path + ": safetensors header nests 400002 levels deep");
+  // Brackets inside strings do not count.
+  WriteFile(path, Make("{\"__metadata__\":{\"k\":\"[[[[[[[[[[[[[[[[[[[[[[[[[[[[\\\"{{{{{{{{{{{{{{{{{{{{\"}}", 0));
+  EXPECT_EQ(ReadSafetensors(path).size(), 0u);
 }
 
 TEST(HuggingFaceDepthAnything, MapsBackToOfficialExactly) {

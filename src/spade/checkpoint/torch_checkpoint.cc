@@ -32,7 +32,7 @@ StateDict ReadTorchCheckpoint(const std::string& path, TorchCheckpointInfo* info
   for (const TorchStorageRecord& r : records.storages) {
     const PickleStorage& s = *r.storage;
     at::Tensor t = at::empty({s.numel}, at::TensorOptions().dtype(ScalarTypeFromName(s.dtype)));
-    std::memcpy(t.data_ptr(), r.data.data(), static_cast<size_t>(t.nbytes()));
+    if (t.nbytes() > 0) std::memcpy(t.data_ptr(), r.data.data(), static_cast<size_t>(t.nbytes()));  // empty: null
     storages[s.key] = t;
   }
   StateDict out;

@@ -140,7 +140,7 @@ void ExpectSameDict(const StateDict& a, const StateDict& b) {
     // Bitwise equality (also -0 and NaN-free values).
     const at::Tensor xc = x.contiguous(), yc = y.contiguous();
     ASSERT_EQ(xc.nbytes(), yc.nbytes());
-    EXPECT_EQ(std::memcmp(xc.data_ptr(), yc.data_ptr(), xc.nbytes()), 0);
+    if (xc.nbytes() > 0) EXPECT_EQ(std::memcmp(xc.data_ptr(), yc.data_ptr(), xc.nbytes()), 0);  // empty: null
   }
 }
 

@@ -1,6 +1,10 @@
 // The `spade` command: a table of sub-commands. Each Run<Name>(argc, argv) parses its options into the
 // library's options struct, checks them, and calls library code.
+#include <ATen/Parallel.h>
+
 #include <cstdio>
+#include <cstdlib>
+#include <thread>
 #include <cstring>
 #include <exception>
 #include <string>
@@ -25,6 +29,12 @@ int main(int argc, char** argv) {
       std::strcmp(argv[1], "help") == 0) {
     PrintUsage(commands);
     return argc < 2 ? 1 : 0;
+  }
+  // LibTorch's default here can be a single intra-op thread; use every core unless the user chose
+  // (OMP_NUM_THREADS, or a command's --threads option, which is applied later).
+  if (std::getenv("OMP_NUM_THREADS") == nullptr) {
+    const unsigned cores = std::thread::hardware_concurrency();
+    if (cores > 0) at::set_num_threads(static_cast<int>(cores));
   }
   const std::string name = argv[1];
   for (const auto& c : commands) {

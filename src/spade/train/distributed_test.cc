@@ -238,11 +238,23 @@ TEST(Distributed, AnUnreachableStoreFailsNamingTheAddress) {
   d.world_size = 2;
   d.rank = 1;
   d.master_port = FreePort();  // nobody listens there
-  d.timeout_s = 1.5;
+  d.timeout_s = 3;
   const auto t0 = Clock::now();
-  testing::ExpectErrorContaining([&] { ConnectProcessGroup(d, "config"); },
-                                 {"cannot reach the rendezvous store at 127.0.0.1:" + std::to_string(d.master_port)});
-  EXPECT_LT(std::chrono::duration<double>(Clock::now() - t0).count(), 20);
+  std::string message;
+  try {
+    ConnectProcessGroup(d, "config");
+  } catch (const Error& e) {
+    message = e.what();
+  }
+  const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  RecordProperty("message", message);
+  RecordProperty("seconds", std::to_string(seconds));
+  EXPECT_NE(message.find("rank 1: cannot reach the rendezvous store at 127.0.0.1:" + std::to_string(d.master_port)),
+            std::string::npos)
+      << message;
+  // It kept trying for the timeout (rank 0 may start later than the others), and gave up soon after.
+  EXPECT_GE(seconds, 1.0);
+  EXPECT_LT(seconds, 20);
 }
 
 TEST(Distributed, RanksWithDifferentConfigurationsRefuseToStart) {
