@@ -10,6 +10,7 @@ PACKAGES=(
   libtiff-dev libpng-dev libopenexr-dev zlib1g-dev  # zlib: Middlebury .npz (deflated zip) reading
   libeigen3-dev nlohmann-json3-dev libcli11-dev libyaml-cpp-dev
   libspdlog-dev libfmt-dev
+  libgloo-dev             # Gloo headers for c10d data-parallel training (LibTorch ships the library)
   libgtest-dev libgmock-dev libbenchmark-dev
   python3-skimage         # ships the Middlebury Motorcycle stereo pair used by tests and the demo
 )

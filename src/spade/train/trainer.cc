@@ -487,37 +487,40 @@ struct Trainer::Impl {
     if (callbacks.on_message) callbacks.on_message(m);
   }
 
-  // Relative depth [B, 1, H, W] and the four rn maps for a batch, from the cache when every id is in it.
+  // Relative depth [B, 1, H, W] and the four rn maps for a batch. With the cache, each sample's outputs are
+  // computed alone (batch of 1) the first time it is seen: what a sample gets must not depend on the batch it
+  // first came in (LibTorch's kernels may round differently with other companions), or a resumed run, whose
+  // cache starts empty, would drift from an uninterrupted one.
   void Backbone(const TrainBatch& b, at::Tensor* relative, std::array<at::Tensor, 4>* layers) {
-    bool cached = options.cache_backbone;
-    for (const std::string& id : b.ids) cached = cached && cache.count(id) > 0;
-    if (cached) {
-      std::vector<at::Tensor> rel;
-      std::array<std::vector<at::Tensor>, 4> rn;
-      for (const std::string& id : b.ids) {
-        const CachedBackbone& c = cache.at(id);
-        rel.push_back(c.relative);
-        for (int k = 0; k < 4; ++k) rn[k].push_back(c.layers_rn[k]);
-      }
-      *relative = at::cat(rel, 0);
-      for (int k = 0; k < 4; ++k) (*layers)[k] = at::cat(rn[k], 0);
+    if (!options.cache_backbone) {
+      RunBackbone(b.image, b.sparse_m, relative, layers);
       return;
     }
-    torch::NoGradGuard no_grad;
-    const RelativeDepthOutput out = model->backbone()->Forward(b.image);
-    *relative = out.relative.unsqueeze(1).to(at::kFloat);
-    SPADE_CHECK(relative->size(2) == b.sparse_m.size(2) && relative->size(3) == b.sparse_m.size(3),
-                "backbone output ", relative->sizes(), " does not match the sparse map ", b.sparse_m.sizes());
-    *layers = out.layers_rn;
-    if (options.cache_backbone) {
-      for (size_t i = 0; i < b.ids.size(); ++i) {
-        CachedBackbone c;
+    std::vector<at::Tensor> rel;
+    std::array<std::vector<at::Tensor>, 4> rn;
+    for (size_t i = 0; i < b.ids.size(); ++i) {
+      auto it = cache.find(b.ids[i]);
+      if (it == cache.end()) {
         const auto j = static_cast<int64_t>(i);
-        c.relative = relative->narrow(0, j, 1).clone();
-        for (int k = 0; k < 4; ++k) c.layers_rn[k] = out.layers_rn[k].narrow(0, j, 1).clone();
-        cache[b.ids[i]] = c;
+        CachedBackbone c;
+        RunBackbone(b.image.narrow(0, j, 1), b.sparse_m.narrow(0, j, 1), &c.relative, &c.layers_rn);
+        it = cache.emplace(b.ids[i], std::move(c)).first;
       }
+      rel.push_back(it->second.relative);
+      for (int k = 0; k < 4; ++k) rn[k].push_back(it->second.layers_rn[k]);
     }
+    *relative = at::cat(rel, 0);
+    for (int k = 0; k < 4; ++k) (*layers)[k] = at::cat(rn[k], 0);
+  }
+
+  void RunBackbone(const at::Tensor& image, const at::Tensor& sparse_m, at::Tensor* relative,
+                   std::array<at::Tensor, 4>* layers) {
+    torch::NoGradGuard no_grad;
+    const RelativeDepthOutput out = model->backbone()->Forward(image);
+    *relative = out.relative.unsqueeze(1).to(at::kFloat);
+    SPADE_CHECK(relative->size(2) == sparse_m.size(2) && relative->size(3) == sparse_m.size(3),
+                "backbone output ", relative->sizes(), " does not match the sparse map ", sparse_m.sizes());
+    *layers = out.layers_rn;
   }
 
   // Stage 2 (SpadeModel::ForwardFromRelative) on a batch: ga_inverse = z~, scale_filtered = ε~, inverse = z^.

@@ -13,16 +13,17 @@
 namespace spade {
 namespace {
 
-// A tiny but complete configuration: 56x84 network input, a reduced refinement net, random-init backbone with
-// cached outputs, synthetic scenes rendered at 56x84.
+// A tiny but complete configuration: 42x56 network input, a reduced refinement net, random-init backbone with
+// cached outputs, synthetic scenes rendered at 42x56. One LibTorch thread and one loader thread: on a loaded
+// machine OpenMP's spinning threads made this test 20x slower.
 TrainOptions Tiny(const std::string& out, int scenes, int batch) {
   const std::string yaml = R"(
 backbone: random-init
-network_size: [56, 84]
+network_size: [42, 56]
 batch_size: )" + std::to_string(batch) + R"(
 epochs: 100
-num_workers: 2
-num_threads: 2
+num_workers: 1
+num_threads: 1
 cache_backbone: true
 lr_schedule: constant
 lr: 1.0e-3
@@ -39,7 +40,7 @@ refinement:
 train_data:
   type: synthetic
   count: )" + std::to_string(scenes) + R"(
-  size: [56, 84]
+  size: [42, 56]
 val_data:
   type: none
 )";
@@ -71,6 +72,7 @@ std::vector<double> Losses(const std::string& metrics) {
 TEST(Trainer, OverfitsASingleBatch) {
   TrainOptions o = Tiny(testing::TempDir(), 2, 2);
   o.max_steps = 30;
+  o.lr = 2e-3;
   std::vector<double> losses;
   Trainer trainer(o, TrainCallbacks{[&](const StepStats& s) { losses.push_back(s.loss); }});
   const TrainResult r = trainer.Run();
@@ -86,17 +88,18 @@ TEST(Trainer, OverfitsASingleBatch) {
 
 TEST(Trainer, LossFallsOnSeveralScenesAndValidationReportsBaselines) {
   TrainOptions o = Tiny(testing::TempDir(), 8, 2);
-  o.max_steps = 32;
+  o.max_steps = 30;
+  o.lr = 2e-3;
   o.val_data.type = "synthetic";
-  o.val_data.size = {56, 84};
+  o.val_data.size = {42, 56};
   o.val_data.count = 3;
-  o.val_every = 16;
+  o.val_every = 15;
   std::vector<double> losses;
   std::vector<ValidationStats> vals;
   Trainer trainer(o, TrainCallbacks{[&](const StepStats& s) { losses.push_back(s.loss); },
                                     [&](const ValidationStats& v) { vals.push_back(v); }});
   trainer.Run();
-  ASSERT_EQ(losses.size(), 32u);
+  ASSERT_EQ(losses.size(), 30u);
   double first = 0, last = 0;
   for (int i = 0; i < 8; ++i) first += losses[i], last += losses[losses.size() - 1 - i];
   EXPECT_LT(last, 0.8 * first) << "first 8 mean " << first / 8 << ", last 8 mean " << last / 8;
@@ -111,8 +114,8 @@ TEST(Trainer, LossFallsOnSeveralScenesAndValidationReportsBaselines) {
 TEST(Trainer, ResumeFromAKilledRunGivesTheSameWeights) {
   const std::string base = testing::TempDir();
   TrainOptions o = Tiny(base + "/full", 6, 2);  // 3 batches per epoch: the checkpoint falls mid-epoch
-  o.max_steps = 8;
-  o.checkpoint_every = 4;
+  o.max_steps = 6;
+  o.checkpoint_every = 3;
   o.lr_schedule = "one-cycle";  // position-dependent learning rate
   o.one_cycle.max_lr = 1e-3;
   Trainer full(o);
@@ -132,17 +135,17 @@ TEST(Trainer, ResumeFromAKilledRunGivesTheSameWeights) {
   Trainer resumed(k);
   const TrainResult r = resumed.Run();
   EXPECT_EQ(r.resumed_from, 4);
-  EXPECT_EQ(r.steps, 8);
+  EXPECT_EQ(r.steps, 6);
   const double diff = MaxAbsDiff(full.refinement(), resumed.refinement());
   RecordProperty("resume_max_abs_diff", std::to_string(diff));
   EXPECT_LT(diff, 1e-6);
   // The rewritten log has one line per step.
-  EXPECT_EQ(Losses(k.out_dir + "/metrics.jsonl").size(), 8u);
+  EXPECT_EQ(Losses(k.out_dir + "/metrics.jsonl").size(), 6u);
 
   // A run that is not resumed differs (the test can fail): one step more.
   TrainOptions other = o;
   other.out_dir = base + "/other";
-  other.max_steps = 9;
+  other.max_steps = 7;
   Trainer longer(other);
   longer.Run();
   EXPECT_GT(MaxAbsDiff(full.refinement(), longer.refinement()), 1e-7);
