@@ -86,8 +86,10 @@ TEST(NetworkMethods, SpadeWithoutRefinementWeightsSaysWhatToDo) {
     backbone.Add(key, value);
   const std::string path = SharedSetup().dir + "/dav2.pth";
   SaveTorchCheckpoint(path, backbone);
+  EvalOptions options = Options("spade", "");
+  options.methods[0].backbone = path;
   try {
-    RunEvaluation(Options("spade", path));
+    RunEvaluation(options);
     FAIL() << "no error";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("ga-scalemap"), std::string::npos) << e.what();

@@ -61,12 +61,12 @@ int RunTrain(int argc, char** argv) {
     return app.exit(e);
   }
   try {
-    TrainOptions options = LoadTrainOptions(config);
-    if (!out_dir.empty()) options.out_dir = out_dir;
-    if (steps > 0) options.max_steps = steps;
-    if (!backbone.empty()) options.backbone = backbone;
-    options.resume = options.resume || resume;
-    options.Check();
+    TrainOptions options = LoadTrainOptions(config, [&](TrainOptions* o) {
+      if (!out_dir.empty()) o->out_dir = out_dir;
+      if (steps > 0) o->max_steps = steps;
+      if (!backbone.empty()) o->backbone = backbone;
+      o->resume = o->resume || resume;
+    });
     if (!master.empty()) ParseMasterAddress(master, &dist);
     dist.Check();
     const bool rank0 = dist.rank == 0;

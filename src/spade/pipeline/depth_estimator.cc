@@ -55,8 +55,7 @@ DepthEstimator::DepthEstimator(const DepthEstimatorOptions& options) : impl_(std
   impl_->model->eval();
   impl_->model->to(impl_->device);
   const auto dtype = NetworkDtype(options.precision, impl_->device);
-  impl_->model->backbone()->to(dtype);
-  impl_->model->refinement()->to(dtype);
+  SetNetworkPrecision(*impl_->model, dtype);
 }
 
 DepthEstimator::~DepthEstimator() = default;

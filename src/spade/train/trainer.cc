@@ -3,6 +3,8 @@
 #include <ATen/CPUGeneratorImpl.h>
 #include <c10/util/string_utils.h>
 #include <torch/torch.h>
+
+#include <cstdlib>
 #include <yaml-cpp/yaml.h>
 
 #include <nlohmann/json.hpp>
@@ -248,7 +250,8 @@ void ReadData(Fields f, DataOptions* d) {
 
 }  // namespace
 
-TrainOptions ParseTrainOptions(const std::string& text, bool yaml, const std::string& source) {
+TrainOptions ParseTrainOptions(const std::string& text, bool yaml, const std::string& source,
+                               const std::function<void(TrainOptions*)>& overrides) {
   json j;
   try {
     j = yaml ? YamlToJson(YAML::Load(text)) : json::parse(text);
@@ -331,6 +334,7 @@ TrainOptions ParseTrainOptions(const std::string& text, bool yaml, const std::st
   ReadData(f.Sub("val_data"), &o.val_data);
   f.Get("resume", &o.resume);
   f.Done();
+  if (overrides) overrides(&o);
   try {
     o.Check();
   } catch (const Error& e) {
@@ -339,13 +343,13 @@ TrainOptions ParseTrainOptions(const std::string& text, bool yaml, const std::st
   return o;
 }
 
-TrainOptions LoadTrainOptions(const std::string& path) {
+TrainOptions LoadTrainOptions(const std::string& path, const std::function<void(TrainOptions*)>& overrides) {
   std::ifstream in(path, std::ios::binary);
   SPADE_CHECK(in.good(), "training config ", path, " cannot be read (missing?)");
   std::ostringstream s;
   s << in.rdbuf();
   const bool is_json = path.size() >= 5 && path.compare(path.size() - 5, 5, ".json") == 0;
-  return ParseTrainOptions(s.str(), !is_json, path);
+  return ParseTrainOptions(s.str(), !is_json, path, overrides);
 }
 
 std::string TrainOptionsToJson(const TrainOptions& o) {
@@ -561,9 +565,15 @@ Trainer::Trainer(const TrainOptions& options, TrainCallbacks callbacks, std::sha
     m.Message("backbone: random-init (for smoke tests only; the relative depth is meaningless)");
   } else if (options.backbone == "hashinit") {
     LoadOptions load;
-    load.source = options.backbone_keys;
-    LoadStrict(*m.model->backbone(), MakeHashinitStateDict(ReadKeyTable(options.backbone_keys)), load);
-    m.Message(StrCat("backbone: hashinit weights from ", options.backbone_keys, " (synthetic, for tests only)"));
+    std::string keys = options.backbone_keys;
+    if (keys.empty()) {
+      const char* shared = std::getenv("SPADE_SHARED_DIR");
+      keys = (shared != nullptr && *shared ? std::string(shared) : std::string("../shared")) +
+             "/fixtures/dav2_vits_keys.tsv";
+    }
+    load.source = keys;
+    LoadStrict(*m.model->backbone(), MakeHashinitStateDict(ReadKeyTable(keys)), load);
+    m.Message(StrCat("backbone: hashinit weights from ", keys, " (synthetic, for tests only)"));
   } else {
     SpadeWeightsOptions w;
     w.backbone_path = options.backbone;

@@ -76,7 +76,9 @@ struct TrainOptions {
   // backbone_keys) or "random-init" (LibTorch's default initialisation, for smoke tests only). Required: no
   // silent default, since the last two make the relative depth meaningless.
   std::string backbone;
-  std::string backbone_keys = "../shared/fixtures/dav2_vits_keys.tsv";  // key table for "hashinit"
+  // Key table for backbone "hashinit"; "" = $SPADE_SHARED_DIR/fixtures/dav2_vits_keys.tsv, else
+  // ../shared/fixtures/dav2_vits_keys.tsv from the working folder.
+  std::string backbone_keys;
   std::string init_weights;            // optional refinement start (`scale_map_learner.*` keys); "" = SPEC §5 init
   ImageSize network_size{336, 448};    // network input (multiples of 14)
   int epochs = 10;                     // epochs (paper: 10)
@@ -118,8 +120,12 @@ struct TrainOptions {
 
 // Reads a JSON (.json) or YAML (other extensions) config: every key optional, unknown keys are errors, values
 // are type-checked; errors name the file and the field ("train.yaml: batch_size: expected an integer").
-TrainOptions LoadTrainOptions(const std::string& path);
-TrainOptions ParseTrainOptions(const std::string& text, bool yaml, const std::string& source = "config");
+// `overrides` (e.g. command-line flags) is applied after reading and before the options are checked, so a flag
+// can supply a value the file leaves out.
+TrainOptions LoadTrainOptions(const std::string& path,
+                              const std::function<void(TrainOptions*)>& overrides = {});
+TrainOptions ParseTrainOptions(const std::string& text, bool yaml, const std::string& source = "config",
+                               const std::function<void(TrainOptions*)>& overrides = {});
 // The options as JSON text (options.json).
 std::string TrainOptionsToJson(const TrainOptions& options);
 // What must agree across a data-parallel group: the options JSON without the machine-local out_dir,
