@@ -196,8 +196,7 @@ RelativeDepthOutput DepthAnythingV2Impl::Forward(const at::Tensor& image) {
   auto path2 = refinenet_[1](path3, layers[1], layers[0].sizes().slice(2));
   const std::vector<int64_t> twice = {layers[0].size(2) * 2, layers[0].size(3) * 2};
   auto path1 = refinenet_[0](path2, layers[0], twice);
-  // The output head may be kept in float32 under a bf16/fp16 body (SetNetworkPrecision): cast to its dtype.
-  auto out = output_conv1_(path1.to(output_conv1_->weight.scalar_type()));
+  auto out = output_conv1_(path1);
   out = F::interpolate(out, F::InterpolateFuncOptions()
                                 .size(std::vector<int64_t>{int64_t{ph} * p, int64_t{pw} * p})
                                 .mode(torch::kBilinear)

@@ -456,9 +456,7 @@ class DecoderImpl : public Module {
     path = refinenet_[2](path, rn[2], rn[1].sizes().slice(2));
     path = refinenet_[1](path, rn[1], rn[0].sizes().slice(2));
     path = refinenet_[0](path, rn[0], std::vector<int64_t>{2 * rn[0].size(2), 2 * rn[0].size(3)});
-    // The head may be kept in float32 under a bf16/fp16 body (SetNetworkPrecision): cast to its dtype.
-    at::Tensor out = Bilinear(output_conv1_(path.to(output_conv1_->weight.scalar_type())), out_size,
-                              /*align_corners=*/true);
+    at::Tensor out = Bilinear(output_conv1_(path), out_size, /*align_corners=*/true);
     return head2_(torch::relu(head0_(out)));
   }
   std::array<torch::nn::Conv2d, 4> layer_rn_{nullptr, nullptr, nullptr, nullptr};

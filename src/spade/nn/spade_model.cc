@@ -86,24 +86,6 @@ SpadeOutput SpadeModelImpl::ForwardFromRelative(const at::Tensor& relative,
   return out;
 }
 
-void SetNetworkPrecision(SpadeModelImpl& model, c10::ScalarType dtype, bool float32_heads) {
-  model.backbone()->to(dtype);
-  model.refinement()->to(dtype);
-  if (!float32_heads || dtype == torch::kFloat32) return;
-  const std::vector<std::pair<torch::nn::Module*, std::vector<std::string>>> heads = {
-      {model.backbone().get(), {"depth_head.scratch.output_conv1", "depth_head.scratch.output_conv2"}},
-      {model.refinement().get(), {"scratch.output_conv1", "scratch.output_conv"}},
-  };
-  for (const auto& [network, names] : heads) {
-    const auto modules = network->named_modules();
-    for (const auto& name : names) {
-      const auto* head = modules.find(name);
-      SPADE_CHECK(head != nullptr, "SetNetworkPrecision: no module ", name);
-      (*head)->to(torch::kFloat32);
-    }
-  }
-}
-
 namespace {
 
 bool HasPrefix(const StateDict& dict, const std::string& prefix) {

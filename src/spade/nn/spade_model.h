@@ -10,7 +10,6 @@
 #pragma once
 
 #include <ATen/core/Tensor.h>
-#include <c10/core/ScalarType.h>
 #include <torch/nn/module.h>
 #include <torch/nn/pimpl.h>
 
@@ -82,12 +81,6 @@ class SpadeModelImpl : public torch::nn::Module {
   RefinementNet refinement_{nullptr};
 };
 TORCH_MODULE(SpadeModel);
-
-// Casts both networks to `dtype` (float32, bfloat16, half) except their output heads (DA V2
-// depth_head.scratch.output_conv1/2, refinement scratch.output_conv1/output_conv), which stay float32 when
-// `float32_heads` is set: a bf16 relative depth is rounded to 2^-8 relative, which alone moves metric depth by
-// ~0.4 %, and the joint bilateral filter's range weight (σr = 0.001 1/m) amplifies such rounding.
-void SetNetworkPrecision(SpadeModelImpl& model, c10::ScalarType dtype, bool float32_heads = true);
 
 // Where the weights come from.
 struct SpadeWeightsOptions {

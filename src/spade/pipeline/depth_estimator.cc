@@ -55,7 +55,8 @@ DepthEstimator::DepthEstimator(const DepthEstimatorOptions& options) : impl_(std
   impl_->model->eval();
   impl_->model->to(impl_->device);
   const auto dtype = NetworkDtype(options.precision, impl_->device);
-  SetNetworkPrecision(*impl_->model, dtype);
+  impl_->model->backbone()->to(dtype);
+  impl_->model->refinement()->to(dtype);
 }
 
 DepthEstimator::~DepthEstimator() = default;
