@@ -20,23 +20,9 @@ namespace {
 
 constexpr char kFrame[] = "16233044541765633";
 
-struct RunResult {
-  int exit_code = -1;
-  std::string output;  // stdout and stderr
-};
+using RunResult = testing::CommandResult;
 
-RunResult RunSpade(const std::string& args) {
-  RunResult r;
-  const std::string command = std::string(SPADE_EXE_PATH) + " " + args + " 2>&1";
-  FILE* pipe = ::popen(command.c_str(), "r");
-  if (pipe == nullptr) return r;
-  char buffer[4096];
-  size_t n;
-  while ((n = std::fread(buffer, 1, sizeof(buffer), pipe)) > 0) r.output.append(buffer, n);
-  const int status = ::pclose(pipe);
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-  return r;
-}
+RunResult RunSpade(const std::string& args) { return testing::RunCommand(std::string(SPADE_EXE_PATH) + " " + args); }
 
 struct Files {
   std::string dir, full, backbone, image, csv, gt;

@@ -2,8 +2,10 @@
 
 #include "spade/util/check.h"
 
+#include <sys/wait.h>
 #include <unistd.h>
 
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -49,6 +51,19 @@ std::string TempDir() {
   if (made == nullptr) throw std::runtime_error("cannot create a temporary folder");
   TempDirs().push_back(made);
   return made;
+}
+
+CommandResult RunCommand(const std::string& command_line) {
+  CommandResult r;
+  const std::string command = command_line + " 2>&1";
+  FILE* pipe = ::popen(command.c_str(), "r");
+  if (pipe == nullptr) return r;
+  char buffer[4096];
+  size_t n;
+  while ((n = std::fread(buffer, 1, sizeof(buffer), pipe)) > 0) r.output.append(buffer, n);
+  const int status = ::pclose(pipe);
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  return r;
 }
 
 void WriteRaw(const std::string& path, const std::string& bytes) {

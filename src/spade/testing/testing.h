@@ -18,6 +18,13 @@ std::string FlseaDir();                            // SharedDir()/data/flsea
 // A fresh, empty temporary folder for this test, removed at process exit.
 std::string TempDir();
 
+struct CommandResult {
+  int exit_code = -1;  // the command's exit status; 128 + N when a signal N ended it (as sh reports it)
+  std::string output;  // stdout and stderr together
+};
+// Runs a shell command line and collects its output (for tests of the `spade` program).
+CommandResult RunCommand(const std::string& command_line);
+
 // Writes bytes to path as they are (tests make broken files on purpose, so not through the atomic writer).
 void WriteRaw(const std::string& path, const std::string& bytes);
 
