@@ -35,6 +35,35 @@ torch::nn::Conv2d Conv(int in, int out, int kernel, int stride, int padding, boo
       torch::nn::Conv2dOptions(in, out, kernel).stride(stride).padding(padding).bias(bias));
 }
 
+// The DPT head's upsampling: a transposed convolution whose stride equals its kernel size k (no padding), so
+// each input pixel paints its own k x k output block:
+//   out[b, o, k·i + di, k·j + dj] = bias[o] + Σ_c x[b, c, i, j] · W[c, o, di, dj],   W: [C_in, C_out, k, k].
+// Computed as one matmul rather than through conv_transpose2d, whose CPU bfloat16 kernel in LibTorch 1.13 returns
+// a map k² times too small (24x32 → 6x8 instead of 96x128) without an error.
+at::Tensor BlockUpsample(const at::Tensor& x, torch::nn::ConvTranspose2dImpl& layer) {
+  const auto& o = layer.options;
+  const auto& w = layer.weight;
+  const int64_t k = w.size(2);
+  // (Padding is 0 by construction below; its option type differs between LibTorch versions.)
+  SPADE_CHECK(w.size(3) == k && (*o.stride())[0] == k && (*o.stride())[1] == k && (*o.output_padding())[0] == 0 &&
+                  (*o.output_padding())[1] == 0 && o.groups() == 1,
+              "BlockUpsample needs stride == kernel and one group");
+  const int64_t b = x.size(0), c = x.size(1), h = x.size(2), wd = x.size(3), out_c = w.size(1);
+  SPADE_CHECK(c == w.size(0), "BlockUpsample: ", c, " input channels for a ", w.sizes(), " weight");
+  const auto rows = x.permute({0, 2, 3, 1}).reshape({b * h * wd, c});
+  const auto cols = w.reshape({c, out_c * k * k});
+  auto y = layer.bias.defined() ? torch::addmm(layer.bias.repeat_interleave(k * k), rows, cols) : rows.mm(cols);
+  return y.view({b, h, wd, out_c, k, k}).permute({0, 3, 1, 4, 2, 5}).reshape({b, out_c, h * k, wd * k});
+}
+
+// LayerNorm evaluated in float32 whatever the module's dtype: the reduced-precision networks keep the ViT's
+// residual stream in float32 (see VitBlockImpl::forward), and LibTorch 1.13's CPU bf16 layer_norm is ~10x slower
+// than its float32 one.
+at::Tensor LayerNormFloat32(torch::nn::LayerNormImpl& norm, const at::Tensor& x) {
+  return at::layer_norm(x.to(torch::kFloat32), norm.options.normalized_shape(), norm.weight.to(torch::kFloat32),
+                        norm.bias.to(torch::kFloat32), norm.options.eps());
+}
+
 }  // namespace
 
 VitBlockImpl::VitBlockImpl(const DepthAnythingOptions& o) : num_heads_(o.num_heads) {
@@ -54,13 +83,20 @@ VitBlockImpl::VitBlockImpl(const DepthAnythingOptions& o) : num_heads_(o.num_hea
 at::Tensor VitBlockImpl::forward(const at::Tensor& x) {
   const int64_t b = x.size(0), n = x.size(1), c = x.size(2);
   const int64_t head_dim = c / num_heads_;
+  // Mixed precision: the residual stream x, the norms and the layer scales stay float32; the matmuls run in the
+  // weights' dtype (bf16/fp16 for speed). Rounding the stream to bf16 after every block would cost ~1 % of the
+  // relative depth; this way only the matmul inputs and outputs are rounded. In float32 every cast is a no-op.
+  const auto compute = qkv_->weight.scalar_type();
+  const auto stream = x.scalar_type();
   // qkv output is laid out [3][heads][head_dim].
-  auto qkv = qkv_(norm1_(x)).reshape({b, n, 3, num_heads_, head_dim}).permute({2, 0, 3, 1, 4});
+  auto qkv = qkv_(LayerNormFloat32(*norm1_, x).to(compute))
+                 .reshape({b, n, 3, num_heads_, head_dim})
+                 .permute({2, 0, 3, 1, 4});
   auto y = ScaledDotProductAttention(qkv[0], qkv[1], qkv[2], 1.0 / std::sqrt(static_cast<double>(head_dim)))
                .transpose(1, 2)
                .reshape({b, n, c});
-  auto h = x + proj_(y) * ls1_gamma_;
-  return h + fc2_(F::gelu(fc1_(norm2_(h)))) * ls2_gamma_;
+  auto h = x + proj_(y).to(stream) * ls1_gamma_.to(stream);
+  return h + fc2_(F::gelu(fc1_(LayerNormFloat32(*norm2_, h).to(compute)))).to(stream) * ls2_gamma_.to(stream);
 }
 
 ResidualConvUnitImpl::ResidualConvUnitImpl(int channels) {
@@ -69,7 +105,9 @@ ResidualConvUnitImpl::ResidualConvUnitImpl(int channels) {
 }
 
 at::Tensor ResidualConvUnitImpl::forward(const at::Tensor& x) {
-  return x + conv2_(torch::relu(conv1_(torch::relu(x))));
+  // The convs run in their weights' dtype; the sum stays in x's (float32: the head's stream, as in the ViT).
+  const auto dtype = conv1_->weight.scalar_type();
+  return x + conv2_(torch::relu(conv1_(torch::relu(x).to(dtype)))).to(x.scalar_type());
 }
 
 FeatureFusionBlockImpl::FeatureFusionBlockImpl(int channels, int out_channels) {
@@ -79,13 +117,16 @@ FeatureFusionBlockImpl::FeatureFusionBlockImpl(int channels, int out_channels) {
 }
 
 at::Tensor FeatureFusionBlockImpl::forward(const at::Tensor& x, const at::Tensor& skip, at::IntArrayRef size) {
-  at::Tensor out = skip.defined() ? x + rcu1_(skip) : x;
+  // Sums and the resize in float32 (LibTorch 1.13's CPU bf16 bilinear resize is also 2x slower); the convs in
+  // their weights' dtype.
+  at::Tensor out = x.to(torch::kFloat32);
+  if (skip.defined()) out = out + rcu1_(skip.to(torch::kFloat32));
   out = rcu2_(out);
   out = F::interpolate(out, F::InterpolateFuncOptions()
                                 .size(std::vector<int64_t>(size.begin(), size.end()))
                                 .mode(torch::kBilinear)
                                 .align_corners(true));
-  return out_conv_(out);
+  return out_conv_(out.to(out_conv_->weight.scalar_type())).to(torch::kFloat32);
 }
 
 DepthAnythingV2Impl::DepthAnythingV2Impl(const DepthAnythingOptions& options) : options_(options) {
@@ -156,15 +197,16 @@ at::Tensor DepthAnythingV2Impl::PositionEmbedding(int patches_h, int patches_w) 
 
 std::vector<at::Tensor> DepthAnythingV2Impl::EncoderTaps(const at::Tensor& image, int patches_h, int patches_w) {
   const int64_t b = image.size(0);
-  auto x = patch_proj_(image).flatten(2).transpose(1, 2);  // [B, ph·pw, C], tokens row-major
-  x = torch::cat({cls_token_.expand({b, -1, -1}).to(x.dtype()), x}, 1);
-  x = x + PositionEmbedding(patches_h, patches_w).to(x.dtype());
+  // [B, ph·pw, C], tokens row-major; the residual stream is float32 whatever the network's dtype.
+  auto x = patch_proj_(image).flatten(2).transpose(1, 2).to(torch::kFloat32);
+  x = torch::cat({cls_token_.expand({b, -1, -1}).to(torch::kFloat32), x}, 1);
+  x = x + PositionEmbedding(patches_h, patches_w).to(torch::kFloat32);
   std::vector<at::Tensor> taps;
   size_t next_tap = 0;
   for (int i = 0; i < options_.num_blocks && next_tap < options_.tap_blocks.size(); ++i) {
     x = blocks_[i]->as<VitBlock>()->forward(x);
     if (i == options_.tap_blocks[next_tap]) {
-      taps.push_back(norm_(x).slice(1, 1));  // shared final norm, class token dropped
+      taps.push_back(LayerNormFloat32(*norm_, x).slice(1, 1));  // shared final norm, class token dropped
       ++next_tap;
     }
   }
@@ -179,14 +221,16 @@ RelativeDepthOutput DepthAnythingV2Impl::Forward(const at::Tensor& image) {
               " pixels, got ", image.size(2), "x", image.size(3));
   const int ph = static_cast<int>(image.size(2) / p);
   const int pw = static_cast<int>(image.size(3) / p);
-  const auto taps = EncoderTaps(image, ph, pw);
+  const auto taps = EncoderTaps(image, ph, pw);  // float32
 
+  // The DPT head runs in its own weights' dtype (it may differ from the encoder's).
+  const auto head_dtype = projects_[0]->as<torch::nn::Conv2d>()->weight.scalar_type();
   std::array<at::Tensor, 4> layers;
   for (int i = 0; i < 4; ++i) {
-    auto x = taps[i].permute({0, 2, 1}).reshape({taps[i].size(0), taps[i].size(2), ph, pw});
+    auto x = taps[i].to(head_dtype).permute({0, 2, 1}).reshape({taps[i].size(0), taps[i].size(2), ph, pw});
     x = projects_[i]->as<torch::nn::Conv2d>()->forward(x);
-    if (i == 0) x = resize_layers_[0]->as<torch::nn::ConvTranspose2d>()->forward(x);
-    if (i == 1) x = resize_layers_[1]->as<torch::nn::ConvTranspose2d>()->forward(x);
+    if (i == 0) x = BlockUpsample(x, *resize_layers_[0]->as<torch::nn::ConvTranspose2d>());
+    if (i == 1) x = BlockUpsample(x, *resize_layers_[1]->as<torch::nn::ConvTranspose2d>());
     if (i == 3) x = resize_layers_[3]->as<torch::nn::Conv2d>()->forward(x);
     layers[i] = layer_rn_[i](x);
   }
@@ -196,13 +240,13 @@ RelativeDepthOutput DepthAnythingV2Impl::Forward(const at::Tensor& image) {
   auto path2 = refinenet_[1](path3, layers[1], layers[0].sizes().slice(2));
   const std::vector<int64_t> twice = {layers[0].size(2) * 2, layers[0].size(3) * 2};
   auto path1 = refinenet_[0](path2, layers[0], twice);
-  auto out = output_conv1_(path1);
+  auto out = output_conv1_(path1.to(output_conv1_->weight.scalar_type())).to(torch::kFloat32);
   out = F::interpolate(out, F::InterpolateFuncOptions()
                                 .size(std::vector<int64_t>{int64_t{ph} * p, int64_t{pw} * p})
                                 .mode(torch::kBilinear)
                                 .align_corners(true));
-  out = torch::relu(output_conv2_->forward(out));
-  return {out.squeeze(1), layers};
+  out = torch::relu(output_conv2_->forward(out.to(output_conv2_->parameters().front().scalar_type())));
+  return {out.squeeze(1).to(torch::kFloat32), layers};
 }
 
 at::Tensor DepthAnythingV2Impl::forward(const at::Tensor& image) { return Forward(image).relative; }

@@ -40,7 +40,13 @@ struct DepthAnythingOptions {
   void Check() const;
 };
 
-// One pre-norm ViT block with LayerScale: x += γ1·Attn(LN(x)); x += γ2·MLP(LN(x)).
+// Reduced precision (bf16/fp16 weights, for speed): every matmul and convolution runs in its weights' dtype, while
+// the residual streams (the ViT tokens, the sums inside the DPT fusion blocks), LayerNorm and the bilinear resizes
+// stay float32, so rounding does not accumulate from block to block. Measured on the hashinit weights at 336x448:
+// relative depth 0.2 % median from float32 (1.1 % when the streams were bf16) for 20 % more time than pure bf16.
+// In float32 every cast is a no-op.
+
+// One pre-norm ViT block with LayerScale: x += γ1·Attn(LN(x)); x += γ2·MLP(LN(x)). x: float32 stream.
 class VitBlockImpl : public torch::nn::Module {
  public:
   VitBlockImpl(const DepthAnythingOptions& options);
@@ -54,7 +60,7 @@ class VitBlockImpl : public torch::nn::Module {
 };
 TORCH_MODULE(VitBlock);
 
-// RCU(x) = x + conv2(ReLU(conv1(ReLU(x)))), 3x3 convs with bias, no BatchNorm.
+// RCU(x) = x + conv2(ReLU(conv1(ReLU(x)))), 3x3 convs with bias, no BatchNorm; the sum in x's dtype.
 class ResidualConvUnitImpl : public torch::nn::Module {
  public:
   explicit ResidualConvUnitImpl(int channels);
@@ -66,7 +72,7 @@ class ResidualConvUnitImpl : public torch::nn::Module {
 TORCH_MODULE(ResidualConvUnit);
 
 // DPT fusion block: out = x (+ RCU1(skip)); out = RCU2(out); bilinear resize (align_corners true) to `size`;
-// 1x1 out_conv (with bias) from `channels` to `out_channels`.
+// 1x1 out_conv (with bias) from `channels` to `out_channels`. Returns float32.
 class FeatureFusionBlockImpl : public torch::nn::Module {
  public:
   FeatureFusionBlockImpl(int channels, int out_channels);
@@ -79,8 +85,9 @@ class FeatureFusionBlockImpl : public torch::nn::Module {
 TORCH_MODULE(FeatureFusionBlock);
 
 struct RelativeDepthOutput {
-  at::Tensor relative;                  // [B, 14·ph, 14·pw], relative inverse depth >= 0
-  std::array<at::Tensor, 4> layers_rn;  // scratch.layer1_rn .. layer4_rn, [B, 64, 4ph, 4pw] .. [B, 64, ph/2, pw/2]
+  at::Tensor relative;                  // [B, 14·ph, 14·pw], relative inverse depth >= 0, float32
+  std::array<at::Tensor, 4> layers_rn;  // scratch.layer1_rn .. layer4_rn, [B, 64, 4ph, 4pw] .. [B, 64, ph/2, pw/2],
+                                        // in the head's weights' dtype
 };
 
 class DepthAnythingV2Impl : public torch::nn::Module {

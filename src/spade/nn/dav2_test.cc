@@ -158,6 +158,33 @@ TEST_F(DepthAnythingParity, BatchOfTwoEqualsTwoSingles) {
   EXPECT_LT((both[1] - (*model_)->forward(b)[0]).abs().max().item<double>(), 1e-5);
 }
 
+// bfloat16 (the fast CPU path): the same map sizes as float32, and values within bf16's rounding. LibTorch 1.13's
+// CPU bf16 conv_transpose2d once shrank layer1_rn/layer2_rn 16x/4x silently (relative depth then differed by
+// 24 % median); measured since the fix: ~1 % median. Tolerance: 3 % median, 10 % at the 90th percentile.
+TEST_F(DepthAnythingParity, Bfloat16MatchesFloat32WithinRounding) {
+  torch::NoGradGuard no_grad;
+  DepthAnythingV2 bf16;
+  LoadStrict(*bf16, MakeHashinitStateDict(ReadKeyTable(testing::FixturePath("dav2_vits_keys.tsv"))));
+  bf16->eval();
+  bf16->to(TestDevice(), torch::kBFloat16);
+  auto out = bf16->Forward(Fixture("spade_image_336x448.npy").to(TestDevice(), torch::kBFloat16));
+  const auto expected = Fixture("dav2_rel_336x448.npy");
+  ASSERT_EQ(out.relative.sizes(), expected.sizes());
+  for (int i = 0; i < 4; ++i) {
+    const auto rn = Fixture("dav2_rn" + std::to_string(i + 1) + "_336x448.npy");
+    ASSERT_EQ(out.layers_rn[i].sizes(), rn.sizes()) << "layer" << i + 1 << "_rn in bfloat16";
+  }
+  const auto rel = ((out.relative.cpu().to(torch::kFloat64) - expected.to(torch::kFloat64)).abs() /
+                    expected.to(torch::kFloat64).abs().clamp_min(1e-12))
+                       .flatten();
+  const auto sorted = std::get<0>(rel.sort());
+  const double median = sorted[sorted.numel() / 2].item<double>();
+  const double p90 = sorted[sorted.numel() * 9 / 10].item<double>();
+  std::printf("relative depth bf16 vs float32 fixture: median %.3g, p90 %.3g relative\n", median, p90);
+  EXPECT_LT(median, 0.03);
+  EXPECT_LT(p90, 0.10);
+}
+
 TEST(DepthAnything, RejectsBadInput) {
   DepthAnythingV2 model;
   EXPECT_THROW(model->forward(torch::zeros({1, 1, 28, 28})), Error);

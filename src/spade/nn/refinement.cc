@@ -456,7 +456,9 @@ class DecoderImpl : public Module {
     path = refinenet_[2](path, rn[2], rn[1].sizes().slice(2));
     path = refinenet_[1](path, rn[1], rn[0].sizes().slice(2));
     path = refinenet_[0](path, rn[0], std::vector<int64_t>{2 * rn[0].size(2), 2 * rn[0].size(3)});
-    at::Tensor out = Bilinear(output_conv1_(path), out_size, /*align_corners=*/true);
+    // The fusion blocks hand back float32 (their sums stay float32 in a bf16 network, see dav2.h).
+    at::Tensor out = Bilinear(output_conv1_(path.to(output_conv1_->weight.scalar_type())), out_size,
+                              /*align_corners=*/true);
     return head2_(torch::relu(head0_(out)));
   }
   std::array<torch::nn::Conv2d, 4> layer_rn_{nullptr, nullptr, nullptr, nullptr};

@@ -8,7 +8,15 @@
 #include <cmath>
 
 #include "spade/pipeline/benchmark.h"
+#include "spade/testing/testing.h"
 #include "spade/util/check.h"
+#ifdef SPADE_HAVE_OPENCV
+#include <algorithm>
+#include <vector>
+
+#include "spade/io/image_io.h"
+#include "spade/io/sparse_io.h"
+#endif
 
 namespace spade {
 namespace {
@@ -69,6 +77,41 @@ TEST(DepthEstimator, BatchEqualsFramesOneByOne) {
   EXPECT_GT(batch[0].timings.refinement_ms, 0.0);
   EXPECT_EQ(batch[0].timings.total_ms, batch[1].timings.total_ms);  // the batch's timings
   EXPECT_GE(batch[0].timings.total_ms, batch[0].timings.backbone_ms + batch[0].timings.refinement_ms);
+}
+
+// The fast CPU path (bf16 networks, float32 alignment) against float32, both networks on the SPADE hashinit
+// weights at the SPADE size 336x448, on two FLSea frames with their sparse CSVs. Target (issue 10): metric depth
+// within 1 % median relative; measured 0.18-0.19 % median, 0.42-0.47 % p90. Tolerance: 1 % median, 2 % p90.
+TEST(DepthEstimator, Bfloat16MetricDepthAgreesWithFloat32) {
+  SPADE_REQUIRE_SHARED();
+#ifndef SPADE_HAVE_OPENCV
+  GTEST_SKIP() << "skipped: reading the FLSea TIFF frames needs OpenCV (SPADE_WITH_OPENCV=OFF)";
+#else
+  DepthEstimatorOptions o;
+  o.hashinit_table = testing::FixturePath("spade_keys.tsv");
+  o.num_threads = 2;
+  DepthEstimator fp32(o);
+  o.precision = Precision::kBFloat16;
+  DepthEstimator bf16(o);
+  for (const std::string id : {"16233044541765633", "16315112217091329"}) {
+    const auto rgb = ReadRgbImage(testing::FlseaDir() + "/rgb/" + id + ".tiff");
+    const auto sparse = ReadSparsePoints(testing::FlseaDir() + "/sparse_csv/" + id + "_features.csv", {240, 320});
+    const DepthEstimate ref = fp32.Estimate(rgb, sparse);
+    const DepthEstimate fast = bf16.Estimate(rgb, sparse);
+    ASSERT_EQ(fast.depth.size, ref.depth.size);
+    std::vector<double> rel;
+    for (size_t i = 0; i < ref.depth.depth_m.size(); ++i) {
+      if (!ref.depth.valid[i] || !fast.depth.valid[i]) continue;
+      rel.push_back(std::abs(static_cast<double>(fast.depth.depth_m[i]) - ref.depth.depth_m[i]) / ref.depth.depth_m[i]);
+    }
+    ASSERT_GT(rel.size(), ref.depth.depth_m.size() / 2) << id;
+    std::sort(rel.begin(), rel.end());
+    const double median = rel[rel.size() / 2], p90 = rel[rel.size() * 9 / 10];
+    std::printf("%s: bf16 vs fp32 metric depth median %.3f %%, p90 %.3f %%\n", id.c_str(), 100 * median, 100 * p90);
+    EXPECT_LT(median, 0.01) << id;
+    EXPECT_LT(p90, 0.02) << id;
+  }
+#endif
 }
 
 TEST(DepthEstimator, RejectsBadBatchesAndConflictingWeights) {
