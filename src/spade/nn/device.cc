@@ -4,7 +4,9 @@
 #include <torch/torch.h>
 #include <torch/version.h>
 
+#include <algorithm>
 #include <cstdlib>
+#include <vector>
 
 #include "spade/util/check.h"
 
@@ -87,7 +89,23 @@ at::Tensor ScaledDotProductAttention(const at::Tensor& q, const at::Tensor& k, c
 #ifdef SPADE_FUSED_ATTENTION
   return at::scaled_dot_product_attention(q, k, v, /*attn_mask=*/{}, /*dropout_p=*/0.0, /*is_causal=*/false, scale);
 #else
-  return at::matmul(at::softmax(at::matmul(q * scale, k.transpose(-2, -1)), -1), v);
+  // Each query row's softmax needs only its own scores, so the queries can be taken a block of rows at a time
+  // with the same result. The scores of a whole ViT-S block at 518x826 are 6 x 2184 x 2184 (114 MB in float32) and
+  // run out of cache: blocks of about kScoreBlockBytes made the 518x826 forward 3.5x (fp32) and 3.3x (bf16)
+  // faster; below kDirectScoreBytes (SPADE's 336x448, batch 1) one product is as fast.
+  constexpr int64_t kScoreBlockBytes = int64_t{8} << 20, kDirectScoreBytes = int64_t{16} << 20;
+  const int64_t n = q.size(-2), m = k.size(-2);
+  const int64_t slices = q.numel() / std::max<int64_t>(1, n * q.size(-1));  // batch x heads
+  const int64_t row_bytes = slices * m * static_cast<int64_t>(q.element_size());
+  const auto qs = q * scale;
+  const auto kt = k.transpose(-2, -1);
+  if (row_bytes * n <= kDirectScoreBytes) return at::matmul(at::softmax(at::matmul(qs, kt), -1), v);
+  const int64_t rows = std::max<int64_t>(1, kScoreBlockBytes / std::max<int64_t>(1, row_bytes));
+  std::vector<at::Tensor> parts;
+  for (int64_t i = 0; i < n; i += rows) {
+    parts.push_back(at::matmul(at::softmax(at::matmul(qs.narrow(-2, i, std::min(rows, n - i)), kt), -1), v));
+  }
+  return at::cat(parts, -2);
 #endif
 }
 

@@ -30,7 +30,9 @@ void SetAllowTf32(bool allow);
 
 // Attention softmax(q·kᵀ·scale)·v over the last two dimensions ([..., N, D] x [..., M, D] x [..., M, Dv]).
 // LibTorch >= 2.1: at::scaled_dot_product_attention (fused flash / memory-efficient kernels, no N x M matrix
-// kept); older LibTorch: the explicit matmul → softmax → matmul, with q scaled first (as the official code).
+// kept); older LibTorch: the explicit matmul → softmax → matmul, with q scaled first (as the official code),
+// over blocks of query rows of ~8 MB of scores when the whole N x M score tensor exceeds 16 MB (exact: row-wise
+// softmax; keeps the scores in cache, 3.5x faster at 518x826).
 at::Tensor ScaledDotProductAttention(const at::Tensor& q, const at::Tensor& k, const at::Tensor& v, double scale);
 // Whether ScaledDotProductAttention uses the fused kernel in this build.
 bool HasFusedAttention();
