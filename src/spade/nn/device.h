@@ -8,6 +8,12 @@
 
 #include <string>
 
+namespace torch {
+namespace nn {
+class Module;
+}  // namespace nn
+}  // namespace torch
+
 namespace spade {
 
 // "cpu", "cuda", "cuda:1". Throws when the device is unknown or CUDA is not available in this build/machine.
@@ -27,6 +33,11 @@ c10::Device DeviceFromEnvironment(const char* variable, const std::string& fallb
 // CUDA only: allow (true, LibTorch's default for convolutions) or forbid TF32 tensor-core arithmetic in float32
 // convolutions and matmuls. Parity tests forbid it (TF32 rounds to ~1e-3). No-op on CPU-only builds.
 void SetAllowTf32(bool allow);
+
+// Stores every 4-D parameter of `module` (convolution weights) in channels-last (NHWC) memory order; values and
+// the module's results are unchanged. Convolutions then produce NHWC maps that later convolutions take without a
+// reorder. For inference (parameters are replaced in place through set_data).
+void ToChannelsLast(torch::nn::Module& module);
 
 // Attention softmax(q·kᵀ·scale)·v over the last two dimensions ([..., N, D] x [..., M, D] x [..., M, Dv]).
 // LibTorch >= 2.1: at::scaled_dot_product_attention (fused flash / memory-efficient kernels, no N x M matrix
