@@ -8,18 +8,17 @@
 #include "spade/util/check.h"
 
 #ifdef SPADE_HAVE_OPENCV
-#include <algorithm>
 #include <filesystem>
 #include <vector>
 
 #include "spade/io/image_io.h"
+#include "spade/io/image_pairs.h"
 #include "spade/io/sparse_io.h"
 #include "spade/stereo/sparse_overlay.h"
 #include "spade/stereo/stereo_calibration.h"
 #include "spade/stereo/stereo_sparse.h"
 #include "spade/util/atomic_file.h"
 #include "spade/util/progress.h"
-#include "spade/util/string_util.h"
 #endif
 
 namespace spade {
@@ -31,11 +30,6 @@ int RunStereo(int, char**) {
 }
 #else
 namespace {
-
-bool IsImageFile(const std::filesystem::path& p) {
-  const std::string e = FileExtension(p.string());
-  return e == ".png" || e == ".jpg" || e == ".jpeg" || e == ".tif" || e == ".tiff" || e == ".bmp";
-}
 
 void PrintResult(const std::string& name, const StereoSparseResult& r) {
   std::printf("%s: %s; %.1f ms (detect %.1f, match %.1f, filter %.1f)%s%s\n", name.c_str(),
@@ -98,18 +92,14 @@ int RunStereo(int argc, char** argv) {
   o.Check();
 
   // The image size is needed for a rectified rig given on the command line: take it from the first left image.
-  std::vector<std::string> names;
+  std::vector<ImagePair> pairs;
+  std::vector<std::string> unpaired;  // left images without a right one: counted, not an error
   if (folder) {
-    SPADE_CHECK(IsDirectory(left_dir), left_dir, ": not a folder");
-    SPADE_CHECK(IsDirectory(right_dir), right_dir, ": not a folder");
-    for (const auto& e : std::filesystem::directory_iterator(left_dir))
-      if (e.is_regular_file() && IsImageFile(e.path())) names.push_back(e.path().filename().string());
-    std::sort(names.begin(), names.end());
-    SPADE_CHECK(!names.empty(), left_dir, ": no images");
+    pairs = ListStereoPairs(left_dir, right_dir, &unpaired);
     CreateDirectories(out_dir);
     if (!overlay_dir.empty()) CreateDirectories(overlay_dir);
   }
-  const std::string first_left = folder ? left_dir + "/" + names.front() : left;
+  const std::string first_left = folder ? pairs.front().left_path : left;
   StereoCalibration calibration;
   if (!calib.empty()) {
     StereoCalibrationReadOptions ro;
@@ -141,21 +131,19 @@ int RunStereo(int argc, char** argv) {
     return 0;
   }
 
-  long long skipped = 0, missing = 0, failed = 0, points = 0;
-  ProgressBar bar("stereo", static_cast<long long>(names.size()), "pair");
-  for (const std::string& name : names) {
-    const std::string l = left_dir + "/" + name, r = right_dir + "/" + name;
+  const long long missing = static_cast<long long>(unpaired.size());
+  const size_t total = pairs.size() + unpaired.size();
+  long long skipped = 0, failed = 0, points = 0;
+  ProgressBar bar("stereo", static_cast<long long>(total), "pair");
+  if (missing > 0) bar.Advance(missing);
+  for (const ImagePair& pair : pairs) {
+    const std::string& name = pair.name;
     const std::string stem = std::filesystem::path(name).stem().string();
-    if (!FileExists(r)) {
-      ++missing;
-      bar.Advance();
-      continue;
-    }
     ImageU8 li, ri;
     StereoSparseResult res;
     try {
-      li = ReadRgbImage(l);
-      ri = ReadRgbImage(r);
+      li = ReadRgbImage(pair.left_path);
+      ri = ReadRgbImage(pair.right_path);
       res = ComputeStereoSparse(li, ri, rig, o);
     } catch (const Error& e) {  // one bad pair (unreadable, wrong size) does not stop the folder
       std::fprintf(stderr, "\nspade stereo: %s: %s\n", name.c_str(), e.what());
@@ -180,7 +168,7 @@ int RunStereo(int argc, char** argv) {
   bar.Finish();
   std::printf("%zu pairs: %lld written to %s (%lld points), %lld skipped with too few matches, %lld without a right "
               "image, %lld failed\n",
-              names.size(), static_cast<long long>(names.size()) - skipped - missing - failed, out_dir.c_str(), points,
+              total, static_cast<long long>(total) - skipped - missing - failed, out_dir.c_str(), points,
               skipped, missing, failed);
   if (failed > 0) return 2;
   return 0;

@@ -19,6 +19,7 @@
 
 #include "spade/io/depth_io.h"
 #include "spade/io/image_io.h"
+#include "spade/io/image_pairs.h"
 #include "spade/nn/device.h"
 #include "spade/pipeline/benchmark.h"
 #include "spade/pipeline/depth_estimator.h"
@@ -26,7 +27,6 @@
 #include "spade/stereo/stereo_calibration.h"
 #include "spade/stereo/stereo_sparse.h"
 #include "spade/util/atomic_file.h"
-#include "spade/util/string_util.h"
 #endif
 
 namespace spade {
@@ -37,15 +37,6 @@ int RunStream(int, char**) {
   return 1;
 }
 #else
-namespace {
-
-bool IsImageFile(const std::filesystem::path& p) {
-  const std::string e = FileExtension(p.string());
-  return e == ".png" || e == ".jpg" || e == ".jpeg" || e == ".tif" || e == ".tiff" || e == ".bmp";
-}
-
-}  // namespace
-
 int RunStream(int argc, char** argv) {
   CLI::App app{
       "Metric depth for a folder of rectified stereo pairs through the streaming pipeline: sparse points from\n"
@@ -91,15 +82,8 @@ int RunStream(int argc, char** argv) {
   so.Check();
   SPADE_CHECK(calib.empty() != (focal == 0 && baseline == 0), "give either --calib or --focal and --baseline");
   SPADE_CHECK(fps >= 0, "--fps must be >= 0");
-  SPADE_CHECK(IsDirectory(left_dir), left_dir, ": not a folder");
-  SPADE_CHECK(IsDirectory(right_dir), right_dir, ": not a folder");
-  std::vector<std::string> names;
-  for (const auto& e : std::filesystem::directory_iterator(left_dir)) {
-    const std::string name = e.path().filename().string();
-    if (e.is_regular_file() && IsImageFile(e.path()) && FileExists(right_dir + "/" + name)) names.push_back(name);
-  }
-  std::sort(names.begin(), names.end());
-  SPADE_CHECK(!names.empty(), left_dir, ": no image with a same-named pair in ", right_dir);
+  std::vector<std::string> unpaired;  // left images without a right one are left out, as before
+  const std::vector<ImagePair> pairs = ListStereoPairs(left_dir, right_dir, &unpaired);
   CreateDirectories(out_dir);
 
   StereoCalibration calibration;
@@ -109,8 +93,7 @@ int RunStream(int argc, char** argv) {
     calibration = ReadStereoCalibration(calib, ro);
   } else {
     calibration =
-        StereoCalibration::FromRectified(ReadRgbImage(left_dir + "/" + names.front()).size, focal, baseline, cx, cy,
-                                         doffs);
+        StereoCalibration::FromRectified(ReadRgbImage(pairs.front().left_path).size, focal, baseline, cx, cy, doffs);
   }
   calibration.Check();
   auto rig = std::make_shared<StereoRectifier>(calibration);
@@ -119,7 +102,7 @@ int RunStream(int argc, char** argv) {
   DepthEstimator estimator(est);
   std::printf("%s; %s %s, %d threads; %zu pairs; queue %d, %s, %d stereo threads\n",
               estimator.WeightsSummary().c_str(), est.device.c_str(), PrecisionName(est.precision), est.num_threads,
-              names.size(), so.queue_capacity, OverflowPolicyName(so.policy), so.stereo_threads);
+              pairs.size(), so.queue_capacity, OverflowPolicyName(so.policy), so.stereo_threads);
 
   StereoSparseFunction stereo = [rig](const ImageU8& l, const ImageU8& r) {
     StereoSparseResult s = ComputeStereoSparse(l, r, *rig);
@@ -136,9 +119,9 @@ int RunStream(int argc, char** argv) {
   std::string push_error;
   std::thread pusher([&] {
     try {
-      for (size_t i = 0; i < names.size(); ++i) {
+      for (size_t i = 0; i < pairs.size(); ++i) {
         if (fps > 0) std::this_thread::sleep_until(start + std::chrono::duration<double>(i / fps));
-        pipeline.PushStereo(ReadRgbImage(left_dir + "/" + names[i]), ReadRgbImage(right_dir + "/" + names[i]));
+        pipeline.PushStereo(ReadRgbImage(pairs[i].left_path), ReadRgbImage(pairs[i].right_path));
       }
     } catch (const std::exception& e) {
       push_error = e.what();
@@ -151,7 +134,7 @@ int RunStream(int argc, char** argv) {
   Clock::time_point last = start;
   while (auto r = pipeline.Next()) {
     last = Clock::now();
-    const std::string& name = names[static_cast<size_t>(r->frame_id)];
+    const std::string& name = pairs[static_cast<size_t>(r->frame_id)].name;
     const std::string stem = std::filesystem::path(name).stem().string();
     nlohmann::json f = {{"name", name}, {"ok", r->ok}, {"latency_ms", r->latency_ms}, {"sparse_ms", r->sparse_ms},
                         {"wait_ms", r->wait_ms}, {"estimate_ms", r->estimate_ms}, {"points", r->sparse_points}};

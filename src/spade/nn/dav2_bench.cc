@@ -4,26 +4,23 @@
 #include <benchmark/benchmark.h>
 #include <torch/torch.h>
 
+#include "spade/nn/bench_util.h"
 #include "spade/nn/dav2.h"
 
 namespace {
 
 void BM_DepthAnything(benchmark::State& state) {
-  const int64_t h = state.range(0), w = state.range(1);
-  const bool bf16 = state.range(2) != 0;
+  const spade::bench::ForwardCase c = spade::bench::ReadForwardCase(state);
   torch::NoGradGuard no_grad;
   spade::DepthAnythingV2 model;
-  model->eval();
-  const auto dtype = bf16 ? torch::kBFloat16 : torch::kFloat32;
-  model->to(dtype);
-  auto x = torch::randn({1, 3, h, w}).to(dtype);
+  c.Prepare(model);
+  auto x = torch::randn({1, 3, c.height, c.width}).to(c.dtype());
   model->forward(x);  // warm-up: oneDNN primitive creation, position-embedding cache
   for (auto _ : state) {
     auto y = model->forward(x);
     benchmark::DoNotOptimize(y.data_ptr());
   }
-  state.SetLabel(std::string(bf16 ? "bf16 " : "fp32 ") + std::to_string(h) + "x" + std::to_string(w) +
-                 " threads=" + std::to_string(torch::get_num_threads()));
+  state.SetLabel(c.Label());
 }
 
 BENCHMARK(BM_DepthAnything)

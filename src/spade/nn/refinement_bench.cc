@@ -5,18 +5,18 @@
 #include <benchmark/benchmark.h>
 #include <torch/torch.h>
 
+#include "spade/nn/bench_util.h"
 #include "spade/nn/refinement.h"
 
 namespace {
 
 void BM_Refinement(benchmark::State& state) {
-  const int64_t h = state.range(0), w = state.range(1);
-  const bool bf16 = state.range(2) != 0;
+  const spade::bench::ForwardCase c = spade::bench::ReadForwardCase(state);
+  const int64_t h = c.height, w = c.width;
+  const auto dtype = c.dtype();
   torch::NoGradGuard no_grad;
   spade::RefinementNet net;
-  net->eval();
-  const auto dtype = bf16 ? torch::kBFloat16 : torch::kFloat32;
-  net->to(dtype);
+  c.Prepare(net);
   const int64_t ph = h / 14, pw = w / 14;
   const at::Tensor ga = (torch::rand({1, 1, h, w}) * 0.5 + 0.3).to(dtype);
   const at::Tensor scale = (torch::rand({1, 1, h, w}) * 0.4 + 0.8).to(dtype);
@@ -28,8 +28,7 @@ void BM_Refinement(benchmark::State& state) {
     auto y = net->forward(ga, scale, layers);
     benchmark::DoNotOptimize(y.data_ptr());
   }
-  state.SetLabel(std::string(bf16 ? "bf16 " : "fp32 ") + std::to_string(h) + "x" + std::to_string(w) +
-                 " threads=" + std::to_string(torch::get_num_threads()));
+  state.SetLabel(c.Label());
 }
 
 BENCHMARK(BM_Refinement)->Args({336, 448, 0})->Args({336, 448, 1})->Unit(benchmark::kMillisecond)->UseRealTime();

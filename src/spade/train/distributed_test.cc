@@ -22,6 +22,7 @@
 #include "spade/checkpoint/torch_checkpoint.h"
 #include "spade/testing/testing.h"
 #include "spade/train/communicator.h"
+#include "spade/train/test_config.h"
 #include "spade/train/trainer.h"
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
@@ -32,37 +33,18 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 // 3 steps of a global batch of 2 on 4 scenes at 42x56: the smallest run that still averages two ranks' gradients
-// through two optimiser steps. Drop path off: its masks come from per-rank generators (see trainer.h).
+// through two optimiser steps. A narrower refinement net than test_config.h's default. Drop path off: its masks
+// come from per-rank generators (see trainer.h).
 TrainOptions Tiny(const std::string& out, int batch, int micro_batches) {
-  TrainOptions o = ParseTrainOptions(R"(
-backbone: random-init
-network_size: [42, 56]
-epochs: 10
-max_steps: 3
-num_workers: 1
-num_threads: 1
-cache_backbone: true
-lr_schedule: constant
-lr: 1.0e-3
-val_every: 0
-checkpoint_every: 0
-refinement:
-  dims: [8, 8, 16, 16]
-  heads: [1, 1, 2, 2]
-  groups: [1, 1, 1, 1]
-  embed_channels: 4
-  dino_fused_channels: 8
-  decoder_features: 8
-  head_channels: 8
-  drop_path_max: 0
-train_data: {type: synthetic, count: 4, size: [42, 56]}
-val_data: {type: none}
-)",
-                                     true, "tiny.yaml");
-  o.out_dir = out;
-  o.batch_size = batch;
-  o.micro_batches = micro_batches;
-  return o;
+  return testing::TinyTrainOptions(out, [&](TrainOptions* o) {
+    o->epochs = 10;
+    o->max_steps = 3;
+    o->batch_size = batch;
+    o->micro_batches = micro_batches;
+    o->refinement.dims = {8, 8, 16, 16};
+    o->refinement.drop_path_max = 0;
+    o->train_data.count = 4;
+  });
 }
 
 int FreePort() {

@@ -7,46 +7,20 @@
 
 #include "spade/checkpoint/torch_checkpoint.h"
 #include "spade/testing/testing.h"
+#include "spade/train/test_config.h"
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
 
 namespace spade {
 namespace {
 
-// A tiny but complete configuration: 42x56 network input, a reduced refinement net, random-init backbone with
-// cached outputs, synthetic scenes rendered at 42x56. One LibTorch thread and one loader thread: on a loaded
-// machine OpenMP's spinning threads made this test 20x slower.
+// The shared tiny configuration (test_config.h) with `scenes` synthetic scenes, `batch` per step, 100 epochs.
 TrainOptions Tiny(const std::string& out, int scenes, int batch) {
-  const std::string yaml = R"(
-backbone: random-init
-network_size: [42, 56]
-batch_size: )" + std::to_string(batch) + R"(
-epochs: 100
-num_workers: 1
-num_threads: 1
-cache_backbone: true
-lr_schedule: constant
-lr: 1.0e-3
-val_every: 0
-checkpoint_every: 0
-refinement:
-  dims: [16, 16, 32, 32]
-  heads: [1, 1, 2, 2]
-  groups: [1, 1, 1, 1]
-  embed_channels: 4
-  dino_fused_channels: 8
-  decoder_features: 8
-  head_channels: 8
-train_data:
-  type: synthetic
-  count: )" + std::to_string(scenes) + R"(
-  size: [42, 56]
-val_data:
-  type: none
-)";
-  TrainOptions o = ParseTrainOptions(yaml, true, "tiny.yaml");
-  o.out_dir = out;
-  return o;
+  return testing::TinyTrainOptions(out, [&](TrainOptions* o) {
+    o->batch_size = batch;
+    o->epochs = 100;
+    o->train_data.count = scenes;
+  });
 }
 
 double MaxAbsDiff(torch::nn::Module& a, torch::nn::Module& b) {

@@ -1,0 +1,31 @@
+// Stereo pairs from two folders: every image file in the left folder, paired with the file of the same name in
+// the right folder (the layout `spade stereo --left-dir` and `spade stream` read).
+//
+//   left/0001.png  right/0001.png   -> {"0001.png", "left/0001.png", "right/0001.png"}
+//
+// Image files are regular files (symbolic links followed) whose lower-case extension is .png, .jpg, .jpeg, .tif,
+// .tiff or .bmp; anything else in the left folder is ignored. Nothing is decoded here.
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace spade {
+
+struct ImagePair {
+  std::string name;        // file name, the same in both folders ("0001.png")
+  std::string left_path;   // left_dir + "/" + name
+  std::string right_path;  // right_dir + "/" + name
+};
+
+// True for the image extensions above (by name only; the file is not opened).
+bool IsImageFileName(const std::string& path);
+
+// The pairs, sorted by file name (byte order). A left image whose right partner does not exist is an error
+// naming both paths, unless `unpaired` is given: then its name is appended there (sorted too) and it is left out.
+// Throws spade::Error naming the folder when either folder is missing or not a folder, when the left folder
+// holds no image, and when no left image has a partner.
+std::vector<ImagePair> ListStereoPairs(const std::string& left_dir, const std::string& right_dir,
+                                       std::vector<std::string>* unpaired = nullptr);
+
+}  // namespace spade
