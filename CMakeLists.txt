@@ -14,9 +14,10 @@ option(SPADE_WITH_OPENCV "Build the OpenCV-based parts (image codecs, stereo); o
 option(SPADE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(SPADE_FUZZ "Build the libFuzzer targets in fuzz/ (clang only; see fuzz/CMakeLists.txt)" OFF)
 
+set(SPADE_SANITIZE_FLAGS -fsanitize=address,undefined)
 if(SPADE_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
-  add_link_options(-fsanitize=address,undefined)
+  add_compile_options(${SPADE_SANITIZE_FLAGS} -fno-omit-frame-pointer)
+  add_link_options(${SPADE_SANITIZE_FLAGS})
 endif()
 
 find_package(Torch REQUIRED)
