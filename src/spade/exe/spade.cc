@@ -12,6 +12,7 @@
 
 #include "spade/exe/commands.h"
 #include "spade/util/check.h"
+#include "spade/util/memory.h"
 
 namespace {
 
@@ -36,6 +37,9 @@ int main(int argc, char** argv) {
     const unsigned cores = std::thread::hardware_concurrency();
     if (cores > 0) at::set_num_threads(static_cast<int>(cores));
   }
+  // Every command reuses freed memory across frames and training steps instead of page-faulting fresh pages
+  // each time (util/memory.h).
+  spade::RetainFreedMemory();
   const std::string name = argv[1];
   for (const auto& c : commands) {
     if (name != c.name) continue;

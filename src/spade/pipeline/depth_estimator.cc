@@ -11,6 +11,7 @@
 #include "spade/nn/spade_model.h"
 #include "spade/nn/tensor_io.h"
 #include "spade/util/check.h"
+#include "spade/util/memory.h"
 
 namespace spade {
 
@@ -35,6 +36,7 @@ DepthEstimator::DepthEstimator(const DepthEstimatorOptions& options) : impl_(std
   impl_->options = options;
   impl_->device = ParseDevice(options.device);
   if (options.num_threads > 0) torch::set_num_threads(options.num_threads);
+  if (options.retain_freed_memory) RetainFreedMemory();
   SpadeModelOptions model_options;
   model_options.refinement.input_height = options.preprocess.fixed_size.height;
   model_options.refinement.input_width = options.preprocess.fixed_size.width;

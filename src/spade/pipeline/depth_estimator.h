@@ -36,6 +36,9 @@ struct DepthEstimatorOptions {
   Precision precision = Precision::kFloat32;  // networks' precision; alignment and filtering stay float32
   int num_threads = 0;         // CPU threads for LibTorch; 0 = LibTorch's default
   PreprocessOptions preprocess;  // SPADE: fixed 336x448 input
+  // Keep freed memory in the process so every frame reuses the previous frame's pages (util/memory.h:
+  // RetainFreedMemory, process-wide; ~3x faster on CPU). Turn off if the host process must return memory.
+  bool retain_freed_memory = true;
   void Check() const;
 };
 

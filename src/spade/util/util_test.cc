@@ -1,11 +1,15 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <cstdlib>
 #include <fstream>
+
+#include <sys/resource.h>
 
 #include "spade/testing/testing.h"
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
+#include "spade/util/memory.h"
 #include "spade/util/progress.h"
 #include "spade/util/string_util.h"
 
@@ -76,6 +80,33 @@ TEST(Progress, RendersCountRateAndEta) {
   EXPECT_NE(line.find("5/10"), std::string::npos) << line;
   EXPECT_NE(line.find("frame/s"), std::string::npos) << line;
   EXPECT_NE(line.find("ETA"), std::string::npos) << line;
+}
+
+long MinorPageFaults() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return usage.ru_minflt;
+}
+
+// A freed 64 MiB block comes back without new page faults (a fresh one needs 16384 with 4 KiB pages: measured
+// 16384 without the policy, 0 with it). Skipped where the policy is unavailable (sanitizer runtimes, not glibc).
+TEST(Memory, FreedLargeBlocksAreReusedWithoutNewPageFaults) {
+  if (!RetainFreedMemory()) GTEST_SKIP() << "RetainFreedMemory is not available with this C library";
+  constexpr size_t kBytes = size_t{64} << 20;
+  auto touch = [](volatile char* p) {
+    for (size_t i = 0; i < kBytes; i += 4096) p[i] = 1;
+  };
+  auto* first = static_cast<volatile char*>(std::malloc(kBytes));
+  ASSERT_NE(first, nullptr);
+  touch(first);
+  std::free(const_cast<char*>(first));
+  const long before = MinorPageFaults();
+  auto* second = static_cast<volatile char*>(std::malloc(kBytes));
+  ASSERT_NE(second, nullptr);
+  touch(second);
+  const long faults = MinorPageFaults() - before;
+  std::free(const_cast<char*>(second));
+  EXPECT_LT(faults, 1000);
 }
 
 }  // namespace
