@@ -15,7 +15,8 @@ add_library(spade_fuzz_parsers STATIC
   ${_src}/io/npy.cc ${_src}/io/depth_io.cc ${_src}/io/sparse_io.cc ${_src}/io/intrinsics_io.cc
   ${_src}/io/frame_list.cc ${_src}/io/ply.cc
   ${_src}/checkpoint/zip_archive.cc ${_src}/checkpoint/pickle.cc ${_src}/checkpoint/torch_records.cc
-  ${_src}/checkpoint/safetensors_header.cc)
+  ${_src}/checkpoint/safetensors_header.cc
+  ${_src}/nn/refinement_options.cc ${_src}/train/train_options.cc)
 target_include_directories(spade_fuzz_parsers PUBLIC ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(spade_fuzz_parsers PUBLIC nlohmann_json::nlohmann_json yaml-cpp Threads::Threads)
 set(_san -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Runs one libFuzzer target for a given time and prints its executions and crashes.
 #   fuzz/run.sh TARGET SECONDS      e.g. fuzz/run.sh pickle 300   (TARGET: zip pickle safetensors npy pfm sparse
-#                                   intrinsics lists, or fuzz_<name>)
+#                                   intrinsics lists train_config, or fuzz_<name>)
 # Needs the targets built in build-fuzz (see fuzz/CMakeLists.txt). The seeds in fuzz/corpus/TARGET are read only;
 # new inputs go to build-fuzz/corpus/TARGET, crashing inputs to build-fuzz/crashes/TARGET/. Runs at nice 10.
 set -euo pipefail

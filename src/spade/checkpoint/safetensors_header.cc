@@ -5,6 +5,7 @@
 #include <algorithm>
 
 #include "spade/util/check.h"
+#include "spade/util/string_util.h"
 
 namespace spade {
 
@@ -12,27 +13,8 @@ using Json = nlohmann::ordered_json;
 
 namespace {
 
-// Deepest {…} / […] nesting of JSON text, strings skipped. A real header nests 3 levels; a hostile one nested
-// hundreds of thousands deep overflowed the stack inside nlohmann::json (found by hand; its copies recurse).
-int JsonNestingDepth(std::string_view text) {
-  int depth = 0, deepest = 0;
-  bool in_string = false, escaped = false;
-  for (char c : text) {
-    if (in_string) {
-      if (escaped) escaped = false;
-      else if (c == '\\') escaped = true;
-      else if (c == '"') in_string = false;
-    } else if (c == '"') {
-      in_string = true;
-    } else if (c == '{' || c == '[') {
-      deepest = std::max(deepest, ++depth);
-    } else if (c == '}' || c == ']') {
-      --depth;
-    }
-  }
-  return deepest;
-}
-
+// A real header nests 3 levels; a hostile one nested hundreds of thousands deep overflowed the stack inside
+// nlohmann::json (found by hand; its copies recurse).
 constexpr int kMaxHeaderDepth = 16;
 
 }  // namespace

@@ -49,13 +49,6 @@ void KeepRandom(std::vector<SparsePoint>* points, size_t k, TrainRng& rng) {
 }
 }  // namespace
 
-void SparseAugmentOptions::Check() const {
-  SPADE_CHECK(max_depth_m > 0, "SparseAugmentOptions.max_depth_m must be > 0");
-  SPADE_CHECK(max_points >= 0, "SparseAugmentOptions.max_points must be >= 0");
-  SPADE_CHECK(keep_fraction > 0 && keep_fraction <= 1, "SparseAugmentOptions.keep_fraction must be in (0, 1], got ",
-              keep_fraction);
-}
-
 SparsePoints AugmentSparse(const SparsePoints& points, const SparseAugmentOptions& options, TrainRng& rng) {
   options.Check();
   SparsePoints out;

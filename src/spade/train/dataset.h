@@ -19,6 +19,7 @@
 #include "spade/core/sparse_points.h"
 #include "spade/nn/preprocess.h"
 #include "spade/train/synthetic.h"
+#include "spade/train/train_options.h"
 
 namespace spade {
 
@@ -43,15 +44,6 @@ class Dataset {
   virtual std::string Describe() const = 0;  // "TartanAir /data/tartanair: 1234 frames"
 };
 
-// Sparse-point augmentation of SPEC §6, applied in this order each time a sample is loaded:
-// drop points deeper than max_depth_m, keep max_points random ones when there are more, then keep a random
-// keep_fraction of those (floor, at least one point when any).
-struct SparseAugmentOptions {
-  double max_depth_m = 50.0;   // points deeper than this are dropped (metres)
-  int max_points = 200;        // at most this many points are kept (random subset); 0 = no limit
-  double keep_fraction = 0.9;  // each load keeps this random fraction, in (0, 1]
-  void Check() const;
-};
 SparsePoints AugmentSparse(const SparsePoints& points, const SparseAugmentOptions& options, TrainRng& rng);
 
 // TartanAir: <root>/<scene>/<Easy|Hard>/Pxxx/image_left/<id>_left.png (640x480 RGB),

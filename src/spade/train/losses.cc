@@ -8,20 +8,6 @@
 
 namespace spade {
 
-void LossOptions::Check() const {
-  SPADE_CHECK(std::isfinite(inverse_scale) && inverse_scale > 0, "LossOptions.inverse_scale must be > 0, got ",
-              inverse_scale);
-  SPADE_CHECK(std::isfinite(rmse_weight) && rmse_weight >= 0, "LossOptions.rmse_weight must be >= 0");
-  SPADE_CHECK(std::isfinite(silog_weight) && silog_weight >= 0, "LossOptions.silog_weight must be >= 0");
-  SPADE_CHECK(std::isfinite(grad_weight) && grad_weight >= 0, "LossOptions.grad_weight must be >= 0");
-  SPADE_CHECK(std::isfinite(silog_beta) && silog_beta > 0, "LossOptions.silog_beta must be > 0");
-  SPADE_CHECK(silog_lambda >= 0 && silog_lambda <= 1, "LossOptions.silog_lambda must be in [0, 1], got ",
-              silog_lambda);
-  SPADE_CHECK(grad_scales >= 1, "LossOptions.grad_scales must be >= 1, got ", grad_scales);
-  SPADE_CHECK(sqrt_floor > 0 && sqrt_floor < 1, "LossOptions.sqrt_floor must be in (0, 1)");
-  SPADE_CHECK(log_floor > 0, "LossOptions.log_floor must be > 0");
-}
-
 namespace {
 
 struct Prepared {

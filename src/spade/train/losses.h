@@ -22,21 +22,10 @@
 
 #include <ATen/core/Tensor.h>
 
+#include "spade/train/train_options.h"
+
 namespace spade {
 
-struct LossOptions {
-  double inverse_scale = 100.0;  // multiplies ẑ and z* (1/m) before the losses (development code: 100)
-  double rmse_weight = 1.0;      // weight of RMSE in the total
-  double silog_weight = 1.0;     // weight of SiLog in the total
-  double grad_weight = 0.5;      // weight of the multi-scale gradient loss in the total
-  double silog_beta = 10.0;      // β, SiLog multiplier
-  double silog_lambda = 0.85;    // λ, in [0, 1]: 0.85 paper, 0.15 development code
-  int grad_scales = 3;           // K, number of scales of the gradient loss (>= 1)
-  double sqrt_floor = 1e-8;      // lower clamp of every sqrt argument (keeps the gradient finite at 0)
-  double log_floor = 1e-6;       // ẑ and z* are clamped at this (scaled units) before the log
-  // Throws spade::Error naming the bad field.
-  void Check() const;
-};
 
 // The three terms and their weighted sum, each a 0-d float32 tensor (differentiable w.r.t. the prediction).
 struct LossTerms {

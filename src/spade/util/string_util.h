@@ -2,6 +2,7 @@
 #pragma once
 
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace spade {
@@ -25,5 +26,9 @@ std::pair<int, int> ParseHeightWidth(const std::string& text, const std::string&
 
 // Reads a whole file as bytes; throws "<path>: cannot open (<reason>)" when unreadable.
 std::string ReadFileToString(const std::string& path);
+
+// Deepest {…} / […] nesting of JSON (or YAML flow) text, double-quoted strings skipped: checked before parsing
+// untrusted text, since nlohmann::json and yaml-cpp recurse once per level.
+int JsonNestingDepth(std::string_view text);
 
 }  // namespace spade
