@@ -56,14 +56,6 @@ at::Tensor BlockUpsample(const at::Tensor& x, torch::nn::ConvTranspose2dImpl& la
   return y.view({b, h, wd, out_c, k, k}).permute({0, 3, 1, 4, 2, 5}).reshape({b, out_c, h * k, wd * k});
 }
 
-// LayerNorm evaluated in float32 whatever the module's dtype: the reduced-precision networks keep the ViT's
-// residual stream in float32 (see VitBlockImpl::forward), and LibTorch 1.13's CPU bf16 layer_norm is ~10x slower
-// than its float32 one.
-at::Tensor LayerNormFloat32(torch::nn::LayerNormImpl& norm, const at::Tensor& x) {
-  return at::layer_norm(x.to(torch::kFloat32), norm.options.normalized_shape(), norm.weight.to(torch::kFloat32),
-                        norm.bias.to(torch::kFloat32), norm.options.eps());
-}
-
 }  // namespace
 
 VitBlockImpl::VitBlockImpl(const DepthAnythingOptions& o) : num_heads_(o.num_heads) {

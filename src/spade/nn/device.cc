@@ -92,6 +92,11 @@ void ToChannelsLast(torch::nn::Module& module) {
   }
 }
 
+at::Tensor LayerNormFloat32(torch::nn::LayerNormImpl& norm, const at::Tensor& x) {
+  return at::layer_norm(x.to(torch::kFloat32), norm.options.normalized_shape(), norm.weight.to(torch::kFloat32),
+                        norm.bias.to(torch::kFloat32), norm.options.eps());
+}
+
 at::Tensor ScaledDotProductAttention(const at::Tensor& q, const at::Tensor& k, const at::Tensor& v, double scale) {
 #ifdef SPADE_FUSED_ATTENTION
   return at::scaled_dot_product_attention(q, k, v, /*attn_mask=*/{}, /*dropout_p=*/0.0, /*is_causal=*/false, scale);

@@ -11,6 +11,7 @@
 namespace torch {
 namespace nn {
 class Module;
+class LayerNormImpl;
 }  // namespace nn
 }  // namespace torch
 
@@ -38,6 +39,11 @@ void SetAllowTf32(bool allow);
 // the module's results are unchanged. Convolutions then produce NHWC maps that later convolutions take without a
 // reorder. For inference (parameters are replaced in place through set_data).
 void ToChannelsLast(torch::nn::Module& module);
+
+// LayerNorm of `norm` evaluated in float32 whatever the module's and x's dtypes; returns float32. The reduced-
+// precision networks keep their norms (and the streams around them) in float32, and LibTorch 1.13's CPU bf16
+// layer_norm is ~10x slower than its float32 one. In float32 it equals norm(x).
+at::Tensor LayerNormFloat32(torch::nn::LayerNormImpl& norm, const at::Tensor& x);
 
 // Attention softmax(q·kᵀ·scale)·v over the last two dimensions ([..., N, D] x [..., M, D] x [..., M, Dv]).
 // LibTorch >= 2.1: at::scaled_dot_product_attention (fused flash / memory-efficient kernels, no N x M matrix

@@ -12,6 +12,7 @@
 #include <utility>
 
 #include "spade/nn/dav2.h"
+#include "spade/nn/device.h"
 #include "spade/util/check.h"
 
 namespace spade {
@@ -61,11 +62,7 @@ class LayerNormProxyImpl : public Module {
   at::Tensor forward(const at::Tensor& x) {
     const auto channels_last = x.permute({0, 2, 3, 1});
     if (!ReducedOnCpu(x)) return norm_(channels_last).permute({0, 3, 1, 2});
-    const auto& o = norm_->options;
-    return at::layer_norm(channels_last.to(at::kFloat), o.normalized_shape(), norm_->weight.to(at::kFloat),
-                          norm_->bias.to(at::kFloat), o.eps())
-        .to(x.scalar_type())
-        .permute({0, 3, 1, 2});
+    return LayerNormFloat32(*norm_, channels_last).to(x.scalar_type()).permute({0, 3, 1, 2});
   }
   torch::nn::LayerNorm norm_{nullptr};
 };
