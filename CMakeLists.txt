@@ -3,6 +3,7 @@ project(spade VERSION 0.1.0 LANGUAGES CXX)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)  # -std=c++17, not gnu++17: the code is standard C++
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -12,6 +13,17 @@ option(SPADE_BUILD_TESTS "Build the unit tests" ON)
 option(SPADE_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(SPADE_WITH_OPENCV "Build the OpenCV-based parts (image codecs, stereo); off for LibTorch-only machines" ON)
 option(SPADE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+# CI builds with -Werror (CI=true in the environment turns it on); a user's build only warns.
+if(DEFINED ENV{CI} AND "$ENV{CI}" STREQUAL "true")
+  set(_spade_werror_default ON)
+else()
+  set(_spade_werror_default OFF)
+endif()
+option(SPADE_WARNINGS_AS_ERRORS "Treat compiler warnings in the project's own code as errors" ${_spade_werror_default})
+set(SPADE_WARNING_FLAGS -Wall -Wextra -Wpedantic -Wshadow)
+if(SPADE_WARNINGS_AS_ERRORS)
+  list(APPEND SPADE_WARNING_FLAGS -Werror)
+endif()
 option(SPADE_FUZZ "Build the libFuzzer targets in fuzz/ (clang only; see fuzz/CMakeLists.txt)" OFF)
 
 set(SPADE_SANITIZE_FLAGS -fsanitize=address,undefined)
@@ -40,6 +52,16 @@ endif()
 # The shared folder (fixtures, data) beside the checkout; tests skip when it is absent.
 set(SPADE_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "Folder with fixtures/ and data/")
 
+# What this build was configured with, as a header (spade/config.h) instead of PUBLIC compile definitions, so
+# that an installed library tells its consumers the same.
+if(SPADE_WITH_OPENCV)
+  set(SPADE_HAVE_OPENCV ON)
+  if(OpenEXR_FOUND)
+    set(SPADE_HAVE_OPENEXR ON)
+  endif()
+endif()
+configure_file(cmake/config.h.in ${PROJECT_BINARY_DIR}/include/spade/config.h)
+
 include(cmake/SpadeModule.cmake)
 add_subdirectory(src/spade)
 if(SPADE_FUZZ)
@@ -64,13 +86,20 @@ install(TARGETS ${_spade_modules} spade_all EXPORT spadeTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
         INCLUDES DESTINATION include)
+# Public headers only: not the command's (exe), the tests' and benchmarks' helpers, or the *_internal.h files
+# that .cc files of one module share.
 install(DIRECTORY src/spade DESTINATION include
         FILES_MATCHING PATTERN "*.h"
         PATTERN "testing" EXCLUDE
-        PATTERN "test_helpers.h" EXCLUDE)
+        PATTERN "exe" EXCLUDE
+        PATTERN "*_internal.h" EXCLUDE
+        PATTERN "test_helpers.h" EXCLUDE
+        PATTERN "test_config.h" EXCLUDE
+        PATTERN "bench_util.h" EXCLUDE)
+install(FILES ${PROJECT_BINARY_DIR}/include/spade/config.h DESTINATION include/spade)
 set(SPADE_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/spade)
 install(EXPORT spadeTargets NAMESPACE spade:: DESTINATION ${SPADE_CMAKE_DIR})
-find_package(ZLIB QUIET)  # stereo links it when found (stereo/CMakeLists.txt); the package must find it too
+find_package(ZLIB QUIET)  # io links it when found (io/CMakeLists.txt: .npz inflation); the package must find it too
 set(SPADE_PACKAGE_NEEDS_ZLIB ${ZLIB_FOUND})
 set(SPADE_PACKAGE_NEEDS_OPENEXR ${OpenEXR_FOUND})
 configure_package_config_file(cmake/spadeConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/spadeConfig.cmake

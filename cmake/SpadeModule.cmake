@@ -1,8 +1,17 @@
-# spade_add_module(NAME <name> DEPS <targets...> [OPENCV])
+# spade_add_module(NAME <name> DEPS <targets...> [PRIVATE_DEPS <targets...>] [TEST_DEPS <targets...>]
+#                  [EXCLUDE <files...>])
 #   Builds spade_<name> from every .cc in the current folder except *_test.cc and *_bench.cc, and one CTest
-#   test per *_test.cc (linked with the module and the shared gtest main).
+#   test per *_test.cc (linked with the module, its private dependencies and the shared gtest main).
+#   DEPS: what the module's public headers need (PUBLIC); PRIVATE_DEPS: what only its .cc files use, so that a
+#   consumer gets neither their include paths nor their definitions (linking a static library still pulls
+#   them in). TEST_DEPS: what only the tests include.
+# Warnings for the project's own targets (dependencies' headers are SYSTEM includes and stay quiet).
+function(spade_target_warnings target)
+  target_compile_options(${target} PRIVATE ${SPADE_WARNING_FLAGS})
+endfunction()
+
 function(spade_add_module)
-  cmake_parse_arguments(ARG "" "NAME" "DEPS;EXCLUDE" ${ARGN})
+  cmake_parse_arguments(ARG "" "NAME" "DEPS;PRIVATE_DEPS;TEST_DEPS;EXCLUDE" ${ARGN})
   file(GLOB _all CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cc")
   set(_srcs "")
   set(_tests "")
@@ -24,13 +33,16 @@ function(spade_add_module)
   if(_srcs)
     add_library(${_target} ${_srcs})
     target_include_directories(${_target} PUBLIC
-      $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/src> $<INSTALL_INTERFACE:include>)
-    target_link_libraries(${_target} PUBLIC ${ARG_DEPS})
+      $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/src> $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/include>
+      $<INSTALL_INTERFACE:include>)
+    target_link_libraries(${_target} PUBLIC ${ARG_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
+    spade_target_warnings(${_target})
   else()
     add_library(${_target} INTERFACE)
     target_include_directories(${_target} INTERFACE
-      $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/src> $<INSTALL_INTERFACE:include>)
-    target_link_libraries(${_target} INTERFACE ${ARG_DEPS})
+      $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/src> $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/include>
+      $<INSTALL_INTERFACE:include>)
+    target_link_libraries(${_target} INTERFACE ${ARG_DEPS} ${ARG_PRIVATE_DEPS})
   endif()
   set_property(GLOBAL APPEND PROPERTY SPADE_MODULES ${_target})
   if(SPADE_BUILD_TESTS)
@@ -38,16 +50,20 @@ function(spade_add_module)
       get_filename_component(_tn "${t}" NAME_WE)
       set(_tt ${ARG_NAME}_${_tn})
       add_executable(${_tt} ${t})
-      target_link_libraries(${_tt} PRIVATE ${_target} spade_testing)
+      target_link_libraries(${_tt} PRIVATE ${_target} ${ARG_PRIVATE_DEPS} ${ARG_TEST_DEPS} spade_testing)
+      spade_target_warnings(${_tt})
       add_test(NAME ${_tt} COMMAND ${_tt})
-      set_tests_properties(${_tt} PROPERTIES ENVIRONMENT "SPADE_SHARED_DIR=${SPADE_SHARED_DIR}" TIMEOUT 900)
+      # SKIP_RETURN_CODE: the gtest main exits 77 when tests skipped for a missing ../shared (CTest: Skipped).
+      set_tests_properties(${_tt} PROPERTIES ENVIRONMENT "SPADE_SHARED_DIR=${SPADE_SHARED_DIR}" TIMEOUT 900
+                                             SKIP_RETURN_CODE 77)
     endforeach()
   endif()
   if(SPADE_BUILD_BENCHMARKS)
     foreach(b ${_benches})
       get_filename_component(_bn "${b}" NAME_WE)
       add_executable(${ARG_NAME}_${_bn} ${b})
-      target_link_libraries(${ARG_NAME}_${_bn} PRIVATE ${_target} benchmark::benchmark)
+      target_link_libraries(${ARG_NAME}_${_bn} PRIVATE ${_target} ${ARG_PRIVATE_DEPS} benchmark::benchmark)
+      spade_target_warnings(${ARG_NAME}_${_bn})
     endforeach()
   endif()
 endfunction()

@@ -14,10 +14,10 @@ add_library(spade_fuzz_parsers STATIC
   ${_src}/core/depth_map.cc ${_src}/core/image.cc ${_src}/core/intrinsics.cc ${_src}/core/sparse_points.cc
   ${_src}/io/npy.cc ${_src}/io/depth_io.cc ${_src}/io/sparse_io.cc ${_src}/io/intrinsics_io.cc
   ${_src}/io/frame_list.cc ${_src}/io/ply.cc
-  ${_src}/checkpoint/zip_archive.cc ${_src}/checkpoint/pickle.cc ${_src}/checkpoint/torch_records.cc
+  ${_src}/io/zip_archive.cc ${_src}/checkpoint/pickle.cc ${_src}/checkpoint/torch_records.cc
   ${_src}/checkpoint/safetensors_header.cc
   ${_src}/nn/refinement_options.cc ${_src}/train/train_options.cc)
-target_include_directories(spade_fuzz_parsers PUBLIC ${PROJECT_SOURCE_DIR}/src)
+target_include_directories(spade_fuzz_parsers PUBLIC ${PROJECT_SOURCE_DIR}/src ${PROJECT_BINARY_DIR}/include)
 target_link_libraries(spade_fuzz_parsers PUBLIC nlohmann_json::nlohmann_json yaml-cpp Threads::Threads)
 set(_san -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
 target_compile_options(spade_fuzz_parsers PUBLIC ${_san} -fsanitize=fuzzer-no-link -g)

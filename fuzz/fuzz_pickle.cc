@@ -7,7 +7,7 @@
 
 #include "spade/checkpoint/pickle.h"
 #include "spade/checkpoint/torch_records.h"
-#include "spade/checkpoint/zip_archive.h"
+#include "spade/io/zip_archive.h"
 #include "spade/util/check.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {

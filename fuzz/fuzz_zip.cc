@@ -1,11 +1,11 @@
-// Fuzzes the zip reader and the torch.save record validation behind it (checkpoint/zip_archive, torch_records).
+// Fuzzes the zip reader and the torch.save record validation behind it (io/zip_archive, checkpoint/torch_records).
 // Any exception other than spade::Error, or any sanitizer report, is a bug.
 #include <cstddef>
 #include <cstdint>
 #include <string>
 
 #include "spade/checkpoint/torch_records.h"
-#include "spade/checkpoint/zip_archive.h"
+#include "spade/io/zip_archive.h"
 #include "spade/util/check.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {

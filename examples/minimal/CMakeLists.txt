@@ -9,4 +9,7 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 find_package(spade 0.1 REQUIRED)  # also finds Torch, OpenCV, nlohmann_json, yaml-cpp, ...
 
 add_executable(spade_minimal main.cc)
-target_link_libraries(spade_minimal PRIVATE spade::spade)
+# The public API is LibTorch-free: linking the two modules it uses gives this program no LibTorch (or OpenCV)
+# include path; LibTorch is still linked, through the static libraries' private dependencies. (spade::spade
+# links every module, the tensor-level ones too.)
+target_link_libraries(spade_minimal PRIVATE spade::pipeline spade::io)

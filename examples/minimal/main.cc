@@ -9,8 +9,9 @@
 #include <exception>
 #include <string>
 
+#include "spade/config.h"  // what the installed package was built with
 #include "spade/io/sparse_io.h"
-#ifdef SPADE_HAVE_OPENCV  // defined by the package when it was built with OpenCV (image codecs)
+#ifdef SPADE_HAVE_OPENCV  // the package was built with OpenCV (image codecs)
 #include "spade/io/image_io.h"
 #endif
 #include "spade/pipeline/depth_estimator.h"
@@ -57,7 +58,7 @@ int main(int argc, char** argv) {
         ++n;
       }
     std::printf("%s\nstage 2: %s; %lld valid pixels of %s, mean depth %.3f m; alignment used %lld points; %.1f ms\n",
-                estimator.WeightsSummary().c_str(), estimate.stage2.c_str(), n,
+                estimator.WeightsSummary().c_str(), spade::Stage2Description(estimate.stage2), n,
                 estimate.depth.size.ToString().c_str(), n ? sum / n : 0.0, estimate.alignment.points_used,
                 estimate.timings.total_ms);
     return n > 0 ? 0 : 3;

@@ -148,7 +148,7 @@ DemoResult RunDemo(const DemoOptions& o, const std::function<void(const std::str
       say("loading weights (" + (w.weights_path.empty() ? w.backbone_path : w.weights_path) + ")");
       estimator = std::make_unique<DepthEstimator>(eo);
       result.network = true;
-      result.network_name = estimator->HasRefinement() ? "spade" : "ga-scalemap";
+      result.network_name = Stage2Name(estimator->stage2());
       result.weights_summary = estimator->WeightsSummary();
     }
   } else {
@@ -191,7 +191,11 @@ DemoResult RunDemo(const DemoOptions& o, const std::function<void(const std::str
     c.written_method = written_method;
 
     DepthMap chosen;
-    EvalFrame frame{scene.name, scene.rgb, scene.gt, scene.sparse};
+    EvalFrame frame;
+    frame.id = scene.name;
+    frame.rgb = scene.rgb;
+    frame.gt = scene.gt;
+    frame.sparse = scene.sparse;
     if (estimator) {
       say(scene.name + ": " + result.network_name);
       const auto t0 = std::chrono::steady_clock::now();

@@ -7,6 +7,7 @@
 #include "spade/app/figure.h"
 #include "spade/io/depth_io.h"
 #include "spade/io/image_io.h"
+#include "spade/io/npz.h"
 #include "spade/io/ply.h"
 #include "spade/testing/testing.h"
 #include "spade/util/atomic_file.h"

@@ -6,8 +6,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <utility>
 
 #include "spade/util/check.h"
+#include "spade/util/statistics.h"
 
 namespace spade {
 namespace {
@@ -79,7 +81,7 @@ ImageU8 ColorizeAbsError(const DepthMap& prediction, const DepthMap& gt, float m
                          float* used_max_m) {
   SPADE_CHECK(prediction.size == gt.size, "ColorizeAbsError: prediction ", prediction.size.ToString(),
               " and ground truth ", gt.size.ToString(), " differ in size");
-  std::vector<float> errors;
+  std::vector<double> errors;
   std::vector<float> err(gt.size.NumPixels(), -1.0f);
   for (size_t i = 0; i < err.size(); ++i)
     if (prediction.valid[i] && gt.valid[i]) {
@@ -88,9 +90,7 @@ ImageU8 ColorizeAbsError(const DepthMap& prediction, const DepthMap& gt, float m
     }
   SPADE_CHECK(!errors.empty(), "ColorizeAbsError: no pixel is valid in both maps");
   if (max_m <= 0) {
-    const size_t k = std::min(errors.size() - 1, static_cast<size_t>(0.95 * (errors.size() - 1)));
-    std::nth_element(errors.begin(), errors.begin() + k, errors.end());
-    max_m = std::max(errors[k], 1e-3f);
+    max_m = std::max(static_cast<float>(Percentile(std::move(errors), 95)), 1e-3f);
   }
   if (used_max_m) *used_max_m = max_m;
   const int h = gt.size.height, w = gt.size.width, bar_w = 100;

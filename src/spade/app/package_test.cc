@@ -32,17 +32,29 @@ TEST(Package, ExampleConsumerBuildsAndRunsAgainstTheInstalledPackage) {
       << ReadFileToString(log);
   EXPECT_TRUE(FileExists(prefix + "/bin/spade"));
   EXPECT_TRUE(FileExists(prefix + "/include/spade/pipeline/depth_estimator.h"));
-  EXPECT_FALSE(FileExists(prefix + "/include/spade/testing/testing.h"));
+  EXPECT_TRUE(FileExists(prefix + "/include/spade/config.h"));
+  // Only public headers: not the tests', benchmarks' or command's helpers, not a module's *_internal.h.
+  for (const char* internal : {"testing/testing.h", "io/depth_io_internal.h", "stereo/opencv_internal.h",
+                               "nn/bench_util.h", "train/test_config.h", "exe/run_functions.h"}) {
+    EXPECT_FALSE(FileExists(prefix + "/include/spade/" + internal)) << internal;
+  }
 
   ASSERT_EQ(RunShell(Quote(cmake) + " -S " + Quote(std::string(SPADE_SOURCE_DIR) + "/examples/minimal") + " -B " +
                     Quote(build) + " -G " + Quote(SPADE_CMAKE_GENERATOR) +
-                    " -DCMAKE_BUILD_TYPE=Release -DCMAKE_PREFIX_PATH=" + Quote(prefix),
+                    " -DCMAKE_BUILD_TYPE=Release -DCMAKE_EXPORT_COMPILE_COMMANDS=ON -DCMAKE_PREFIX_PATH=" +
+                    Quote(prefix),
                 log),
             0)
       << ReadFileToString(log);
   const std::string configure_log = ReadFileToString(log);
   EXPECT_NE(configure_log.find("Build files have been written"), std::string::npos) << configure_log;
   ASSERT_EQ(RunShell(Quote(cmake) + " --build " + Quote(build), log), 0) << ReadFileToString(log);
+  // The consumer links spade::pipeline and spade::io (the public API): LibTorch and OpenCV stay PRIVATE, so its
+  // compile command carries neither's include path nor their definitions.
+  const std::string commands = ReadFileToString(build + "/compile_commands.json");
+  EXPECT_EQ(commands.find("torch/csrc/api/include"), std::string::npos) << commands;
+  EXPECT_EQ(commands.find("opencv4"), std::string::npos) << commands;
+  EXPECT_EQ(commands.find("SPADE_HAVE_OPENCV"), std::string::npos) << commands;  // spade/config.h says it
 
   const std::string backbone = tmp + "/depth_anything_v2_vits.pth";
   SaveTorchCheckpoint(backbone, MakeHashinitStateDict(ReadKeyTable(testing::FixturePath("dav2_vits_keys.tsv"))));

@@ -70,7 +70,10 @@ SafetensorsHeader ParseSafetensorsHeader(std::string_view bytes, const std::stri
                 ": tensor '", key, "' has unsupported dtype ", v["dtype"].dump());
     e.dtype = v["dtype"].get<std::string>();
     SPADE_CHECK(v["shape"].is_array() && v["shape"].size() <= 64, path, ": tensor '", key, "' has a bad shape");
-    __int128 numel = 1;
+    // Element count bounded by 2^60 (checked before each product, so nothing wraps): times an element size of at
+    // most 8 it still fits in 64 bits.
+    constexpr uint64_t kMaxElements = uint64_t{1} << 60;
+    uint64_t numel = 1;
     for (const auto& d : v["shape"]) {
       SPADE_CHECK(d.is_number_unsigned(), path, ": tensor '", key, "' has a non-integer or negative dimension ",
                   d.dump());
@@ -78,8 +81,8 @@ SafetensorsHeader ParseSafetensorsHeader(std::string_view bytes, const std::stri
       const uint64_t dim = d.get<uint64_t>();
       SPADE_CHECK(dim <= static_cast<uint64_t>(INT64_MAX), path, ": tensor '", key, "' has a dimension too large");
       e.shape.push_back(static_cast<int64_t>(dim));
-      numel *= e.shape.back();
-      SPADE_CHECK(numel <= (__int128{1} << 60), path, ": tensor '", key, "' is impossibly large");
+      SPADE_CHECK(dim == 0 || numel <= kMaxElements / dim, path, ": tensor '", key, "' is impossibly large");
+      numel *= dim;
     }
     const auto& off = v["data_offsets"];
     SPADE_CHECK(off.is_array() && off.size() == 2 && off[0].is_number_unsigned() && off[1].is_number_unsigned(),
@@ -88,9 +91,9 @@ SafetensorsHeader ParseSafetensorsHeader(std::string_view bytes, const std::stri
     e.end = off[1].get<uint64_t>();
     SPADE_CHECK(e.begin <= e.end && e.end <= data_size, path, ": tensor '", key, "' data_offsets [", e.begin, ", ",
                 e.end, "] lie outside the data region of ", data_size, " bytes");
-    const __int128 nbytes = numel * static_cast<__int128>(SafetensorsElementSize(e.dtype));
-    SPADE_CHECK(nbytes == static_cast<__int128>(e.end - e.begin), path, ": tensor '", key, "' has ",
-                e.end - e.begin, " bytes but its dtype and shape need ", static_cast<int64_t>(nbytes));
+    const uint64_t nbytes = numel * static_cast<uint64_t>(SafetensorsElementSize(e.dtype));
+    SPADE_CHECK(nbytes == e.end - e.begin, path, ": tensor '", key, "' has ", e.end - e.begin,
+                " bytes but its dtype and shape need ", nbytes);
     out.entries.push_back(std::move(e));
   }
   std::stable_sort(out.entries.begin(), out.entries.end(), [](const SafetensorsEntry& a, const SafetensorsEntry& b) {

@@ -89,7 +89,7 @@ TEST(Safetensors, WriteReadRoundTrip) {
     EXPECT_EQ(x.scalar_type(), y.scalar_type());
     EXPECT_EQ(x.sizes(), y.sizes());
     ASSERT_EQ(x.nbytes(), y.nbytes());
-    if (x.nbytes() > 0) EXPECT_EQ(std::memcmp(x.data_ptr(), y.data_ptr(), x.nbytes()), 0);  // empty: null
+    if (x.nbytes() > 0) { EXPECT_EQ(std::memcmp(x.data_ptr(), y.data_ptr(), x.nbytes()), 0); }  // empty: null
   }
 }
 

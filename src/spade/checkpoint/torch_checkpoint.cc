@@ -11,7 +11,7 @@
 #include "spade/checkpoint/dtype.h"
 #include "spade/checkpoint/pickle.h"
 #include "spade/checkpoint/torch_records.h"
-#include "spade/checkpoint/zip_archive.h"
+#include "spade/io/zip_archive.h"
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
 #include "spade/util/string_util.h"

@@ -11,7 +11,7 @@
 
 #include "spade/checkpoint/dtype.h"
 #include "spade/checkpoint/pickle.h"
-#include "spade/checkpoint/zip_archive.h"
+#include "spade/io/zip_archive.h"
 #include "spade/testing/testing.h"
 #include "spade/util/check.h"
 #include "spade/util/string_util.h"
@@ -140,7 +140,7 @@ void ExpectSameDict(const StateDict& a, const StateDict& b) {
     // Bitwise equality (also -0 and NaN-free values).
     const at::Tensor xc = x.contiguous(), yc = y.contiguous();
     ASSERT_EQ(xc.nbytes(), yc.nbytes());
-    if (xc.nbytes() > 0) EXPECT_EQ(std::memcmp(xc.data_ptr(), yc.data_ptr(), xc.nbytes()), 0);  // empty: null
+    if (xc.nbytes() > 0) { EXPECT_EQ(std::memcmp(xc.data_ptr(), yc.data_ptr(), xc.nbytes()), 0); }  // empty: null
   }
 }
 
@@ -198,21 +198,6 @@ TEST(TorchCheckpoint, ReadsPyTorchStreamWriterArchive) {
   EXPECT_EQ(info.archive_prefix, "by_torch_writer/");
   ExpectSameDict(MakeMixedDict(), back);
 }
-
-TEST(ZipArchive, Zip64RoundTrip) {
-  std::ostringstream out;
-  ZipWriter writer(out, 64, /*force_zip64=*/true);
-  writer.Add("stem/data.pkl", "abc");
-  writer.Add("stem/data/0", std::string(100, 'x'));
-  writer.Finish();
-  const ZipArchive zip = ZipArchive::FromBytes(out.str(), "zip64 test");
-  ASSERT_EQ(zip.entries().size(), 2u);
-  EXPECT_EQ(zip.Read("stem/data.pkl"), "abc");
-  EXPECT_EQ(zip.Read("stem/data/0"), std::string(100, 'x'));
-  EXPECT_EQ(zip.entries()[1].data_offset % 64, 0u);
-}
-
-TEST(ZipArchive, Crc32KnownValue) { EXPECT_EQ(Crc32("123456789"), 0xCBF43926u); }
 
 // Every prefix of a valid checkpoint is rejected with spade::Error (never a crash or a silent success).
 TEST(TorchCheckpoint, TruncatedFilesThrow) {

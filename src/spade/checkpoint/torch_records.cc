@@ -68,22 +68,31 @@ const PickleValue& SelectStateDict(const PickleValue& root, const std::string& f
 void CheckView(const PickleTensor& t, const std::string& file, const std::string& key) {
   const int64_t numel_storage = t.storage->numel;
   SPADE_CHECK(t.storage_offset >= 0, file, ": tensor '", key, "' has negative storage offset ", t.storage_offset);
-  __int128 last = t.storage_offset;
-  __int128 count = 1;
+  // Hostile sizes and strides must not wrap: every product and sum is overflow-checked (an overflow means the
+  // view reaches beyond any storage).
+  constexpr int64_t kMaxElements = int64_t{1} << 62;
+  int64_t last = t.storage_offset;
+  int64_t count = 1;
+  bool beyond = false;
   for (size_t d = 0; d < t.sizes.size(); ++d) {
     SPADE_CHECK(t.sizes[d] >= 0, file, ": tensor '", key, "' has negative size ", t.sizes[d], " in dimension ", d);
     SPADE_CHECK(t.strides[d] >= 0, file, ": tensor '", key, "' has negative stride ", t.strides[d]);
+    SPADE_CHECK(t.sizes[d] == 0 || count <= kMaxElements / t.sizes[d], file, ": tensor '", key,
+                "' is impossibly large");
     count *= t.sizes[d];
-    SPADE_CHECK(count <= (__int128{1} << 62), file, ": tensor '", key, "' is impossibly large");
-    if (t.sizes[d] > 0) last += static_cast<__int128>(t.sizes[d] - 1) * t.strides[d];
+    int64_t reach = 0;
+    if (t.sizes[d] > 0 && (__builtin_mul_overflow(t.sizes[d] - 1, t.strides[d], &reach) ||
+                           __builtin_add_overflow(last, reach, &last))) {
+      beyond = true;
+    }
   }
   if (count == 0) {
     SPADE_CHECK(t.storage_offset <= numel_storage, file, ": tensor '", key, "' starts past its storage");
     return;
   }
-  SPADE_CHECK(last < numel_storage, file, ": tensor '", key, "' (offset ", t.storage_offset,
-              ") reaches element ", static_cast<int64_t>(std::min<__int128>(last, INT64_MAX)),
-              " of a storage of ", numel_storage, " elements");
+  SPADE_CHECK(!beyond && last < numel_storage, file, ": tensor '", key, "' (offset ", t.storage_offset,
+              ") reaches element ", beyond ? std::string("beyond 2^63") : std::to_string(last), " of a storage of ",
+              numel_storage, " elements");
 }
 
 }  // namespace
@@ -123,21 +132,23 @@ TorchCheckpointRecords ReadTorchCheckpointRecords(const ZipArchive& zip, const U
     out.tensors.push_back({key, v->tensor});
   }
 
-  // Each distinct storage: its entry must exist, be intact and hold numel elements (in 128 bits: a hostile
+  // Each distinct storage: its entry must exist, be intact and hold numel elements (overflow-checked: a hostile
   // numel times the element size must not wrap around).
   std::map<std::string, TorchStorageRecord> storages;
   for (const TorchTensorRecord& item : out.tensors) {
     const std::shared_ptr<const PickleStorage>& s = item.tensor->storage;
     if (storages.count(s->key)) continue;
-    const __int128 bytes = static_cast<__int128>(s->numel) * StorageElementSize(s->dtype);
+    uint64_t bytes = 0;
+    const bool too_many = s->numel < 0 || __builtin_mul_overflow(static_cast<uint64_t>(s->numel),
+                                                                  static_cast<uint64_t>(StorageElementSize(s->dtype)),
+                                                                  &bytes);
     const std::string entry_name = info.archive_prefix + "data/" + s->key;
     const ZipEntry* entry = zip.Find(entry_name);
     SPADE_CHECK(entry != nullptr, path, ": storage '", s->key, "' of tensor '", item.key, "' has no entry '",
                 entry_name, "'");
-    SPADE_CHECK(static_cast<__int128>(entry->size) >= bytes, path, ": storage entry '", entry_name, "' holds ",
-                entry->size, " bytes, but ", s->numel, " ", s->dtype, " elements need ",
-                bytes > static_cast<__int128>(UINT64_MAX) ? std::string("more than 2^64")
-                                                           : std::to_string(static_cast<uint64_t>(bytes)));
+    SPADE_CHECK(!too_many && static_cast<uint64_t>(entry->size) >= bytes, path, ": storage entry '", entry_name,
+                "' holds ", entry->size, " bytes, but ", s->numel, " ", s->dtype, " elements need ",
+                too_many ? std::string("more than 2^64") : std::to_string(bytes));
     const std::string_view data = zip.Read(*entry);
     if (s->dtype == "bool")
       for (int64_t i = 0; i < s->numel; ++i)

@@ -13,7 +13,7 @@
 #include <vector>
 
 #include "spade/checkpoint/pickle.h"
-#include "spade/checkpoint/zip_archive.h"
+#include "spade/io/zip_archive.h"
 
 namespace spade {
 

@@ -8,7 +8,9 @@
 
 namespace spade {
 
-// Metric depth in metres. A pixel is valid when valid[i] != 0; invalid pixels hold 0 in depth_m.
+// Metric depth in metres. A pixel is valid when valid[i] != 0; invalid pixels hold 0 in depth_m, except that a
+// prediction may hold +inf there ("beyond range", e.g. read with DepthReadOptions::keep_positive_infinity):
+// the evaluation metrics score such a pixel as the range cap and any other invalid pixel as NaN (→ 0.01 m).
 struct DepthMap {
   ImageSize size;
   std::vector<float> depth_m;

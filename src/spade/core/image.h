@@ -45,7 +45,5 @@ using ImageF = Image<float>;          // float; colour images in [0, 1]
 
 // Converts 8-bit to float in [0, 1] (value / 255, as the reference code does in float32).
 ImageF ToFloatImage(const ImageU8& image);
-// Converts float [0, 1] to 8-bit with rounding and clamping.
-ImageU8 ToU8Image(const ImageF& image);
 
 }  // namespace spade

@@ -11,6 +11,7 @@
 #include "spade/eval/resize.h"
 #include "spade/geometry/baselines.h"
 #include "spade/geometry/sparse_raster.h"
+#include "spade/geometry/tensor_convert.h"
 
 namespace spade {
 namespace {
@@ -40,16 +41,12 @@ class BaselineMethod : public DepthMethod {
       case Baseline::kLinear: depth = DelaunayLinearDepth(sparse, linear_); break;
       case Baseline::kGuided: {
         SPADE_CHECK(!frame.rgb.Empty(), "method guided: frame ", frame.id, " has no RGB image");
-        ImageF guide = ResizeBilinearAlignCorners(ToFloatImage(frame.rgb), size_);
-        const at::Tensor g = at::from_blob(guide.data.data(), {1, size_.height, size_.width, guide.channels},
-                                           at::kFloat)
-                                 .permute({0, 3, 1, 2})
-                                 .contiguous();
-        depth = GuidedPropagationDepth(sparse, g, guided_);
+        const ImageF guide = ResizeBilinearAlignCorners(ToFloatImage(frame.rgb), size_);
+        depth = GuidedPropagationDepth(sparse, ImageToTensor(guide), guided_);
         break;
       }
     }
-    return DepthMapFromTensor(depth);
+    return TensorToDepthMap(depth);
   }
 
  private:

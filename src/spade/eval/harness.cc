@@ -133,7 +133,7 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
     std::string skip_reason;
     try {
       frame.gt = ReadDepth(entry.gt);
-    } catch (const Error& e) {
+    } catch (const std::exception& e) {  // not only spade::Error: std::bad_alloc, ... skip the frame too
       skip_reason = std::string("ground truth unusable: ") + e.what();
     }
     if (skip_reason.empty() && CountGtInRange(frame.gt, options.gt_min_m, options.gt_max_m) == 0) {
@@ -148,7 +148,7 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
       SPADE_CHECK(FileExists(entry.sparse), entry.sparse, ": sparse points of frame ", entry.id, " do not exist");
       try {
         file_points = ReadSparsePoints(entry.sparse, options.sparse_frame);
-      } catch (const Error& e) {
+      } catch (const std::exception& e) {
         sparse_problem = std::string("sparse points unusable: ") + e.what();
       }
     }
@@ -177,11 +177,17 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
           }
           frame.sparse = sampled;
           frame.laser = s.pattern == "laser";
-          const auto t0 = std::chrono::steady_clock::now();
-          const DepthMap pred = method->Predict(frame);
-          run.predict_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-          run.frames.push_back(ComputeFrameMetrics(frame.gt, pred, options.metrics, entry.id));
-          run.frame_points.push_back(static_cast<long long>(sampled.size()));
+          // One frame's failure (spade::Error, c10::Error, std::bad_alloc, ...) is that frame's, not the run's.
+          try {
+            const auto t0 = std::chrono::steady_clock::now();
+            const DepthMap pred = method->Predict(frame);
+            run.predict_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            FrameMetrics metrics = ComputeFrameMetrics(frame.gt, pred, options.metrics, entry.id);
+            run.frames.push_back(std::move(metrics));
+            run.frame_points.push_back(static_cast<long long>(sampled.size()));
+          } catch (const std::exception& e) {
+            run.failed.push_back({entry.id, e.what()});
+          }
         }
       }
     }
@@ -265,6 +271,9 @@ std::string MetricsJson(const EvalOptions& options, const EvalResult& result) {
     nlohmann::json skipped = nlohmann::json::array();
     for (const SkippedFrame& s : run.skipped) skipped.push_back({{"id", s.id}, {"reason", s.reason}});
     rj["frames_skipped"] = skipped;
+    nlohmann::json failed = nlohmann::json::array();
+    for (const SkippedFrame& s : run.failed) failed.push_back({{"id", s.id}, {"error", s.reason}});
+    rj["frames_failed"] = failed;
     nlohmann::json ranges;
     for (const RangeSummary& s : run.summary) {
       nlohmann::json r;

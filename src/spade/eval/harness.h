@@ -67,6 +67,8 @@ struct EvalRun {
   std::vector<FrameMetrics> frames;     // the frames used, in list order
   std::vector<long long> frame_points;  // sparse points handed to the method, one per used frame
   std::vector<SkippedFrame> skipped;    // frames not used, with the reason
+  std::vector<SkippedFrame> failed;     // frames the method threw on (any std::exception: its message); the run
+                                        // goes on without them
   std::vector<RangeSummary> summary;    // per range: metrics averaged over the used frames
   double predict_seconds = 0;           // time spent in DepthMethod::Predict, all frames
 };

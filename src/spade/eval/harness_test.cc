@@ -143,14 +143,14 @@ TEST(Harness, FilesMethodReproducesTheMethodItRead) {
     }
   }
   EXPECT_EQ(read.runs[0].method, "files");
-  // A frame without a prediction file is an error naming the folder and the frame.
+  // A frame without a prediction file fails alone, with an error naming the folder and the frame.
   f.max_frames = 6;
-  try {
-    RunEvaluation(f);
-    FAIL() << "expected a missing-prediction error";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("no prediction for frame"), std::string::npos) << e.what();
-  }
+  const EvalResult missing = RunEvaluation(f);
+  EXPECT_EQ(missing.runs[0].frames.size(), 5u);
+  ASSERT_EQ(missing.runs[0].failed.size(), 1u);
+  EXPECT_NE(missing.runs[0].failed[0].reason.find("no prediction for frame"), std::string::npos)
+      << missing.runs[0].failed[0].reason;
+  EXPECT_NE(missing.runs[0].failed[0].reason.find(pred_dir), std::string::npos) << missing.runs[0].failed[0].reason;
 }
 
 TEST(Harness, SkippedFramesRecordTheirReason) {
@@ -238,6 +238,37 @@ TEST(Harness, PointSweepSubsetsAreSeededAndPlotted) {
   }
 }
 
+// A method that throws a non-spade exception on every second frame: those frames are recorded as failed with
+// the message, and the run goes on over the rest.
+class FailsEverySecondFrame : public DepthMethod {
+ public:
+  std::string Name() const override { return "test_flaky"; }
+  DepthMap Predict(const EvalFrame& frame) override {
+    if (calls_++ % 2 == 1) throw std::bad_alloc();
+    return inner_.Predict(frame);
+  }
+
+ private:
+  int calls_ = 0;
+  CoarseNearest inner_;
+};
+
+TEST(Harness, AFrameThatThrowsAnyExceptionFailsAloneAndTheRunGoesOn) {
+  SPADE_REQUIRE_SHARED();
+  RegisterDepthMethod("test_flaky", [](const MethodOptions&) { return std::make_unique<FailsEverySecondFrame>(); });
+  EvalOptions o = FlseaOptions("test_flaky");
+  o.max_frames = 4;
+  o.out_dir = testing::TempDir() + "/flaky";
+  const EvalResult r = RunEvaluation(o);
+  const EvalRun& run = r.runs[0];
+  EXPECT_EQ(run.frames.size(), 2u);
+  ASSERT_EQ(run.failed.size(), 2u);
+  EXPECT_FALSE(run.failed[0].id.empty());
+  EXPECT_NE(run.failed[0].reason.find("bad_alloc"), std::string::npos) << run.failed[0].reason;
+  const auto json = nlohmann::json::parse(ReadFileToString(o.out_dir + "/metrics.json"));
+  EXPECT_EQ(json.at("runs")[0].at("frames_failed").size(), 2u);
+}
+
 TEST(Harness, OptionsCheckNamesTheField) {
   EvalOptions o;
   auto message = [](const EvalOptions& opt) {
@@ -261,7 +292,9 @@ TEST(Harness, OptionsCheckNamesTheField) {
   o.sweep = "";
   o.sampling.pattern = "spiral";
   EXPECT_NE(message(o).find("unknown sparse pattern"), std::string::npos);
-  EXPECT_THROW(MakeDepthMethod(MethodOptions{"no_such_method"}), Error);
+  MethodOptions unknown;
+  unknown.name = "no_such_method";
+  EXPECT_THROW(MakeDepthMethod(unknown), Error);
 }
 
 }  // namespace

@@ -47,7 +47,9 @@ namespace {
 
 class FilesMethod : public DepthMethod {
  public:
-  explicit FilesMethod(const MethodOptions& options) : dir_(options.pred_dir), read_(options.pred_read) {}
+  explicit FilesMethod(const MethodOptions& options) : dir_(options.pred_dir), read_(options.pred_read) {
+    read_.keep_positive_infinity = true;  // a +inf prediction scores as the range cap r (SPEC §7)
+  }
   std::string Name() const override { return "files"; }
   DepthMap Predict(const EvalFrame& frame) override { return ReadDepth(FindPredictionFile(dir_, frame.id), read_); }
 

@@ -1,8 +1,8 @@
 // Depth methods the evaluation harness can run, behind one interface, and a registry of them by name.
 //
-// Built in: the weight-free baselines of geometry/baselines.h ("nn", "linear", "guided") and "files" (reads
-// predictions another tool wrote). Methods that need a network (DA V2 + GA, SPADE) are registered by the code
-// that owns the network with RegisterDepthMethod, so this module does not depend on how they are built.
+// Built in: the weight-free baselines of geometry/baselines.h ("nn", "linear", "guided"), "files" (reads
+// predictions another tool wrote) and the network methods "ga", "ga-scalemap" and "spade" (network_methods.cc:
+// every frame through pipeline/DepthEstimator, the same path as `spade infer`). RegisterDepthMethod adds more.
 #pragma once
 
 #include <functional>
@@ -16,6 +16,7 @@
 #include "spade/core/intrinsics.h"
 #include "spade/core/sparse_points.h"
 #include "spade/io/depth_io.h"
+#include "spade/nn/inference_options.h"
 
 namespace spade {
 
@@ -36,7 +37,8 @@ class DepthMethod {
   // The name results are reported under ("nn", "files", "spade", ...).
   virtual std::string Name() const = 0;
   // Dense metric depth for the frame (metres), any size: the harness resizes it to the ground-truth size
-  // (bilinear, align_corners = true) when it differs. Invalid pixels count as NaN in the metrics (→ 0.01 m).
+  // (bilinear, align_corners = true) when it differs. Scoring (SPEC §7): an invalid pixel holding +inf counts as
+  // the range cap r, any other invalid pixel as NaN (→ 0.01 m); values < 0.01 m → 0.01 m.
   // Throws spade::Error for a frame it cannot handle (missing prediction file, ...).
   virtual DepthMap Predict(const EvalFrame& frame) = 0;
 };
@@ -47,6 +49,8 @@ struct MethodOptions {
   std::string backbone;              // network methods: relative-depth backbone weights (.pth / .safetensors)
   std::string weights;               // network methods: refinement / full-model weights
   std::string device = "cpu";        // network methods: "cpu", "cuda", "cuda:1"
+  Precision precision = Precision::kFloat32;  // network methods: fp32, bf16 (CPUs with AVX-512 BF16), fp16 (CUDA)
+  int num_threads = 0;               // network methods: > 0 sets LibTorch's CPU threads (process-wide)
   ImageSize network_size{336, 448};  // network methods: input size (height x width, pixels)
   std::string pred_dir;              // files: folder with one depth file per frame, named <id>.<ext>
   DepthReadOptions pred_read;        // files: unit convention (16-bit PNGs need mm or kitti; float = metres)

@@ -3,9 +3,11 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 #include "spade/eval/resize.h"
 #include "spade/util/check.h"
+#include "spade/util/statistics.h"
 
 namespace spade {
 
@@ -107,25 +109,9 @@ DepthErrors ComputeDepthErrors(const std::vector<double>& gt_m, const std::vecto
     sum_silog += x * x;
   }
   e.silog = std::sqrt(sum_silog / nd);
-  // Order statistics (NumPy median and linear-rule percentile).
-  const size_t mid = n / 2;
-  std::nth_element(abs_err.begin(), abs_err.begin() + mid, abs_err.end());
-  const double upper_mid = abs_err[mid];
-  if (n % 2 == 1) {
-    e.mdae = upper_mid;
-  } else {
-    const double lower_mid = *std::max_element(abs_err.begin(), abs_err.begin() + mid);
-    e.mdae = (lower_mid + upper_mid) / 2.0;
-  }
-  const double position = 0.9 * static_cast<double>(n - 1);
-  const size_t lo = static_cast<size_t>(std::floor(position));
-  const size_t hi = std::min(lo + 1, n - 1);
-  const double t = position - static_cast<double>(lo);
-  std::nth_element(abs_err.begin(), abs_err.begin() + lo, abs_err.end());
-  const double a = abs_err[lo];
-  const double b = hi == lo ? a : *std::min_element(abs_err.begin() + lo + 1, abs_err.end());
-  // NumPy's _lerp: a + (b − a)·t, computed from the upper end when t ≥ 0.5.
-  e.p90 = t >= 0.5 ? b - (b - a) * (1.0 - t) : a + (b - a) * t;
+  // Order statistics, bit-identical to np.median and np.percentile (util/statistics.h).
+  e.mdae = Median(abs_err);
+  e.p90 = Percentile(std::move(abs_err), 90);
   return e;
 }
 
@@ -188,7 +174,11 @@ FrameMetrics ComputeFrameMetrics(const DepthMap& gt, const DepthMap& prediction,
               "metrics: prediction of size ", prediction.size.ToString(), " holds ", prediction.depth_m.size(),
               " values");
   for (size_t i = 0; i < raw.data.size(); ++i) {
-    raw.data[i] = prediction.valid[i] ? prediction.depth_m[i] : std::numeric_limits<float>::quiet_NaN();
+    // An invalid pixel is NaN (→ min_depth_m) unless it holds +inf, a prediction "beyond range" (→ the cap r);
+    // see DepthMap and DepthReadOptions::keep_positive_infinity.
+    const float d = prediction.depth_m[i];
+    const bool far = !prediction.valid[i] && std::isinf(d) && d > 0;
+    raw.data[i] = prediction.valid[i] || far ? d : std::numeric_limits<float>::quiet_NaN();
   }
   return ComputeFrameMetrics(gt, raw, options, id);
 }

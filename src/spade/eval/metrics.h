@@ -94,7 +94,8 @@ struct FrameMetrics {
 FrameMetrics ComputeFrameMetrics(const DepthMap& gt, const ImageF& prediction_m, const MetricsOptions& options,
                                  const std::string& id = "");
 // The same for a DepthMap prediction: its invalid pixels count as NaN (so they become min_depth_m, and a
-// resize spreads them to their bilinear neighbours, as NaN would in the reference).
+// resize spreads them to their bilinear neighbours, as NaN would in the reference), except invalid pixels that
+// hold +inf in depth_m (a prediction "beyond range", see DepthMap), which count as +inf (→ the cap r).
 FrameMetrics ComputeFrameMetrics(const DepthMap& gt, const DepthMap& prediction, const MetricsOptions& options,
                                  const std::string& id = "");
 

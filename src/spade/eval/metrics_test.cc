@@ -113,6 +113,58 @@ TEST(Metrics, InvalidDepthMapPredictionCountsAsNaN) {
   EXPECT_NEAR(f.ranges[0].errors.mae, (1.0 + 0.99) / 2.0, 1e-12);  // invalid → NaN → 0.01
 }
 
+// SPEC §7 on valid ground truth, for a raw map, for a prediction file as `spade eval --method files` reads it
+// and for a DepthMap that keeps +inf: NaN → 0.01, +inf → r, −inf and negatives (< 0.01) → 0.01.
+TEST(Metrics, NonFiniteAndNegativePredictionsFollowTheProtocolOnEveryPath) {
+  const float inf = std::numeric_limits<float>::infinity();
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const std::vector<float> raw = {nan, inf, -inf, -3.0f, 2.2f};
+  const DepthMap gt = Gt({1, 2, 1, 4, 2});
+  MetricsOptions options;
+  options.ranges_m = {10, 5};
+  // By hand. r = 10: p = {0.01, 10, 0.01, 0.01, 2.2}, |p − g| = {0.99, 8, 0.99, 3.99, 0.2};
+  //          r = 5:  p = {0.01, 5, 0.01, 0.01, 2.2},  |p − g| = {0.99, 3, 0.99, 3.99, 0.2}.
+  const double mae10 = (0.99 + 8 + 0.99 + 3.99 + 0.2) / 5, mae5 = (0.99 + 3 + 0.99 + 3.99 + 0.2) / 5;
+  const double rmse10 = std::sqrt((0.99 * 0.99 * 2 + 64 + 3.99 * 3.99 + 0.04) / 5);
+  const double abs_rel10 = (0.99 + 8.0 / 2 + 0.99 + 3.99 / 4 + 0.2 / 2) / 5;
+  const double imae10 = (99 + (0.5 - 0.1) + 99 + (100 - 0.25) + (0.5 - 1 / 2.2)) / 5;  // |1/g − 1/p|
+  const double imae5 = (99 + (0.5 - 0.2) + 99 + (100 - 0.25) + (0.5 - 1 / 2.2)) / 5;
+  auto expect_hand_values = [&](const FrameMetrics& f, const std::string& path) {
+    SCOPED_TRACE(path);
+    ASSERT_EQ(f.ranges.size(), 2u);
+    ASSERT_TRUE(f.ranges[0].evaluated && f.ranges[1].evaluated);
+    EXPECT_EQ(f.ranges[0].errors.num_pixels, 5);
+    // float 2.2 is not exactly 2.2: 1e-6 covers it.
+    EXPECT_NEAR(f.ranges[0].errors.mae, mae10, 1e-6);
+    EXPECT_NEAR(f.ranges[0].errors.rmse, rmse10, 1e-6);
+    EXPECT_NEAR(f.ranges[0].errors.abs_rel, abs_rel10, 1e-6);
+    EXPECT_NEAR(f.ranges[0].errors.imae, imae10, 1e-6);
+    EXPECT_NEAR(f.ranges[0].errors.delta1, 0.2, 1e-12);  // only 2.2 vs 2 (ratio 1.1)
+    EXPECT_NEAR(f.ranges[1].errors.mae, mae5, 1e-6);
+    EXPECT_NEAR(f.ranges[1].errors.imae, imae5, 1e-6);
+  };
+  expect_hand_values(ComputeFrameMetrics(gt, Pred(raw), options), "raw map");
+
+  const std::string file = testing::TempDir() + "/pred.npy";
+  WriteFloatMapNpy(file, ImageSize{1, 5}, raw);
+  DepthReadOptions read;
+  read.keep_positive_infinity = true;  // what `spade eval` sets for --method files
+  const DepthMap from_file = ReadDepth(file, read);
+  EXPECT_EQ(from_file.NumValid(), 1);
+  expect_hand_values(ComputeFrameMetrics(gt, from_file, options), "prediction file");
+
+  DepthMap built(ImageSize{1, 5});
+  built.depth_m[1] = inf;  // invalid but +inf: beyond range
+  built.Set(0, 4, 2.2f);
+  expect_hand_values(ComputeFrameMetrics(gt, built, options), "DepthMap");
+
+  // Read as ground truth is (default options), +inf is an ordinary invalid pixel holding 0.
+  const DepthMap plain = ReadDepth(file);
+  EXPECT_EQ(plain.depth_m[1], 0.0f);
+  EXPECT_NEAR(ComputeFrameMetrics(gt, plain, options).ranges[0].errors.mae, (0.99 + 1.99 + 0.99 + 3.99 + 0.2) / 5,
+              1e-6);
+}
+
 TEST(Metrics, AverageIsPerFrameThenOverFrames) {
   MetricsOptions options;
   options.ranges_m = {10, 2};

@@ -1,4 +1,4 @@
-// A line plot of a sweep (error versus number of sparse points, or versus pattern), drawn with OpenCV.
+// A line plot of a sweep (error versus number of sparse points, or versus pattern): io/line_plot.h on categories.
 #pragma once
 
 #include <string>
@@ -18,7 +18,7 @@ struct SweepPlotData {
   std::vector<SweepSeries> series;
 };
 
-// False in builds without OpenCV (SPADE_WITH_OPENCV off): DrawSweepPlot then throws.
+// False in builds without OpenCV (SPADE_WITH_OPENCV off): DrawSweepPlot then throws (LinePlotAvailable).
 bool SweepPlotAvailable();
 
 // Draws axes, ticks, labels and one coloured line with markers per series, and a legend; writes a PNG

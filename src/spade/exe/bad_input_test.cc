@@ -111,7 +111,7 @@ void ExpectCleanFailure(const std::string& args, const std::vector<std::string>&
 
 // --- infer -----------------------------------------------------------------------------------------------------
 
-std::string InferArgs(const Inputs& in, const std::string& image, const std::string& sparse,
+std::string InferArgs(const Inputs& /*in*/, const std::string& image, const std::string& sparse,
                       const std::string& backbone, const std::string& out, const std::string& extra = "") {
   return "infer --image " + Quote(image) + " --sparse " + Quote(sparse) + " --backbone " + Quote(backbone) +
          " --out " + Quote(out) + " --threads 2 " + extra;
@@ -220,6 +220,59 @@ TEST(BadInput, InferOutputsAndOptions) {
   ExpectCleanFailure("infer --list " + Quote(in.dir + "/missing_list.txt") + " --backbone " + Quote(in.backbone) +
                          " --out-dir " + Quote(o),
                      {in.dir + "/missing_list.txt"}, o);
+}
+
+// Every input and output path is checked before the weights are loaded: the error names the path, and the
+// model-load line ("Depth Anything V2 from ...", logged once the weights are in) never appears.
+TEST(BadInput, InferChecksPathsBeforeLoadingTheModel) {
+  SPADE_REQUIRE_SHARED();
+  const Inputs& in = GetInputs();
+  const std::string o = OutDir();
+  const std::string out = o + "/depth.npy";
+  const std::string loaded = "Depth Anything V2 from";
+  auto expect_before_load = [&](const std::string& args, const std::vector<std::string>& needles) {
+    ExpectCleanFailure(args, needles, o);
+    const RunResult r = RunSpade(args);
+    EXPECT_EQ(r.output.find(loaded), std::string::npos) << "the model was loaded first:\n" << r.output;
+  };
+  expect_before_load(InferArgs(in, in.dir + "/typo.png", in.sparse, in.backbone, out),
+                     {in.dir + "/typo.png", "cannot open the image (--image)"});
+  expect_before_load(InferArgs(in, in.image, in.dir + "/typo.csv", in.backbone, out),
+                     {in.dir + "/typo.csv", "--sparse"});
+  expect_before_load(InferArgs(in, in.image, in.sparse, in.dir + "/typo.pth", out),
+                     {in.dir + "/typo.pth", "--backbone"});
+  expect_before_load(InferArgs(in, in.image, in.sparse, in.backbone, o + "/no_such_folder/depth.npy"),
+                     {o + "/no_such_folder/depth.npy", "not an existing folder"});
+  expect_before_load(InferArgs(in, in.image, in.sparse, in.backbone, out, "--color " + Quote(in.regular + "/c.png")),
+                     {in.regular + "/c.png"});
+  expect_before_load(InferArgs(in, in.image, in.sparse, in.backbone, o),
+                     {o, "is a folder; give an output file name"});
+  expect_before_load("infer --list " + Quote(in.dir + "/typo_list.txt") + " --backbone " + Quote(in.backbone) +
+                         " --out-dir " + Quote(o),
+                     {in.dir + "/typo_list.txt"});
+  // Control: a good run does log the model load (so its absence above means something).
+  const RunResult ok = RunSpade(InferArgs(in, in.image, in.sparse, in.backbone, out));
+  ASSERT_EQ(ok.exit_code, 0) << ok.output;
+  EXPECT_NE(ok.output.find(loaded), std::string::npos) << ok.output;
+}
+
+// `spade infer --list`: a frame that fails (here an unreadable image) is named and counted, the others are
+// written, and the exit status says that a frame failed.
+TEST(BadInput, InferListGoesOnAfterAFailedFrame) {
+  SPADE_REQUIRE_SHARED();
+  const Inputs& in = GetInputs();
+  const std::string o = OutDir();
+  const std::string broken = in.dir + "/broken_frame.png";
+  WriteBytes(broken, "\x89PNG\r\n\x1a\n but cut off here");
+  const std::string list = in.dir + "/list_with_broken.txt";
+  WriteBytes(list, in.image + " - " + in.sparse + "\n" + broken + " - " + in.sparse + "\n");
+  const RunResult r = RunSpade("infer --list " + Quote(list) + " --backbone " + Quote(in.backbone) + " --out-dir " +
+                               Quote(o) + " --threads 2");
+  EXPECT_EQ(r.exit_code, 3) << r.output;
+  EXPECT_NE(r.output.find("broken_frame: "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("2 frames, 1 failed"), std::string::npos) << r.output;
+  EXPECT_TRUE(fs::exists(o + "/frame_depth.npy")) << r.output;
+  EXPECT_FALSE(fs::exists(o + "/broken_frame_depth.npy"));
 }
 
 // --- relative --------------------------------------------------------------------------------------------------

@@ -1,6 +1,7 @@
 // `spade bench`: per-stage speed of the SPADE pipeline (pipeline/benchmark.h) and the agreement of reduced
 // precision with float32.
 #include <CLI/CLI.hpp>
+#include "spade/config.h"
 
 #include <cstdio>
 #include <string>

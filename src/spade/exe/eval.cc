@@ -18,7 +18,7 @@ int RunEval(int argc, char** argv) {
   EvalOptions options;
   MethodOptions method;
   std::string methods_text, sparse_frame = options.sparse_frame.ToString(), ranges_text = "10,5,2";
-  std::string network_size = method.network_size.ToString(), pred_encoding = "auto";
+  std::string network_size = method.network_size.ToString(), pred_encoding = "auto", precision = "fp32";
   CLI::App app{"Evaluate depth methods on a frame list (SPADE protocol: per frame, then averaged over frames)",
                "spade eval"};
   app.add_option("--list", options.list, "frame list, one 'rgb gt sparse' line per frame")->required();
@@ -31,6 +31,10 @@ int RunEval(int argc, char** argv) {
   app.add_option("--backbone", method.backbone, "network methods: relative-depth backbone weights");
   app.add_option("--weights", method.weights, "network methods: refinement / model weights");
   app.add_option("--device", method.device, "network methods: cpu, cuda, cuda:N")->capture_default_str();
+  app.add_option("--precision", precision, "network methods: fp32, bf16 (CPU and CUDA), fp16 (CUDA)")
+      ->capture_default_str();
+  app.add_option("--threads", method.num_threads, "network methods: CPU threads for LibTorch (0 = all cores)")
+      ->capture_default_str();
   app.add_option("--size", network_size, "network input / baseline working size HEIGHTxWIDTH (pixels)")
       ->capture_default_str();
   app.add_option("--pred", method.pred_dir, "method files: folder with one depth file per frame, <id>.<ext>");
@@ -67,6 +71,8 @@ int RunEval(int argc, char** argv) {
   const auto [nh, nw] = ParseHeightWidth(network_size, "--size");
   method.network_size = ImageSize{nh, nw};
   method.pred_read.encoding = ParseDepthEncoding(pred_encoding);
+  method.precision = ParsePrecision(precision);
+  method.pred_read.keep_positive_infinity = true;  // a +inf prediction scores as the range cap (SPEC §7)
   options.metrics.ranges_m.clear();
   for (const std::string& r : Split(ranges_text, ',')) options.metrics.ranges_m.push_back(ParseDouble(Trim(r), "--ranges"));
   for (const std::string& name : Split(methods_text, ',')) {
@@ -79,9 +85,7 @@ int RunEval(int argc, char** argv) {
   long long total = static_cast<long long>(ReadFrameList(options.list, options.root).size());
   if (options.max_frames > 0 && total > options.max_frames) total = options.max_frames;
   ProgressBar bar("eval", total, "frame");
-  const EvalResult result = RunEvaluation(options, [&](long long done, long long total, const std::string& id) {
-    (void)done;
-    (void)total;
+  const EvalResult result = RunEvaluation(options, [&](long long /*done*/, long long /*total*/, const std::string& id) {
     bar.SetSuffix(id);
     bar.Advance();
   });
@@ -93,7 +97,19 @@ int RunEval(int argc, char** argv) {
                   run.skipped.size(), run.skipped[0].id.c_str(), run.skipped[0].reason.c_str());
     }
   }
+  long long failures = 0;
+  for (const EvalRun& run : result.runs) {
+    for (const SkippedFrame& f : run.failed) {
+      std::fprintf(stderr, "spade eval: %s failed on frame %s: %s\n", run.method.c_str(), f.id.c_str(),
+                   f.reason.c_str());
+    }
+    failures += static_cast<long long>(run.failed.size());
+  }
   for (const std::string& f : result.files_written) std::printf("wrote %s\n", f.c_str());
+  if (failures > 0) {
+    std::fprintf(stderr, "spade eval: %lld frame evaluation(s) failed (metrics cover the others)\n", failures);
+    return 3;
+  }
   return 0;
 }
 

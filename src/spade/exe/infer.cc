@@ -1,5 +1,6 @@
 // `spade infer`: metric depth from an image and sparse points, for one frame or a list of frames.
 #include <CLI/CLI.hpp>
+#include <unistd.h>
 
 #include <cstdio>
 #include <filesystem>
@@ -10,6 +11,7 @@
 #include "spade/io/frame_list.h"
 #include "spade/pipeline/frame_pipeline.h"
 #include "spade/util/atomic_file.h"
+#include "spade/util/batch.h"
 #include "spade/util/logging.h"
 #include "spade/util/progress.h"
 #include "spade/util/string_util.h"
@@ -23,6 +25,27 @@ void PrintFrameSummary(const std::string& name, const FrameResult& r, ImageSize 
   std::printf("%s: %lld sparse points read (%s), %lld used by alignment, mode %s (scale %.5g, shift %.5g 1/m)%s%s\n",
               name.c_str(), r.sparse_report.kept, r.sparse_rejections.Summary(frame).c_str(), a.points_used,
               AlignmentModeName(a.mode), a.scale, a.shift, a.reason.empty() ? "" : ": ", a.reason.c_str());
+}
+
+// Throws naming the path unless it is an existing file (not a folder).
+void CheckInputFile(const std::string& path, const char* what) {
+  SPADE_CHECK(!IsDirectory(path), path, ": the ", what, " is a folder, not a file");
+  SPADE_CHECK(FileExists(path), path, ": cannot open the ", what, " (no such file)");
+}
+
+// Throws naming `output` unless `folder` is an existing, writable folder.
+void CheckWritableFolder(const std::string& folder, const std::string& output) {
+  SPADE_CHECK(IsDirectory(folder), output, ": cannot write, '", folder, "' is not an existing folder");
+  SPADE_CHECK(::access(folder.c_str(), W_OK | X_OK) == 0, output, ": cannot write, folder '", folder,
+              "' is not writable");
+}
+
+// Throws naming the output file unless it can be created: its folder exists and is writable, and the path is
+// not a folder itself.
+void CheckOutputFile(const std::string& path) {
+  SPADE_CHECK(!IsDirectory(path), path, ": is a folder; give an output file name");
+  const std::string folder = std::filesystem::path(path).parent_path().string();
+  CheckWritableFolder(folder.empty() ? "." : folder, path);
 }
 
 }  // namespace
@@ -83,18 +106,34 @@ int RunInfer(int argc, char** argv) {
               "no weights: give --weights SPADE.pt (full checkpoint) or at least --backbone "
               "depth_anything_v2_vits.pth (see `spade models`)");
 
+  // Every input and output path is checked before the weights are loaded (a typo must not cost a model load).
+  std::vector<FrameEntry> frames;
+  if (list.empty()) {
+    job.Check();
+    CheckInputFile(job.image_path, "image (--image)");
+    CheckInputFile(job.sparse_path, "sparse points (--sparse)");
+    if (!job.ply_out.empty()) CheckInputFile(job.intrinsics_path, "intrinsics (--intrinsics)");
+    for (const std::string* out : {&job.depth_out, &job.network_out, &job.color_out, &job.ply_out}) {
+      if (!out->empty()) CheckOutputFile(*out);
+    }
+  } else {
+    SPADE_CHECK(!out_dir.empty(), "--list needs --out-dir");
+    frames = ReadFrameList(list, root);
+    CreateDirectories(out_dir);
+    CheckWritableFolder(out_dir, out_dir);
+  }
+  if (!est.weights_path.empty()) CheckInputFile(est.weights_path, "weights (--weights)");
+  if (!est.backbone_path.empty()) CheckInputFile(est.backbone_path, "backbone (--backbone)");
+
   DepthEstimator estimator(est);
   LogInfo(estimator.WeightsSummary());
   if (list.empty()) {
     const FrameResult r = ProcessFrame(job, estimator);
     PrintFrameSummary(job.image_path, r, job.sparse_frame.Empty() ? r.estimate.depth.size : job.sparse_frame);
-    std::printf("stage 2: %s; %.1f ms\n", r.estimate.stage2.c_str(), r.estimate.timings.total_ms);
+    std::printf("stage 2: %s; %.1f ms\n", Stage2Description(r.estimate.stage2), r.estimate.timings.total_ms);
     for (const auto& path : r.written) std::printf("wrote %s\n", path.c_str());
     return 0;
   }
-  SPADE_CHECK(!out_dir.empty(), "--list needs --out-dir");
-  CreateDirectories(out_dir);
-  const auto frames = ReadFrameList(list, root);
   ProgressBar progress("infer", static_cast<long long>(frames.size()), "frame");
   int failed = 0;
   for (const auto& frame : frames) {
@@ -105,14 +144,16 @@ int RunInfer(int argc, char** argv) {
     if (!job.color_out.empty()) f.color_out = out_dir + "/" + frame.id + "_color.png";
     f.network_out.clear();
     f.ply_out.clear();
-    try {
-      const FrameResult r = ProcessFrame(f, estimator);
-      progress.SetSuffix(std::string(AlignmentModeName(r.estimate.alignment.mode)) + ", " +
-                         std::to_string(r.estimate.alignment.points_used) + " pts");
-    } catch (const Error& e) {
-      ++failed;
-      LogError(frame.id, ": ", e.what());
-    }
+    // Any exception (spade::Error, c10::Error, std::bad_alloc, ...) fails this frame only, named in the log.
+    const bool ok = RunBatchItem(
+        frame.id,
+        [&] {
+          const FrameResult r = ProcessFrame(f, estimator);
+          progress.SetSuffix(std::string(AlignmentModeName(r.estimate.alignment.mode)) + ", " +
+                             std::to_string(r.estimate.alignment.points_used) + " pts");
+        },
+        [](const std::string& message) { LogError(message); });
+    if (!ok) ++failed;
     progress.Advance();
   }
   progress.Finish();

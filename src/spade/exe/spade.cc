@@ -20,6 +20,9 @@ void PrintUsage(const std::vector<spade::Command>& commands) {
   std::printf("SPADE: sparsity-adaptive metric depth for underwater robots.\n\n");
   std::printf("Usage: spade <command> [options]   (spade <command> --help for its options)\n\nCommands:\n");
   for (const auto& c : commands) std::printf("  %-22s %s\n", c.name, c.summary);
+  std::printf("\nProcess settings: the program uses every CPU core for LibTorch unless OMP_NUM_THREADS or a\n"
+              "command's --threads says otherwise, and keeps freed memory for reuse across frames (faster on CPU;\n"
+              "docs/speed.md). The library (DepthEstimatorOptions) does neither unless asked.\n");
 }
 
 }  // namespace

@@ -1,5 +1,6 @@
 // `spade stereo`: sparse metric depth points from a stereo pair (SIFT, SPEC §8), one pair or a folder of pairs.
 #include <CLI/CLI.hpp>
+#include "spade/config.h"
 
 #include <cstdio>
 #include <string>
@@ -18,6 +19,7 @@
 #include "spade/stereo/stereo_calibration.h"
 #include "spade/stereo/stereo_sparse.h"
 #include "spade/util/atomic_file.h"
+#include "spade/util/batch.h"
 #include "spade/util/progress.h"
 #endif
 
@@ -139,30 +141,28 @@ int RunStereo(int argc, char** argv) {
   for (const ImagePair& pair : pairs) {
     const std::string& name = pair.name;
     const std::string stem = std::filesystem::path(name).stem().string();
-    ImageU8 li, ri;
-    StereoSparseResult res;
-    try {
-      li = ReadRgbImage(pair.left_path);
-      ri = ReadRgbImage(pair.right_path);
-      res = ComputeStereoSparse(li, ri, rig, o);
-    } catch (const Error& e) {  // one bad pair (unreadable, wrong size) does not stop the folder
-      std::fprintf(stderr, "\nspade stereo: %s: %s\n", name.c_str(), e.what());
-      ++failed;
-      bar.Advance();
-      continue;
-    }
-    if (res.too_few_matches) {
-      ++skipped;
-    } else {
-      WriteSparsePointsCsv(out_dir + "/" + stem + ".csv", res.points);
-      points += static_cast<long long>(res.points.size());
-      if (!overlay_dir.empty()) {
-        ImageU8 lr, rr;
-        rig.Rectify(li, ri, &lr, &rr);
-        WriteRgbImage(overlay_dir + "/" + stem + ".png", DrawSparseOverlay(lr, res.points));
-      }
-    }
-    bar.SetSuffix(name + ": " + res.counts.Summary());
+    // One bad pair (unreadable, wrong size, out of memory, an OpenCV error, ...) does not stop the folder.
+    const bool ok = RunBatchItem(
+        name,
+        [&] {
+          const ImageU8 li = ReadRgbImage(pair.left_path);
+          const ImageU8 ri = ReadRgbImage(pair.right_path);
+          const StereoSparseResult res = ComputeStereoSparse(li, ri, rig, o);
+          if (res.too_few_matches) {
+            ++skipped;
+          } else {
+            WriteSparsePointsCsv(out_dir + "/" + stem + ".csv", res.points);
+            points += static_cast<long long>(res.points.size());
+            if (!overlay_dir.empty()) {
+              ImageU8 lr, rr;
+              rig.Rectify(li, ri, &lr, &rr);
+              WriteRgbImage(overlay_dir + "/" + stem + ".png", DrawSparseOverlay(lr, res.points));
+            }
+          }
+          bar.SetSuffix(name + ": " + res.counts.Summary());
+        },
+        [](const std::string& message) { std::fprintf(stderr, "\nspade stereo: %s\n", message.c_str()); });
+    if (!ok) ++failed;
     bar.Advance();
   }
   bar.Finish();

@@ -1,6 +1,7 @@
 // `spade stream`: a folder of stereo pairs through the streaming pipeline (pipeline/streaming.h): stereo SIFT
 // points on worker threads overlapped with the networks; reports throughput and latency percentiles.
 #include <CLI/CLI.hpp>
+#include "spade/config.h"
 
 #include <cstdio>
 #include <string>
@@ -27,6 +28,7 @@
 #include "spade/stereo/stereo_calibration.h"
 #include "spade/stereo/stereo_sparse.h"
 #include "spade/util/atomic_file.h"
+#include "spade/util/statistics.h"
 #endif
 
 namespace spade {
@@ -154,13 +156,7 @@ int RunStream(int argc, char** argv) {
   const double seconds = std::chrono::duration<double>(last - start).count();
   const StreamingCounts c = pipeline.Counts();
   const StageStats lat = SummariseSamples("latency", "", latency);
-  std::sort(latency.begin(), latency.end());
-  double p99 = 0;  // linear interpolation between order statistics, as SummariseSamples
-  if (!latency.empty()) {
-    const double pos = 0.99 * static_cast<double>(latency.size() - 1);
-    const size_t lo = static_cast<size_t>(pos), hi = std::min(lo + 1, latency.size() - 1);
-    p99 = latency[lo] + (pos - static_cast<double>(lo)) * (latency[hi] - latency[lo]);
-  }
+  const double p99 = latency.empty() ? 0.0 : Percentile(latency, 99);
   const double throughput = seconds > 0 ? c.completed / seconds : 0.0;
   std::printf("%lld pairs pushed, %lld done, %lld failed, %lld dropped in %.2f s: %.2f frames/s\n", c.pushed,
               c.completed, c.failed, c.dropped, seconds, throughput);

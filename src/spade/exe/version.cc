@@ -1,4 +1,5 @@
 #include <ATen/Parallel.h>
+#include "spade/config.h"
 #include <torch/version.h>
 
 #include <cstdio>

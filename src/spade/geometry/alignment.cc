@@ -7,9 +7,11 @@
 #include <limits>
 #include <numeric>
 #include <sstream>
+#include <utility>
 
 #include "spade/geometry/random.h"
 #include "spade/util/check.h"
+#include "spade/util/statistics.h"
 
 namespace spade {
 
@@ -60,14 +62,6 @@ bool WeightedAffine(const std::vector<Sample>& pts, const std::vector<double>& w
   return std::isfinite(*s) && std::isfinite(*t);
 }
 
-double Median(std::vector<double> x) {
-  const size_t m = x.size() / 2;
-  std::nth_element(x.begin(), x.begin() + m, x.end());
-  double med = x[m];
-  if (x.size() % 2 == 0) med = 0.5 * (med + *std::max_element(x.begin(), x.begin() + m));
-  return med;
-}
-
 // RANSAC on (s, t) with 2-point samples (s > 0 only), then Tukey IRLS. Returns false if no positive-scale
 // model was found.
 bool RobustAffine(const std::vector<Sample>& pts, const RobustAlignmentOptions& o, double* s_out, double* t_out,
@@ -111,7 +105,7 @@ bool RobustAffine(const std::vector<Sample>& pts, const RobustAlignmentOptions& 
       if (w[i] > 0) in.push_back(res[i]);
     }
     if (in.size() < 2) break;
-    const double sigma = std::max(1.4826 * Median(in), o.min_residual_scale);
+    const double sigma = std::max(1.4826 * Median(std::move(in)), o.min_residual_scale);
     const double c = o.tukey_c * sigma;
     for (size_t i = 0; i < n; ++i) {
       const double u = res[i] / c;

@@ -10,7 +10,6 @@
 #include <unordered_set>
 #include <utility>
 
-#include "spade/geometry/alignment.h"
 #include "spade/util/check.h"
 
 namespace spade {
@@ -24,10 +23,6 @@ void GuidedPropagationOptions::Check() const {
               colour_weight);
 }
 
-void GaScaleMapOptions::Check() const {
-  alignment.Check();
-  filter.Check();
-}
 
 namespace {
 
@@ -86,7 +81,13 @@ void NearestFill(const std::vector<Sample>& s, float* out, int h, int w, double 
   }
 }
 
-using i128 = __int128;
+// The exact in-circle determinant needs ~102 bits (coordinates up to 2^24 + 2^20, see DelaunayTriangulate).
+// __int128 is a GCC/Clang extension (hence __extension__, which keeps -Wpedantic quiet under -std=c++17);
+// compilers without it stop here rather than silently losing exactness.
+#ifndef __SIZEOF_INT128__
+#error "DelaunayTriangulate needs a 128-bit integer type (__int128)"
+#endif
+__extension__ typedef __int128 i128;
 
 std::int64_t Orient(const IntPoint& a, const IntPoint& b, const IntPoint& c) {
   return (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
@@ -239,40 +240,6 @@ at::Tensor GuidedPropagationDepth(const at::Tensor& sparse_m, const at::Tensor& 
       }
     }
   });
-}
-
-at::Tensor RelativeGaDepth(const at::Tensor& relative, const at::Tensor& sparse_m, const GlobalAlignmentOptions& options,
-                           std::vector<AlignmentResult>* results) {
-  return GlobalAlign(relative, sparse_m, options, results).reciprocal();
-}
-
-at::Tensor GaScaleMapDepth(const at::Tensor& relative, const at::Tensor& sparse_m, const GaScaleMapOptions& options,
-                           std::vector<AlignmentResult>* results) {
-  options.Check();
-  const at::Tensor ga = GlobalAlign(relative, sparse_m, options.alignment, results);
-  const ScaleMap eps = SparseScaleMap(ga, sparse_m, relative, options.alignment);
-  const at::Tensor filtered = JointBilateralFilter(eps, ga, options.filter);
-  return at::clamp(ga * filtered, options.alignment.clamp_min_inv, options.alignment.clamp_max_inv).reciprocal();
-}
-
-DepthMap DepthMapFromTensor(const at::Tensor& depth_m, std::int64_t batch_index) {
-  SPADE_CHECK(depth_m.defined() && (depth_m.dim() == 2 || (depth_m.dim() == 4 && depth_m.size(1) == 1)),
-              "depth tensor must be [H, W] or [B, 1, H, W], got ", depth_m.defined() ? depth_m.sizes() : at::IntArrayRef{});
-  at::Tensor d = depth_m.dim() == 4 ? depth_m[batch_index][0] : depth_m;
-  d = d.to(at::kFloat).cpu().contiguous();
-  const ImageSize size{static_cast<int>(d.size(0)), static_cast<int>(d.size(1))};
-  const float* p = d.data_ptr<float>();
-  return DepthMap::FromMetres(size, std::vector<float>(p, p + size.NumPixels()));
-}
-
-at::Tensor DepthMapToTensor(const DepthMap& map) {
-  SPADE_CHECK(static_cast<long long>(map.depth_m.size()) == map.size.NumPixels() &&
-                  map.valid.size() == map.depth_m.size(),
-              "depth map ", map.size.ToString(), " has inconsistent buffers");
-  at::Tensor out = at::zeros({1, 1, map.size.height, map.size.width}, at::kFloat);
-  float* o = out.data_ptr<float>();
-  for (size_t i = 0; i < map.depth_m.size(); ++i) o[i] = map.valid[i] ? map.depth_m[i] : 0.0f;
-  return out;
 }
 
 }  // namespace spade

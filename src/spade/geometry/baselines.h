@@ -1,4 +1,5 @@
-// Weight-free stage-2 baselines: metric depth from sparse points, with or without a relative-depth source.
+// Weight-free stage-2 baselines: metric depth from sparse points alone, or guided by the RGB image. (Relative
+// depth + GA + scale map is the model's weight-free path, SpadeModel::ForwardFromRelative.)
 //
 // Every function takes the rasterised sparse depth [B, 1, H, W] (metres, 0 = empty; sparse_raster.h) and returns
 // metric depth [B, 1, H, W] float32 in metres on the input's device. The sample of a non-empty pixel (row r,
@@ -11,9 +12,6 @@
 #include <cstdint>
 #include <vector>
 
-#include "spade/core/depth_map.h"
-#include "spade/geometry/alignment_options.h"
-#include "spade/geometry/scale_map.h"
 
 namespace spade {
 
@@ -55,22 +53,5 @@ struct GuidedPropagationOptions {
 // guide: [B, C, H, W] (e.g. RGB in [0, 1]) of the same size as sparse_m.
 at::Tensor GuidedPropagationDepth(const at::Tensor& sparse_m, const at::Tensor& guide,
                                   const GuidedPropagationOptions& options);
-
-// "Relative + GA": metric depth = 1 / GlobalAlign(relative, sparse) (alignment.h), any relative-depth source.
-at::Tensor RelativeGaDepth(const at::Tensor& relative, const at::Tensor& sparse_m, const GlobalAlignmentOptions& options,
-                           std::vector<AlignmentResult>* results);
-
-// "GA + filtered scale map": z~ = GA, ε~ = JBF(ε, z~) (scale_map.h), metric depth = 1 / clamp(z~·ε~, 1/12, 10).
-struct GaScaleMapOptions {
-  GlobalAlignmentOptions alignment;  // GA and the valid-point range; its clamp bounds apply to z~·ε~ too
-  ScaleMapOptions filter;            // JBF
-  void Check() const;
-};
-at::Tensor GaScaleMapDepth(const at::Tensor& relative, const at::Tensor& sparse_m, const GaScaleMapOptions& options,
-                           std::vector<AlignmentResult>* results);
-
-// Conversions between a depth tensor ([B, 1, H, W] or [H, W], metres, 0 / non-finite = invalid) and DepthMap.
-DepthMap DepthMapFromTensor(const at::Tensor& depth_m, std::int64_t batch_index = 0);
-at::Tensor DepthMapToTensor(const DepthMap& map);  // [1, 1, H, W] float32, invalid pixels 0
 
 }  // namespace spade

@@ -5,8 +5,7 @@
 
 #include <algorithm>
 
-#include "spade/geometry/alignment.h"
-#include "spade/geometry/test_helpers.h"
+#include "spade/util/check.h"
 
 namespace spade {
 namespace {
@@ -144,39 +143,6 @@ TEST(GuidedPropagation, RespectsAColourEdgeBetterThanNearest) {
   blind.colour_weight = 0;
   EXPECT_GT((GuidedPropagationDepth(sparse, guide, blind) - gt).abs().mean().item<double>(), 0.3);
   EXPECT_THROW(GuidedPropagationDepth(sparse, guide.narrow(3, 0, 20), {}), Error);
-}
-
-TEST(GaBaselines, FlseaFixture) {
-  SPADE_REQUIRE_SHARED();
-  const at::Tensor rel = testing::LoadFixtureTensor("spade_rel_depth.npy");
-  const at::Tensor sparse = testing::LoadFixtureTensor("spade_sparse_336x448.npy");
-  const at::Tensor ga_inv = testing::LoadFixtureTensor("spade_ga_inv.npy");
-  std::vector<AlignmentResult> res;
-  const at::Tensor ga_depth = RelativeGaDepth(rel, sparse, {}, &res);
-  EXPECT_EQ(res[0].mode, AlignmentMode::kAffine);
-  EXPECT_LT((ga_depth - ga_inv.reciprocal()).abs().max().item<float>(), 1e-4);  // depths ~1.6..2.1 m
-  const at::Tensor filtered = GaScaleMapDepth(rel, sparse, {}, &res);
-  // The scale map pulls the prediction onto the samples: lower error at the sample pixels than GA alone.
-  const at::Tensor mask = at::gt(sparse, 0);
-  const double ga_err = (ga_depth - sparse).abs().masked_select(mask).mean().item<double>();
-  const double sm_err = (filtered - sparse).abs().masked_select(mask).mean().item<double>();
-  EXPECT_LT(sm_err, 0.5 * ga_err);
-  EXPECT_TRUE(at::isfinite(filtered).all().item<bool>());
-  EXPECT_GE(filtered.min().item<float>(), 0.1f - 1e-6f);
-  EXPECT_LE(filtered.max().item<float>(), 12.0f + 1e-4f);
-}
-
-TEST(DepthMapConversion, RoundTrip) {
-  at::Tensor t = at::rand({1, 1, 4, 6}) + 0.5;
-  t[0][0][1][2] = 0.0f;
-  t[0][0][3][3] = NAN;
-  const DepthMap m = DepthMapFromTensor(t);
-  EXPECT_EQ(m.size, (ImageSize{4, 6}));
-  EXPECT_EQ(m.NumValid(), 22);
-  EXPECT_FALSE(m.IsValid(3, 3));
-  const at::Tensor back = DepthMapToTensor(m);
-  EXPECT_EQ(back[0][0][3][3].item<float>(), 0.0f);
-  EXPECT_EQ(back[0][0][0][0].item<float>(), t[0][0][0][0].item<float>());
 }
 
 }  // namespace

@@ -58,16 +58,6 @@ void SparsityPatternOptions::Check() const {
   laser.Check();
 }
 
-const char* SparsePatternName(SparsePattern pattern) {
-  switch (pattern) {
-    case SparsePattern::kUniformGrid: return "grid";
-    case SparsePattern::kSonar: return "sonar";
-    case SparsePattern::kDvl: return "dvl";
-    case SparsePattern::kLaser: return "laser";
-  }
-  return "unknown";
-}
-
 SparsePoints SubsamplePoints(const SparsePoints& points, int n, const std::string& frame_id) {
   SPADE_CHECK(n >= 1, "subsample: point count must be >= 1, got ", n);
   if (points.size() <= static_cast<size_t>(n)) return points;

@@ -26,7 +26,6 @@ struct SparsitySweepOptions {
 SparsePoints SubsamplePoints(const SparsePoints& points, int n, const std::string& frame_id);
 
 enum class SparsePattern { kUniformGrid, kSonar, kDvl, kLaser };
-const char* SparsePatternName(SparsePattern pattern);  // "grid", "sonar", "dvl", "laser"
 
 // Defaults are the SPEC's numbers for a 608x968 frame; positions scale with the frame through the fractions.
 struct SparsityPatternOptions {

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "spade/core/sparse_points.h"
+#include "spade/geometry/tensor_convert.h"
 #include "spade/io/npy.h"
 #include "spade/testing/testing.h"
 #include "spade/util/check.h"
@@ -16,11 +17,7 @@
 namespace spade::testing {
 
 // A fixture .npy as a float32 CPU tensor of its stored shape.
-inline at::Tensor LoadFixtureTensor(const std::string& name) {
-  const NpyArray a = ReadNpy(FixturePath(name));
-  std::vector<float> values = a.ToFloat32();
-  return at::from_blob(values.data(), a.shape, at::kFloat).clone();
-}
+inline at::Tensor LoadFixtureTensor(const std::string& name) { return NpyToTensor(ReadNpy(FixturePath(name))); }
 
 // The FLSea sparse CSV (header "row,column,depth"), every row in file order (duplicates kept), frame 240x320.
 inline SparsePoints ReadFlseaCsv(const std::string& path) {

@@ -10,6 +10,7 @@
 
 #include "spade/io/image_io.h"
 #include "spade/util/check.h"
+#include "spade/util/statistics.h"
 #include "spade/util/string_util.h"
 
 namespace spade {
@@ -35,20 +36,15 @@ std::uint8_t Channel(const double (&c)[N], double t) {
   return static_cast<std::uint8_t>(std::lround(std::clamp(v, 0.0, 1.0) * 255.0));
 }
 
-float Percentile(std::vector<float> values, float percent) {
-  const size_t k = static_cast<size_t>(std::lround((values.size() - 1) * (percent / 100.0)));
-  std::nth_element(values.begin(), values.begin() + k, values.end());
-  return values[k];
-}
-
 ColorRange ChooseRange(const std::vector<float>& values, const ColorizeOptions& o) {
   ColorRange r;
   if (o.max_value > o.min_value) {
     r.low = o.min_value;
     r.high = o.max_value;
   } else {
-    r.low = Percentile(values, o.low_percentile);
-    r.high = Percentile(values, o.high_percentile);
+    const std::vector<double> v(values.begin(), values.end());
+    r.low = static_cast<float>(Percentile(v, o.low_percentile));
+    r.high = static_cast<float>(Percentile(v, o.high_percentile));
   }
   if (!(r.high > r.low)) r.high = r.low + std::max(1e-6f, std::fabs(r.low) * 1e-6f);  // constant map
   return r;

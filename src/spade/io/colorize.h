@@ -23,7 +23,7 @@ struct ColorizeOptions {
   Colormap colormap = Colormap::kTurbo;  // turbo (blue far → red near) or inferno (black far → yellow near)
   float min_value = 0.0f;       // fixed range lower end (metres for depth); used when max_value > min_value
   float max_value = 0.0f;       // fixed range upper end; 0 = automatic range from the percentiles below
-  float low_percentile = 2.0f;  // automatic range: percentiles of the valid values, in %
+  float low_percentile = 2.0f;  // automatic range: percentiles of the valid values, in % (util/statistics.h)
   float high_percentile = 98.0f;
   bool colour_bar = false;      // append a colour bar with tick labels on the right
   int colour_bar_width = 70;    // pixels added on the right when colour_bar is set

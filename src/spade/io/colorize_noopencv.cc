@@ -1,6 +1,7 @@
 // Colour views for builds without OpenCV (SPADE_WITH_OPENCV=OFF): they throw spade::Error saying that OpenCV is
 // needed (the colour bar is drawn and the PNG written with OpenCV), so that every module still links. With
 // OpenCV, colorize.cc provides these instead.
+#include "spade/config.h"
 #ifndef SPADE_HAVE_OPENCV
 
 #include "spade/io/colorize.h"

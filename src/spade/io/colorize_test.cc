@@ -63,8 +63,9 @@ TEST(Colorize, PercentileRangeIgnoresOutliers) {
   d.Set(0, 99, 1000.0f);  // outlier above the 98th percentile
   ColorRange range;
   ColorizeDepth(d, {}, &range);
-  EXPECT_NEAR(range.low, 1.02f, 1e-5);
-  EXPECT_NEAR(range.high, 1.97f, 1e-5);
+  // NumPy's linear rule over 100 values: p2 at position 1.98 (1.01 + 0.98·0.01), p98 at 97.02.
+  EXPECT_NEAR(range.low, 1.0198f, 1e-5);
+  EXPECT_NEAR(range.high, 1.9702f, 1e-5);
 }
 
 TEST(Colorize, InverseDepthLargerIsWarmAndColourBarWidens) {

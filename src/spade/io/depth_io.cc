@@ -1,4 +1,5 @@
 #include "spade/io/depth_io.h"
+#include "spade/config.h"
 
 #include <cmath>
 #include <cstring>
@@ -194,6 +195,7 @@ DepthMap ReadDepth(const std::string& path, const DepthReadOptions& options, Dep
     const float v = static_cast<float>(d);
     if (!std::isfinite(raw.values[i]) || !std::isfinite(v)) {
       ++local.non_finite;
+      if (options.keep_positive_infinity && v > 0) depth.depth_m[i] = v;  // +inf (also a scaled overflow)
     } else if (raw.values[i] < 0) {
       ++local.negative;
     } else if (v == 0.0f) {

@@ -38,6 +38,10 @@ std::string DepthEncodingName(DepthEncoding encoding);
 struct DepthReadOptions {
   DepthEncoding encoding = DepthEncoding::kAuto;  // how stored values map to metres (see above)
   float scale = 1.0f;                             // multiplies the decoded metres (e.g. 0.001 for float mm)
+  // For predictions: a +inf value (a method saying "beyond range") stays +inf in depth_m of its (invalid)
+  // pixel, so the metrics score it as the range cap r (SPEC §7) instead of as a missing value (0.01 m).
+  // false: invalid pixels hold 0, as everywhere else (ground truth, sparse depth images).
+  bool keep_positive_infinity = false;
 
   // Throws naming the bad field (scale must be finite and > 0).
   void Check() const;

@@ -1,5 +1,6 @@
 // The OpenCV (PNG, TIFF) and OpenEXR codecs behind depth_io.cc.
 #include <opencv2/core.hpp>
+#include "spade/config.h"
 #include <opencv2/imgcodecs.hpp>
 
 #include <cstring>

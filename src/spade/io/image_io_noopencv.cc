@@ -1,6 +1,7 @@
 // ReadRgbImage / WriteRgbImage for builds without OpenCV (SPADE_WITH_OPENCV=OFF, e.g. a GPU machine with only
 // PyTorch): binary PPM (P6, 8-bit) only, so that every module still links; other formats throw spade::Error
 // naming the file and saying that OpenCV is needed. With OpenCV, image_io.cc provides these instead.
+#include "spade/config.h"
 #ifndef SPADE_HAVE_OPENCV
 
 #include <cctype>

@@ -1,4 +1,5 @@
 #include "spade/io/intrinsics_io.h"
+#include "spade/config.h"
 
 #include <yaml-cpp/yaml.h>
 
@@ -6,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <sstream>
+#include <utility>
 #include <vector>
 
 #include "spade/util/atomic_file.h"
@@ -15,7 +17,7 @@
 namespace spade {
 namespace internal {
 // intrinsics_io_opencv.cc (or the stub below without OpenCV).
-Intrinsics ReadIntrinsicsOpenCvXml(const std::string& path);
+std::map<std::string, CalibrationField> ReadCalibrationFieldsXml(const std::string& path);
 }  // namespace internal
 
 namespace {
@@ -78,18 +80,112 @@ bool FirstKey(const YAML::Node& root, std::initializer_list<const char*> names, 
   return false;
 }
 
-Intrinsics ReadYaml(const std::string& path) {
+// The parsed file; `what` names the expected content in the empty-file message.
+YAML::Node LoadYaml(const std::string& path, const char* what) {
   std::string text = ReadFileToString(path);
-  SPADE_CHECK(!Trim(text).empty(), path, ": empty file, no intrinsics");
+  SPADE_CHECK(!Trim(text).empty(), path, ": empty file, no ", what);
   // OpenCV writes "%YAML:1.0", which is not a valid YAML directive for yaml-cpp.
   if (StartsWith(text, "%YAML:")) text = text.substr(std::min(text.size(), text.find('\n')));
-  YAML::Node loaded;
   try {
-    loaded = YAML::Load(text);
+    return YAML::Load(text);
   } catch (const YAML::Exception& e) {
     SPADE_THROW(path, ": malformed YAML (", e.what(), ")");
   }
-  const YAML::Node root = loaded;
+}
+
+bool YamlNumber(const YAML::Node& node, double* value) {
+  if (!node.IsScalar()) return false;
+  try {
+    *value = node.as<double>();
+    return true;
+  } catch (const YAML::Exception&) {
+    return false;
+  }
+}
+
+// Numbers of a flat or nested list; false (values unspecified) when an element is not a number.
+bool YamlList(const YAML::Node& list, std::vector<double>* values, bool* nested) {
+  *nested = false;
+  double x = 0;
+  for (const auto& item : list) {
+    if (item.IsSequence()) {
+      *nested = true;
+      for (const auto& v : item) {
+        if (!YamlNumber(v, &x)) return false;
+        values->push_back(x);
+      }
+    } else {
+      if (!YamlNumber(item, &x)) return false;
+      values->push_back(x);
+    }
+  }
+  return true;
+}
+
+std::map<std::string, CalibrationField> ReadYamlFields(const std::string& path) {
+  const YAML::Node root = LoadYaml(path, "calibration");
+  SPADE_CHECK(root.IsMap(), path, ": expected a YAML map of calibration fields");
+  std::map<std::string, CalibrationField> fields;
+  for (const auto& kv : root) {
+    const std::string name = kv.first.as<std::string>();
+    const YAML::Node& node = kv.second;
+    const std::string where = path + ": field '" + name + "'";
+    CalibrationField f;
+    double x = 0;
+    bool nested = false;
+    if (YamlNumber(node, &x)) {
+      f.values = {x};
+      f.rows = f.cols = 1;
+      f.scalar = true;
+    } else if (node.IsSequence()) {
+      if (!YamlList(node, &f.values, &nested)) continue;  // not numbers: not a calibration field
+      f.rows = static_cast<int>(nested ? node.size() : f.values.size());
+      f.cols = f.rows > 0 ? static_cast<int>(f.values.size()) / f.rows : 0;
+      SPADE_CHECK(static_cast<size_t>(f.rows) * f.cols == f.values.size(), where, ": rows of unequal length");
+    } else if (node.IsMap() && node["data"]) {
+      try {
+        f.values = YamlNumbers(node, where);
+        f.rows = node["rows"] ? node["rows"].as<int>() : static_cast<int>(f.values.size());
+        f.cols = node["cols"] ? node["cols"].as<int>() : 1;
+      } catch (const YAML::Exception& e) {
+        SPADE_THROW(where, " is not a matrix of numbers (", e.what(), ")");
+      }
+      SPADE_CHECK(static_cast<size_t>(f.rows) * f.cols == f.values.size(), where, ": ", f.rows, " x ", f.cols,
+                  " does not match its ", f.values.size(), " values");
+    } else {
+      continue;
+    }
+    fields[name] = std::move(f);
+  }
+  return fields;
+}
+
+// OpenCV FileStorage intrinsics from the fields of an XML file.
+Intrinsics IntrinsicsFromFields(const std::string& path, const std::map<std::string, CalibrationField>& fields) {
+  auto find = [&](std::initializer_list<const char*> names, std::string* found) -> const CalibrationField* {
+    for (const char* n : names) {
+      auto it = fields.find(n);
+      if (it != fields.end() && !it->second.values.empty()) {
+        *found = n;
+        return &it->second;
+      }
+    }
+    return nullptr;
+  };
+  Intrinsics k;
+  std::string field;
+  const CalibrationField* matrix = find({"camera_matrix", "K"}, &field);
+  SPADE_CHECK(matrix, path, ": no camera_matrix or K field");
+  SetFromMatrix(matrix->values, path + ": field '" + field + "'", &k);
+  if (const CalibrationField* d = find({"distortion_coefficients", "D"}, &field)) k.distortion = d->values;
+  const CalibrationField* w = find({"image_width"}, &field);
+  const CalibrationField* h = find({"image_height"}, &field);
+  k.size = {h ? static_cast<int>(h->values[0]) : 0, w ? static_cast<int>(w->values[0]) : 0};
+  return k;
+}
+
+Intrinsics ReadYaml(const std::string& path) {
+  const YAML::Node root = LoadYaml(path, "intrinsics");
   SPADE_CHECK(root.IsMap(), path, ": expected a YAML map with camera_matrix / K or fx, fy, cx, cy");
   Intrinsics k;
   std::string field;
@@ -167,8 +263,16 @@ Intrinsics ReadText(const std::string& path) {
 Intrinsics ReadIntrinsics(const std::string& path) {
   const std::string ext = FileExtension(path);
   if (ext == ".yaml" || ext == ".yml" || ext == ".json") return Finish(path, ReadYaml(path));
-  if (ext == ".xml") return Finish(path, internal::ReadIntrinsicsOpenCvXml(path));
+  if (ext == ".xml") return Finish(path, IntrinsicsFromFields(path, internal::ReadCalibrationFieldsXml(path)));
   return Finish(path, ReadText(path));
+}
+
+std::map<std::string, CalibrationField> ReadCalibrationFields(const std::string& path) {
+  const std::string ext = FileExtension(path);
+  if (ext == ".xml") return internal::ReadCalibrationFieldsXml(path);
+  SPADE_CHECK(ext == ".yaml" || ext == ".yml" || ext == ".json", path,
+              ": unknown calibration file format (expected .yaml, .yml, .json or .xml)");
+  return ReadYamlFields(path);
 }
 
 void WriteIntrinsicsYaml(const std::string& path, const Intrinsics& k) {
@@ -188,8 +292,8 @@ void WriteIntrinsicsYaml(const std::string& path, const Intrinsics& k) {
 
 #ifndef SPADE_HAVE_OPENCV
 namespace internal {
-Intrinsics ReadIntrinsicsOpenCvXml(const std::string& path) {
-  SPADE_THROW(path, ": XML intrinsics need a build with OpenCV (SPADE_WITH_OPENCV); use YAML or K.txt");
+std::map<std::string, CalibrationField> ReadCalibrationFieldsXml(const std::string& path) {
+  SPADE_THROW(path, ": XML calibration files need a build with OpenCV (SPADE_WITH_OPENCV); use YAML or K.txt");
 }
 }  // namespace internal
 #endif

@@ -13,7 +13,9 @@
 // K = [fx 0 cx; 0 fy cy; 0 0 1] in OpenCV's convention (pixel centres at integers, see core/intrinsics.h).
 #pragma once
 
+#include <map>
 #include <string>
+#include <vector>
 
 #include "spade/core/intrinsics.h"
 
@@ -22,6 +24,22 @@ namespace spade {
 // Throws spade::Error naming the file and the field when the file is missing or malformed, K is not
 // [fx 0 cx; 0 fy cy; 0 0 1] with fx, fy > 0 (skew is not supported), or width/height are not positive.
 Intrinsics ReadIntrinsics(const std::string& path);
+
+// One numeric field of a calibration file, values row-major. Its shape: an OpenCV matrix (!!opencv-matrix) or a
+// {rows, cols, data} map has rows x cols (data alone: N x 1); a nested list has rows = the outer length; a flat
+// list of N numbers is N x 1 (as cv::FileStorage reads it); a number is 1 x 1 with scalar set.
+struct CalibrationField {
+  std::vector<double> values;
+  int rows = 0, cols = 0;
+  bool scalar = false;
+};
+
+// Every top-level numeric field of a camera or stereo calibration file, by name: the project's one reader of
+// those files (ReadIntrinsics and stereo/stereo_calibration.h use it). .yaml/.yml/.json are read with yaml-cpp
+// (OpenCV's "%YAML:1.0" first line is accepted), .xml with OpenCV's FileStorage (needs OpenCV). Fields that are
+// not numbers (names, dates, models) are left out. Throws spade::Error naming the file when it is missing, empty
+// or malformed, and the field when a matrix's data is not numbers or does not fill rows x cols.
+std::map<std::string, CalibrationField> ReadCalibrationFields(const std::string& path);
 
 // Writes OpenCV FileStorage-compatible YAML (camera_matrix, distortion_coefficients, image_width, image_height)
 // atomically; ReadIntrinsics reads it back.

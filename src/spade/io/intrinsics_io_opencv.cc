@@ -1,14 +1,19 @@
-// OpenCV FileStorage XML intrinsics (YAML goes through yaml-cpp in intrinsics_io.cc).
+// OpenCV FileStorage XML calibration files (YAML goes through yaml-cpp in intrinsics_io.cc).
 #include <opencv2/core.hpp>
 
-#include "spade/core/intrinsics.h"
+#include <map>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "spade/io/intrinsics_io.h"
 #include "spade/util/check.h"
 #include "spade/util/string_util.h"
 
 namespace spade::internal {
 
-Intrinsics ReadIntrinsicsOpenCvXml(const std::string& path) {
-  SPADE_CHECK(!Trim(ReadFileToString(path)).empty(), path, ": empty file, no intrinsics");
+std::map<std::string, CalibrationField> ReadCalibrationFieldsXml(const std::string& path) {
+  SPADE_CHECK(!Trim(ReadFileToString(path)).empty(), path, ": empty file, no calibration");
   cv::FileStorage fs;
   try {
     fs.open(path, cv::FileStorage::READ | cv::FileStorage::FORMAT_XML);
@@ -16,40 +21,54 @@ Intrinsics ReadIntrinsicsOpenCvXml(const std::string& path) {
     SPADE_THROW(path, ": malformed XML (", e.what(), ")");
   }
   SPADE_CHECK(fs.isOpened(), path, ": cannot parse as OpenCV FileStorage XML");
-  Intrinsics k;
-  cv::Mat K, D;
-  std::string field = "camera_matrix";
-  try {
-    fs["camera_matrix"] >> K;
-    if (K.empty()) { field = "K"; fs["K"] >> K; }
-    SPADE_CHECK(!K.empty(), path, ": no camera_matrix or K field");
-    SPADE_CHECK(K.total() == 9, path, ": field '", field, "' must be 3x3, got ", K.rows, "x", K.cols);
-    K.convertTo(K, CV_64F);
-    K = K.reshape(1, 1);
-    const double* m = K.ptr<double>();
-    SPADE_CHECK(m[1] == 0 && m[3] == 0 && m[6] == 0 && m[7] == 0 && m[8] == 1, path, ": field '", field,
-                "' must be [fx 0 cx; 0 fy cy; 0 0 1]");
-    k.fx = m[0];
-    k.cx = m[2];
-    k.fy = m[4];
-    k.cy = m[5];
-    field = "distortion_coefficients";
-    fs["distortion_coefficients"] >> D;
-    if (D.empty()) { field = "D"; fs["D"] >> D; }
-    if (!D.empty()) {
-      D.convertTo(D, CV_64F);
-      D = D.reshape(1, 1);
-      k.distortion.assign(D.ptr<double>(), D.ptr<double>() + D.total());
+  std::map<std::string, CalibrationField> fields;
+  const cv::FileNode root = fs.root();
+  for (cv::FileNodeIterator it = root.begin(); it != root.end(); ++it) {
+    const cv::FileNode node = *it;
+    CalibrationField f;
+    try {
+      if (node.isInt() || node.isReal()) {
+        f.values = {static_cast<double>(node)};
+        f.rows = f.cols = 1;
+        f.scalar = true;
+      } else if (node.isSeq()) {
+        bool numbers = true, nested = false;
+        for (cv::FileNodeIterator c = node.begin(); c != node.end() && numbers; ++c) {
+          const cv::FileNode item = *c;
+          if (item.isSeq()) {
+            nested = true;
+            for (cv::FileNodeIterator v = item.begin(); v != item.end() && numbers; ++v) {
+              numbers = (*v).isInt() || (*v).isReal();
+              if (numbers) f.values.push_back(static_cast<double>(*v));
+            }
+          } else {
+            numbers = item.isInt() || item.isReal();
+            if (numbers) f.values.push_back(static_cast<double>(item));
+          }
+        }
+        if (!numbers) continue;  // not a calibration field
+        f.rows = static_cast<int>(nested ? node.size() : f.values.size());
+        f.cols = f.rows > 0 ? static_cast<int>(f.values.size()) / f.rows : 0;
+        SPADE_CHECK(static_cast<size_t>(f.rows) * f.cols == f.values.size(), path, ": field '", node.name(),
+                    "': rows of unequal length");
+      } else if (node.isMap() && !node["data"].empty()) {
+        cv::Mat m;
+        node >> m;
+        if (m.empty()) continue;
+        cv::Mat d;
+        m.reshape(1).convertTo(d, CV_64F);
+        f.rows = d.rows;
+        f.cols = d.cols;
+        f.values.assign(d.ptr<double>(), d.ptr<double>() + d.total());
+      } else {
+        continue;
+      }
+    } catch (const cv::Exception& e) {
+      SPADE_THROW(path, ": field '", node.name(), "' is malformed (", e.what(), ")");
     }
-    field = "image_width";
-    int w = 0, h = 0;
-    if (!fs["image_width"].empty()) fs["image_width"] >> w;
-    if (!fs["image_height"].empty()) fs["image_height"] >> h;
-    k.size = {h, w};
-  } catch (const cv::Exception& e) {
-    SPADE_THROW(path, ": field '", field, "' is malformed (", e.what(), ")");
+    fields[node.name()] = std::move(f);
   }
-  return k;
+  return fields;
 }
 
 }  // namespace spade::internal

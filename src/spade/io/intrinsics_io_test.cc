@@ -1,4 +1,5 @@
 #include "spade/io/intrinsics_io.h"
+#include "spade/config.h"
 
 #include <gtest/gtest.h>
 

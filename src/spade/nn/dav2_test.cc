@@ -1,6 +1,7 @@
 // Parity of the LibTorch Depth Anything V2 Small with the official Python code on deterministic weights
 // (fixtures/README.md §3). Float32, eval mode, on CPU or the device named by SPADE_TEST_DEVICE (e.g. cuda).
 #include "spade/nn/dav2.h"
+#include "spade/config.h"
 
 #include <gtest/gtest.h>
 #include <torch/torch.h>
@@ -10,13 +11,13 @@
 
 #include "spade/checkpoint/hashinit.h"
 #include "spade/checkpoint/load.h"
+#include "spade/geometry/tensor_convert.h"
 #ifdef SPADE_HAVE_OPENCV
 #include "spade/io/image_io.h"
 #endif
 #include "spade/io/npy.h"
 #include "spade/nn/device.h"
 #include "spade/nn/preprocess.h"
-#include "spade/nn/tensor_io.h"
 #include "spade/testing/testing.h"
 
 namespace spade {

@@ -35,22 +35,6 @@ void SynchronizeDevice(const c10::Device& device) {
   torch::cuda::synchronize(device.index() < 0 ? -1 : device.index());
 }
 
-Precision ParsePrecision(const std::string& name) {
-  if (name == "fp32" || name == "float32") return Precision::kFloat32;
-  if (name == "bf16" || name == "bfloat16") return Precision::kBFloat16;
-  if (name == "fp16" || name == "float16") return Precision::kFloat16;
-  SPADE_THROW("unknown precision '", name, "' (use fp32, bf16 or fp16)");
-}
-
-const char* PrecisionName(Precision precision) {
-  switch (precision) {
-    case Precision::kFloat32: return "fp32";
-    case Precision::kBFloat16: return "bf16";
-    case Precision::kFloat16: return "fp16";
-  }
-  return "?";
-}
-
 c10::ScalarType NetworkDtype(Precision precision, const c10::Device& device) {
   switch (precision) {
     case Precision::kFloat32: return c10::kFloat;
@@ -76,14 +60,6 @@ void SetAllowTf32(bool allow) {
 #if TORCH_VERSION_MAJOR > 2 || (TORCH_VERSION_MAJOR == 2 && TORCH_VERSION_MINOR >= 1)
 #define SPADE_FUSED_ATTENTION 1
 #endif
-
-bool HasFusedAttention() {
-#ifdef SPADE_FUSED_ATTENTION
-  return true;
-#else
-  return false;
-#endif
-}
 
 void ToChannelsLast(torch::nn::Module& module) {
   torch::NoGradGuard no_grad;

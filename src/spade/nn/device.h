@@ -8,6 +8,8 @@
 
 #include <string>
 
+#include "spade/nn/inference_options.h"
+
 namespace torch {
 namespace nn {
 class Module;
@@ -21,9 +23,6 @@ namespace spade {
 c10::Device ParseDevice(const std::string& name);
 // Waits for all queued work on the device (no-op on CPU): needed for honest timings.
 void SynchronizeDevice(const c10::Device& device);
-enum class Precision { kFloat32, kBFloat16, kFloat16 };
-Precision ParsePrecision(const std::string& name);  // "fp32", "bf16", "fp16"
-const char* PrecisionName(Precision precision);
 // fp32 → Float, bf16 → BFloat16, fp16 → Half; fp16 on CPU is refused (LibTorch 1.13 lacks the kernels).
 c10::ScalarType NetworkDtype(Precision precision, const c10::Device& device);
 bool CudaAvailable();
@@ -51,7 +50,5 @@ at::Tensor LayerNormFloat32(torch::nn::LayerNormImpl& norm, const at::Tensor& x)
 // over blocks of query rows of ~8 MB of scores when the whole N x M score tensor exceeds 16 MB (exact: row-wise
 // softmax; keeps the scores in cache, 3.5x faster at 518x826).
 at::Tensor ScaledDotProductAttention(const at::Tensor& q, const at::Tensor& k, const at::Tensor& v, double scale);
-// Whether ScaledDotProductAttention uses the fused kernel in this build.
-bool HasFusedAttention();
 
 }  // namespace spade

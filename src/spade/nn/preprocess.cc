@@ -4,33 +4,18 @@
 
 #include <cmath>
 
+#include "spade/geometry/tensor_convert.h"
 #include "spade/util/check.h"
 
 namespace spade {
 namespace F = torch::nn::functional;
 
-void PreprocessOptions::Check() const {
-  SPADE_CHECK(official_input_size > 0, "PreprocessOptions.official_input_size must be positive");
-  SPADE_CHECK(multiple_of > 0, "PreprocessOptions.multiple_of must be positive");
-  SPADE_CHECK(!fixed_size.Empty(), "PreprocessOptions.fixed_size must be positive, got ", fixed_size.ToString());
-  for (double s : normalization.std) SPADE_CHECK(s > 0, "ImageNormalization.std must be positive");
-}
-
 namespace {
-
-// Depth Anything's constrain_to_multiple_of with min_val: np.round (half to even), ceil when below the minimum.
-int ConstrainToMultiple(double x, int multiple, int min_value) {
-  int y = static_cast<int>(std::nearbyint(x / multiple)) * multiple;  // default rounding mode: half to even
-  if (y < min_value) y = static_cast<int>(std::ceil(x / multiple)) * multiple;
-  return y;
-}
 
 at::Tensor ToChannelsFirst(const ImageU8& image, at::ScalarType type) {
   SPADE_CHECK(image.channels == 3, "expected an RGB image with 3 channels, got ", image.channels);
   SPADE_CHECK(!image.size.Empty(), "image is empty");
-  auto t = torch::from_blob(const_cast<std::uint8_t*>(image.data.data()),
-                            {image.size.height, image.size.width, 3}, torch::kUInt8);
-  return t.permute({2, 0, 1}).unsqueeze(0).to(type).contiguous();
+  return ImageToTensor(image).to(type);
 }
 
 at::Tensor Normalize(const at::Tensor& x01, const ImageNormalization& n) {
@@ -41,20 +26,6 @@ at::Tensor Normalize(const at::Tensor& x01, const ImageNormalization& n) {
 }
 
 }  // namespace
-
-ImageSize OfficialNetworkSize(ImageSize image, int input_size, int multiple_of) {
-  SPADE_CHECK(!image.Empty(), "image is empty");
-  const double scale = std::max(static_cast<double>(input_size) / image.height,
-                                static_cast<double>(input_size) / image.width);
-  return {ConstrainToMultiple(scale * image.height, multiple_of, input_size),
-          ConstrainToMultiple(scale * image.width, multiple_of, input_size)};
-}
-
-ImageSize NetworkInputSize(ImageSize image, const PreprocessOptions& options) {
-  return options.mode == PreprocessMode::kOfficial
-             ? OfficialNetworkSize(image, options.official_input_size, options.multiple_of)
-             : options.fixed_size;
-}
 
 at::Tensor PreprocessImage(const ImageU8& image, const PreprocessOptions& options) {
   options.Check();

@@ -16,8 +16,8 @@
 
 #include "spade/checkpoint/hashinit.h"
 #include "spade/checkpoint/load.h"
+#include "spade/geometry/tensor_convert.h"
 #include "spade/io/npy.h"
-#include "spade/nn/tensor_io.h"
 #include "spade/testing/testing.h"
 #include "spade/util/check.h"
 

@@ -29,20 +29,15 @@ SpadeModelImpl::SpadeModelImpl(const SpadeModelOptions& options) : options_(opti
   for (auto& p : backbone_->parameters()) p.set_requires_grad(false);
 }
 
-SpadeOutput SpadeModelImpl::Forward(const at::Tensor& image, const at::Tensor& sparse_m) {
+SpadeOutput SpadeModelImpl::Forward(const at::Tensor& image, const at::Tensor& sparse_m,
+                                    const ForwardOptions& options) {
   auto stage1 = backbone_->Forward(image);
-  return ForwardFromRelative(stage1.relative.unsqueeze(1), stage1.layers_rn, sparse_m, /*refine=*/true);
-}
-
-SpadeOutput SpadeModelImpl::ForwardWithoutRefinement(const at::Tensor& image, const at::Tensor& sparse_m) {
-  auto stage1 = backbone_->Forward(image);
-  return ForwardFromRelative(stage1.relative.unsqueeze(1), stage1.layers_rn, sparse_m, /*refine=*/false);
+  return ForwardFromRelative(stage1.relative.unsqueeze(1), stage1.layers_rn, sparse_m, options);
 }
 
 SpadeOutput SpadeModelImpl::ForwardFromRelative(const at::Tensor& relative,
                                                 const std::array<at::Tensor, 4>& layers_rn,
-                                                const at::Tensor& sparse_m, bool refine,
-                                                const LaserCamera* laser) {
+                                                const at::Tensor& sparse_m, const ForwardOptions& options) {
   SPADE_CHECK(relative.dim() == 4 && relative.size(1) == 1, "relative depth must be [B, 1, H, W], got ",
               relative.sizes());
   SPADE_CHECK(sparse_m.sizes() == relative.sizes(), "sparse depth ", sparse_m.sizes(),
@@ -53,18 +48,27 @@ SpadeOutput SpadeModelImpl::ForwardFromRelative(const at::Tensor& relative,
   out.relative = relative.to(torch::kFloat32);
   out.layers_rn = layers_rn;
   const auto sparse = sparse_m.to(out.relative.device(), torch::kFloat32);
-  if (laser != nullptr) {
-    SPADE_CHECK(static_cast<int64_t>(laser->spots.size()) == out.relative.size(0), "laser alignment needs one pair of ",
-                "spots per batch element: ", laser->spots.size(), " for a batch of ", out.relative.size(0));
-    out.ga_inverse = LaserAlign(out.relative, laser->spots, laser->fx, laser->cx, laser->options, align,
-                                &out.alignment);
+
+  // Stage 1 alignment: z~ = clamp(s·z + t) by least squares, or s from the two laser spots.
+  if (options.laser) {
+    const LaserCamera& laser = *options.laser;
+    SPADE_CHECK(static_cast<int64_t>(laser.spots.size()) == out.relative.size(0), "laser alignment needs one pair of ",
+                "spots per batch element: ", laser.spots.size(), " for a batch of ", out.relative.size(0));
+    out.ga_inverse = LaserAlign(out.relative, laser.spots, laser.fx, laser.cx, laser.options, align, &out.alignment);
   } else {
     out.ga_inverse = GlobalAlign(out.relative, sparse, align, &out.alignment);
   }
+  if (options.stage2 == Stage2Method::kAlignmentOnly) {
+    out.inverse = out.ga_inverse.clamp(align.clamp_min_inv, align.clamp_max_inv);
+    out.depth_m = 1.0 / out.inverse;
+    return out;
+  }
+
+  // Stage 2: the sparse scale map ε = v / z~ and its joint bilateral filter ε~ feed both stage-2 methods.
   out.sparse_scale = SparseScaleMap(out.ga_inverse, sparse, out.relative, align);
   out.scale_filtered = JointBilateralFilter(out.sparse_scale, out.ga_inverse, options_.scale_map);
   at::Tensor corrected;
-  if (refine) {
+  if (options.stage2 == Stage2Method::kRefinement) {
     // The refinement runs in its parameters' dtype (float32, or bfloat16 for speed); alignment stays float32.
     const auto dtype = refinement_->parameters().front().scalar_type();
     std::vector<at::Tensor> layers(layers_rn.begin(), layers_rn.end());
@@ -125,14 +129,12 @@ SpadeWeightsReport LoadSpadeWeights(SpadeModelImpl& model, const SpadeWeightsOpt
     SPADE_CHECK(has_refinement, options.weights_path,
                 ": holds Depth Anything V2 only (no `scale_map_learner.*` refinement keys), not SPADE weights; "
                 "pass it as --backbone, and omit --weights for the weight-free stage 2");
-    if (has_refinement) {
-      LoadOptions refinement_load;
-      refinement_load.strip_prefix = "scale_map_learner.";
-      refinement_load.source = options.weights_path + " (as the SPADE refinement network)";
-      LoadStrict(*model.refinement(), dict, refinement_load);
-      report.refinement_loaded = true;
-      report.refinement_source = options.weights_path;
-    }
+    LoadOptions refinement_load;
+    refinement_load.strip_prefix = "scale_map_learner.";
+    refinement_load.source = options.weights_path + " (as the SPADE refinement network)";
+    LoadStrict(*model.refinement(), dict, refinement_load);
+    report.refinement_loaded = true;
+    report.refinement_source = options.weights_path;
     if (has_backbone) {
       LoadOptions backbone_load;
       backbone_load.source = options.weights_path + " (as the Depth Anything V2 Small part)";

@@ -13,12 +13,14 @@
 #include <torch/nn/module.h>
 #include <torch/nn/pimpl.h>
 
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "spade/geometry/alignment_options.h"
 #include "spade/geometry/scale_map.h"
 #include "spade/nn/dav2.h"
+#include "spade/nn/inference_options.h"
 #include "spade/nn/refinement.h"
 
 namespace spade {
@@ -29,6 +31,14 @@ struct LaserCamera {
   double fx = 0;                  // focal length at the network size, pixels
   double cx = 0;                  // principal point column at the network size, pixels (OpenCV convention)
   LaserAlignmentOptions options;  // baseline (0.10 m) and trusted range (3 m)
+};
+
+// How one forward pass after the backbone runs.
+struct ForwardOptions {
+  Stage2Method stage2 = Stage2Method::kRefinement;  // what follows global alignment (inference_options.h)
+  // Set: stage 1 aligns with the laser-scaler formula (two spots per element, SPEC §3) instead of least squares;
+  // the sparse map still feeds the scale map and refinement.
+  std::optional<LaserCamera> laser;
 };
 
 struct SpadeModelOptions {
@@ -48,8 +58,8 @@ struct SpadeOutput {
   at::Tensor ga_inverse;                // z~, 1/m
   std::vector<AlignmentResult> alignment;  // one per batch element: mode, scale, shift, points used
   ScaleMap sparse_scale;                // ε and its validity mask
-  at::Tensor scale_filtered;            // ε~
-  at::Tensor scales;                    // e^ (undefined when run without the refinement network)
+  at::Tensor scale_filtered;            // ε~ (undefined for kAlignmentOnly)
+  at::Tensor scales;                    // e^ (undefined unless stage 2 is kRefinement)
   at::Tensor inverse;                   // z^, 1/m
   at::Tensor depth_m;                   // 1 / z^, metres
   double refinement_ms = 0;             // wall time of the refinement network (device synchronised)
@@ -60,16 +70,12 @@ class SpadeModelImpl : public torch::nn::Module {
   explicit SpadeModelImpl(const SpadeModelOptions& options = {});
 
   // image: [B, 3, H, W] ImageNet-normalised at the network size (SPADE: 336x448); sparse_m: [B, 1, H, W] sparse
-  // metric depth at the same size (0 = empty). Runs both stages.
-  SpadeOutput Forward(const at::Tensor& image, const at::Tensor& sparse_m);
-  // Stage 1 and the weight-free stage 2 "GA + filtered scale map": z^ = clamp(z~·ε~, 1/12, 10).
-  SpadeOutput ForwardWithoutRefinement(const at::Tensor& image, const at::Tensor& sparse_m);
-  // Stages after the backbone, from a relative depth [B, 1, H, W] and the four rn maps (for training with
-  // cached backbone outputs, and for tests).
-  // With `laser` set, stage 1 uses the laser-scaler alignment (two spots per element, SPEC §3) instead of least
-  // squares; the scale map and refinement then run as usual on the sparse map.
+  // metric depth at the same size (0 = empty). Runs stage 1 and the stage 2 of `options`.
+  SpadeOutput Forward(const at::Tensor& image, const at::Tensor& sparse_m, const ForwardOptions& options = {});
+  // The stages after the backbone, from a relative depth [B, 1, H, W] and the four rn maps: the one place they
+  // are written (inference, training with cached backbone outputs and tests all come here).
   SpadeOutput ForwardFromRelative(const at::Tensor& relative, const std::array<at::Tensor, 4>& layers_rn,
-                                  const at::Tensor& sparse_m, bool refine, const LaserCamera* laser = nullptr);
+                                  const at::Tensor& sparse_m, const ForwardOptions& options = {});
 
   DepthAnythingV2& backbone() { return backbone_; }
   RefinementNet& refinement() { return refinement_; }

@@ -1,6 +1,7 @@
 // Parity of the full SPADE model with the authors' code on deterministic weights (fixtures/README.md §4), stage
 // by stage; strict loading with the authors' names; freezing; per-element alignment fallback in a batch. The
 // parity suite runs on CPU or the device named by SPADE_TEST_DEVICE (e.g. cuda); results are compared on the CPU.
+#include "spade/geometry/tensor_convert.h"
 #include "spade/nn/spade_model.h"
 
 #include <gtest/gtest.h>
@@ -15,7 +16,6 @@
 #include "spade/checkpoint/torch_checkpoint.h"
 #include "spade/io/npy.h"
 #include "spade/nn/device.h"
-#include "spade/nn/tensor_io.h"
 #include "spade/testing/testing.h"
 
 namespace spade {

@@ -8,22 +8,17 @@
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <random>
+#include <utility>
 
+#include "spade/geometry/tensor_convert.h"
 #include "spade/nn/device.h"
 #include "spade/util/check.h"
+#include "spade/util/statistics.h"
 
 namespace spade {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double Quantile(const std::vector<double>& sorted, double q) {
-  if (sorted.empty()) return 0.0;
-  const double pos = q * static_cast<double>(sorted.size() - 1);
-  const size_t lo = static_cast<size_t>(std::floor(pos));
-  const size_t hi = std::min(lo + 1, sorted.size() - 1);
-  return sorted[lo] + (pos - static_cast<double>(lo)) * (sorted[hi] - sorted[lo]);
-}
 
 // Minimum number of stereo points worth using instead of the given ones (the stereo step's own default).
 constexpr size_t kMinStereoPoints = 10;
@@ -41,8 +36,8 @@ Agreement CompareDepth(const DepthMap& a, const DepthMap& b) {
     rel.push_back(std::abs(static_cast<double>(a.depth_m[i]) - b.depth_m[i]) / b.depth_m[i]);
   }
   SPADE_CHECK(!rel.empty(), "benchmark: no pixel is valid in both depth maps");
-  std::sort(rel.begin(), rel.end());
-  return {Quantile(rel, 0.5), Quantile(rel, 0.9), rel.back()};
+  const double max = *std::max_element(rel.begin(), rel.end());
+  return {Median(rel), Percentile(rel, 90), max};
 }
 
 }  // namespace
@@ -59,14 +54,13 @@ StageStats SummariseSamples(const std::string& name, const std::string& includes
   s.name = name;
   s.includes = includes;
   s.samples_ms = samples_ms;
-  std::sort(samples_ms.begin(), samples_ms.end());
-  s.median_ms = Quantile(samples_ms, 0.5);
-  s.p10_ms = Quantile(samples_ms, 0.1);
-  s.p90_ms = Quantile(samples_ms, 0.9);
+  if (samples_ms.empty()) return s;
+  s.median_ms = Median(samples_ms);
+  s.p10_ms = Percentile(samples_ms, 10);
+  s.p90_ms = Percentile(samples_ms, 90);
   std::vector<double> dev;
   for (double x : samples_ms) dev.push_back(std::abs(x - s.median_ms));
-  std::sort(dev.begin(), dev.end());
-  s.mad_ms = Quantile(dev, 0.5);
+  s.mad_ms = Median(std::move(dev));
   return s;
 }
 
@@ -75,21 +69,14 @@ ImageU8 ResizeImage(const ImageU8& image, ImageSize size) {
   SPADE_CHECK(size.height > 0 && size.width > 0, "ResizeImage: bad target size ", size.ToString());
   if (image.size == size) return image;
   torch::NoGradGuard no_grad;
-  const auto in = torch::from_blob(const_cast<std::uint8_t*>(image.data.data()),
-                                   {image.size.height, image.size.width, image.channels}, torch::kUInt8)
-                      .permute({2, 0, 1})
-                      .unsqueeze(0)
-                      .to(torch::kFloat32);
+  const at::Tensor in = ImageToTensor(image).to(torch::kFloat32);
   at::Tensor out;
   if (size.height <= image.size.height && size.width <= image.size.width) {
     out = at::adaptive_avg_pool2d(in, {size.height, size.width});
   } else {
     out = at::upsample_bilinear2d(in, {size.height, size.width}, /*align_corners=*/false);
   }
-  out = out.round().clamp(0, 255).to(torch::kUInt8).squeeze(0).permute({1, 2, 0}).contiguous();
-  ImageU8 result(size, image.channels);
-  std::copy(out.data_ptr<std::uint8_t>(), out.data_ptr<std::uint8_t>() + out.numel(), result.data.begin());
-  return result;
+  return TensorToImageU8(out.round().clamp(0, 255).to(torch::kUInt8));
 }
 
 BenchmarkInput SyntheticBenchmarkInput(ImageSize frame, int points, uint64_t seed) {
@@ -101,9 +88,7 @@ BenchmarkInput SyntheticBenchmarkInput(ImageSize frame, int points, uint64_t see
   // Noise at a coarse grid, upsampled: a smooth image with some structure for the networks.
   auto coarse = at::rand({1, 3, frame.height / 8, frame.width / 8}, gen, torch::kFloat32);
   auto img = at::upsample_bilinear2d(coarse, {frame.height, frame.width}, false).mul(255).clamp(0, 255);
-  img = img.to(torch::kUInt8).squeeze(0).permute({1, 2, 0}).contiguous();
-  input.left = ImageU8(frame, 3);
-  std::copy(img.data_ptr<std::uint8_t>(), img.data_ptr<std::uint8_t>() + img.numel(), input.left.data.begin());
+  input.left = TensorToImageU8(img.to(torch::kUInt8));
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<float> uu(0.0f, static_cast<float>(frame.width)),
       vv(0.0f, static_cast<float>(frame.height));

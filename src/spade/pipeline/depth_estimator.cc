@@ -6,10 +6,12 @@
 
 #include "spade/checkpoint/hashinit.h"
 #include "spade/checkpoint/load.h"
+#include "spade/geometry/patterns.h"
 #include "spade/geometry/sparse_raster.h"
+#include "spade/geometry/tensor_convert.h"
 #include "spade/nn/device.h"
+#include "spade/nn/preprocess.h"
 #include "spade/nn/spade_model.h"
-#include "spade/nn/tensor_io.h"
 #include "spade/util/check.h"
 #include "spade/util/memory.h"
 
@@ -29,6 +31,7 @@ struct DepthEstimator::Impl {
   torch::Device device{torch::kCPU};
   SpadeModel model{nullptr};
   SpadeWeightsReport weights;
+  Stage2Method stage2 = Stage2Method::kRefinement;
 };
 
 DepthEstimator::DepthEstimator(const DepthEstimatorOptions& options) : impl_(std::make_unique<Impl>()) {
@@ -54,6 +57,16 @@ DepthEstimator::DepthEstimator(const DepthEstimatorOptions& options) : impl_(std
   } else {
     w = LoadSpadeWeights(*impl_->model, {options.weights_path, options.backbone_path});
   }
+  if (options.stage2) {
+    SPADE_CHECK(*options.stage2 != Stage2Method::kRefinement || w.refinement_loaded,
+                "stage 2 'spade' needs the refinement network's weights (--weights SPADE.pt); ",
+                options.weights_path.empty() ? std::string("none given")
+                                             : options.weights_path + " has no scale_map_learner.* keys",
+                ". Without them use the weight-free stage 2 (ga-scalemap)");
+    impl_->stage2 = *options.stage2;
+  } else {
+    impl_->stage2 = w.refinement_loaded ? Stage2Method::kRefinement : Stage2Method::kFilteredScaleMap;
+  }
   impl_->model->eval();
   impl_->model->to(impl_->device);
   const auto dtype = NetworkDtype(options.precision, impl_->device);
@@ -68,24 +81,58 @@ DepthEstimator::DepthEstimator(const DepthEstimatorOptions& options) : impl_(std
 DepthEstimator::~DepthEstimator() = default;
 
 bool DepthEstimator::HasRefinement() const { return impl_->weights.refinement_loaded; }
+Stage2Method DepthEstimator::stage2() const { return impl_->stage2; }
 const DepthEstimatorOptions& DepthEstimator::options() const { return impl_->options; }
 
 std::string DepthEstimator::WeightsSummary() const {
   std::string s = "Depth Anything V2 from " + impl_->weights.backbone_source;
-  s += HasRefinement() ? "; refinement network from " + impl_->weights.refinement_source
-                       : "; no refinement weights: stage 2 is GA + filtered scale map";
+  if (impl_->stage2 == Stage2Method::kRefinement) {
+    s += "; refinement network from " + impl_->weights.refinement_source;
+  } else {
+    s += std::string("; stage 2: ") + Stage2Description(impl_->stage2) +
+         (HasRefinement() ? "" : " (no refinement weights)");
+  }
   return s;
 }
 
-DepthEstimate DepthEstimator::Estimate(const ImageU8& rgb, const SparsePoints& sparse) {
-  return std::move(EstimateBatch({rgb}, {sparse}).front());
+DepthEstimate DepthEstimator::Estimate(const ImageU8& rgb, const SparsePoints& sparse, const FrameOptions& frame) {
+  return std::move(EstimateBatch({rgb}, {sparse}, {frame}).front());
 }
 
+namespace {
+
+// The laser-scaler input of a batch at the network size, or nothing when no frame has a laser camera.
+std::optional<LaserCamera> LaserInput(const std::vector<SparsePoints>& sparse, const std::vector<FrameOptions>& frames,
+                                      ImageSize net_size) {
+  if (frames.empty() || !frames[0].laser_camera) {
+    for (const auto& f : frames) {
+      SPADE_CHECK(!f.laser_camera, "DepthEstimator: laser and non-laser frames in one batch");
+    }
+    return std::nullopt;
+  }
+  LaserCamera laser;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    SPADE_CHECK(frames[i].laser_camera.has_value(), "DepthEstimator: laser and non-laser frames in one batch");
+    const Intrinsics k = frames[i].laser_camera->ScaledTo(net_size);
+    SPADE_CHECK(i == 0 || (k.fx == laser.fx && k.cx == laser.cx),
+                "DepthEstimator: laser frames of one batch must share one camera");
+    laser.fx = k.fx;
+    laser.cx = k.cx;
+    laser.spots.push_back(LaserSpotsIn(sparse[i], net_size));
+  }
+  return laser;
+}
+
+}  // namespace
+
 std::vector<DepthEstimate> DepthEstimator::EstimateBatch(const std::vector<ImageU8>& rgb,
-                                                         const std::vector<SparsePoints>& sparse) {
+                                                         const std::vector<SparsePoints>& sparse,
+                                                         const std::vector<FrameOptions>& frames) {
   SPADE_CHECK(!rgb.empty(), "DepthEstimator: empty batch");
   SPADE_CHECK(rgb.size() == sparse.size(), "DepthEstimator: ", rgb.size(), " images but ", sparse.size(),
               " sparse point sets");
+  SPADE_CHECK(frames.empty() || frames.size() == rgb.size(), "DepthEstimator: ", rgb.size(), " images but ",
+              frames.size(), " frame options");
   torch::NoGradGuard no_grad;
   auto& model = impl_->model;
   const auto& device = impl_->device;
@@ -127,28 +174,33 @@ std::vector<DepthEstimate> DepthEstimator::EstimateBatch(const std::vector<Image
   const auto stage1 = model->backbone()->Forward(image);
   timings.backbone_ms = lap();
 
-  // 3-5. Alignment, scale map, filter, refinement (or the weight-free stage 2), clamp.
-  const bool refine = HasRefinement();
-  const auto out = model->ForwardFromRelative(stage1.relative.unsqueeze(1), stage1.layers_rn, sparse_m, refine);
+  // 3-5. Alignment (least squares or laser), then stage 2: scale map, filter, refinement (or the weight-free
+  // stage 2, or nothing), clamp.
+  ForwardOptions forward;
+  forward.stage2 = impl_->stage2;
+  forward.laser = LaserInput(sparse, frames, net_size);
+  const auto out = model->ForwardFromRelative(stage1.relative.unsqueeze(1), stage1.layers_rn, sparse_m, forward);
   const double after_backbone_ms = lap();
   timings.alignment_ms = after_backbone_ms;  // split below when the network ran
-  if (refine) {
+  if (forward.stage2 == Stage2Method::kRefinement) {
     timings.refinement_ms = out.refinement_ms;
     timings.alignment_ms = std::max(0.0, after_backbone_ms - out.refinement_ms);
   }
 
-  // 6. Metric depth at each image's resolution (the metric map is upsampled, as the authors' evaluation does).
-  // One device→host copy per map for the whole batch.
+  // 6. Metric depth at each frame's output size (default: its image's): the metric map is upsampled, as the
+  // authors' evaluation does. One device→host copy per map for the whole batch.
   const auto depth_m = out.depth_m.to(torch::kCPU);
   const auto inverse = out.inverse.to(torch::kCPU);
   const auto relative = out.relative.to(torch::kCPU);
   for (size_t i = 0; i < n; ++i) {
     const auto k = static_cast<int64_t>(i);
-    estimates[i].depth = TensorToDepthMap(ResizeAlignCorners(depth_m.slice(0, k, k + 1), rgb[i].size));
+    const ImageSize out_size =
+        frames.empty() || frames[i].output_size.Empty() ? rgb[i].size : frames[i].output_size;
+    estimates[i].depth = TensorToDepthMap(ResizeAlignCorners(depth_m.slice(0, k, k + 1), out_size));
     estimates[i].network_inverse = TensorToInverseDepth(inverse.slice(0, k, k + 1), /*metric=*/true);
     estimates[i].relative = TensorToInverseDepth(relative.slice(0, k, k + 1), /*metric=*/false);
     estimates[i].alignment = out.alignment[i];
-    estimates[i].stage2 = refine ? "refinement network" : "GA + filtered scale map (no refinement weights)";
+    estimates[i].stage2 = forward.stage2;
   }
   timings.postprocess_ms = lap();
   timings.total_ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();

@@ -1,29 +1,30 @@
 // The C++ API a vehicle's software calls: one RGB image + sparse metric points in, metric depth out.
+// LibTorch-free: this header compiles with the project's include folder alone (tensors live behind the pimpl).
 //
-// A frame's journey (DepthEstimator::Estimate, top to bottom in depth_estimator.cc):
+// A frame's journey (DepthEstimator::EstimateBatch, top to bottom in depth_estimator.cc; the one inference path
+// for `spade infer`, `spade eval`, `spade stream` and `spade bench`):
 //   preprocess image → rasterise sparse points at the network size → Depth Anything V2 (relative depth z)
-//   → global alignment (z~) → scale map ε + joint bilateral filter (ε~) → refinement network (e^)
-//   → z^ = clamp(z~·e^, 1/12, 10) → depth = 1/z^ (metres) → bilinear (align_corners true) to the image size.
-// Without refinement weights stage 2 is the weight-free "GA + filtered scale map" (z^ = clamp(z~·ε~)), and the
-// estimate says so.
+//   → global alignment (z~; least squares, or the laser-scaler formula) → stage 2:
+//       kRefinement:       scale map ε + joint bilateral filter (ε~) → refinement network (e^), z^ = clamp(z~·e^)
+//       kFilteredScaleMap: z^ = clamp(z~·ε~)  (weight-free)
+//       kAlignmentOnly:    z^ = z~
+//   → depth = 1/z^ (metres, clamp [1/12, 10] 1/m) → bilinear (align_corners true) to the output size.
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "spade/core/depth_map.h"
 #include "spade/core/image.h"
+#include "spade/core/intrinsics.h"
 #include "spade/core/sparse_points.h"
 #include "spade/geometry/alignment_options.h"
-#include "spade/nn/device.h"
-#include "spade/nn/preprocess.h"
+#include "spade/nn/inference_options.h"
+#include "spade/nn/preprocess_options.h"
 
 namespace spade {
-
-struct SpadeModelOptions;
-struct SpadeWeightsReport;
-
 
 struct DepthEstimatorOptions {
   std::string weights_path;    // SPADE checkpoint (full or refinement only); "" = stage 1 + weight-free stage 2
@@ -34,11 +35,17 @@ struct DepthEstimatorOptions {
   bool random_weights = false;  // LibTorch's default initialisation (seeded by the caller): speed only
   std::string device = "cpu";  // "cpu" or "cuda[:N]" (when LibTorch has CUDA)
   Precision precision = Precision::kFloat32;  // networks' precision; alignment and filtering stay float32
-  int num_threads = 0;         // CPU threads for LibTorch; 0 = LibTorch's default
+  // Stage 2; unset: kRefinement when refinement weights are loaded, else kFilteredScaleMap. kRefinement without
+  // refinement weights is an error.
+  std::optional<Stage2Method> stage2;
   PreprocessOptions preprocess;  // SPADE: fixed 336x448 input
+
+  // Process-wide settings, off by default: a library does not change its host process unless asked.
+  // (The `spade` program turns both on; docs/speed.md.)
+  int num_threads = 0;  // > 0: torch::set_num_threads(num_threads) for the whole process; 0 = leave it alone
   // Keep freed memory in the process so every frame reuses the previous frame's pages (util/memory.h:
-  // RetainFreedMemory, process-wide; ~3x faster on CPU). Turn off if the host process must return memory.
-  bool retain_freed_memory = true;
+  // RetainFreedMemory: glibc mallopt, process-wide; ~3x faster on CPU).
+  bool retain_freed_memory = false;
   void Check() const;
 };
 
@@ -53,14 +60,22 @@ struct StageTimings {
   double total_ms = 0;
 };
 
+// Per-frame inputs besides the image and its points.
+struct FrameOptions {
+  ImageSize output_size;  // size of the returned depth map; 0x0 = the image's size
+  // Set: the sparse points are the two spots of a laser scaler (SPEC §3) and stage 1 aligns by the laser
+  // formula with this camera (intrinsics of the input image, pixels) instead of least squares.
+  std::optional<Intrinsics> laser_camera;
+};
+
 struct DepthEstimate {
-  DepthMap depth;                   // metric depth at the input image's resolution, metres
+  DepthMap depth;                   // metric depth at the output size (default: the image's), metres
   InverseDepthMap network_inverse;  // z^ at the network size, 1/m
   InverseDepthMap relative;         // z at the network size (relative inverse depth, no unit)
   AlignmentResult alignment;        // mode (affine, scale-only, degenerate), scale, shift, points used
   long long sparse_pixels = 0;      // non-empty pixels of the rasterised sparse map
   long long sparse_dropped = 0;     // points outside the frame or invalid during rasterisation
-  std::string stage2;               // "refinement network" or "GA + filtered scale map (no refinement weights)"
+  Stage2Method stage2 = Stage2Method::kRefinement;  // what ran after alignment (Stage2Description for logs)
   StageTimings timings;
 };
 
@@ -73,12 +88,15 @@ class DepthEstimator {
   DepthEstimator& operator=(const DepthEstimator&) = delete;
 
   // rgb: 8-bit RGB at any size; sparse: points in their own frame (rescaled to the network size here).
-  DepthEstimate Estimate(const ImageU8& rgb, const SparsePoints& sparse);
+  DepthEstimate Estimate(const ImageU8& rgb, const SparsePoints& sparse, const FrameOptions& frame = {});
   // The same for a batch run through the networks together (images may differ in size; each output is at its
-  // image's resolution). Every estimate carries the batch's timings. Throws when the counts differ or are 0.
-  std::vector<DepthEstimate> EstimateBatch(const std::vector<ImageU8>& rgb, const std::vector<SparsePoints>& sparse);
+  // frame's output size). Every estimate carries the batch's timings. `frames` is empty (defaults) or one per
+  // image; laser frames must all share one camera. Throws when the counts differ or are 0.
+  std::vector<DepthEstimate> EstimateBatch(const std::vector<ImageU8>& rgb, const std::vector<SparsePoints>& sparse,
+                                           const std::vector<FrameOptions>& frames = {});
 
-  bool HasRefinement() const;
+  bool HasRefinement() const;   // refinement weights loaded
+  Stage2Method stage2() const;  // the stage 2 every frame runs
   std::string WeightsSummary() const;  // which file gave which part
   const DepthEstimatorOptions& options() const;
 

@@ -1,6 +1,7 @@
 // DepthEstimator on synthetic weights at a reduced network size (fast): a batch equals its frames run one by
 // one; per-element alignment; option checks.
 #include "spade/pipeline/depth_estimator.h"
+#include "spade/config.h"
 
 #include <gtest/gtest.h>
 #include <torch/torch.h>
@@ -112,6 +113,75 @@ TEST(DepthEstimator, Bfloat16MetricDepthAgreesWithFloat32) {
     EXPECT_LT(p90, 0.02) << id;
   }
 #endif
+}
+
+// Every stage 2 through the same estimator path: explicit choice, the output size, what the estimate reports.
+TEST(DepthEstimator, Stage2ChoiceAndOutputSize) {
+  const BenchmarkInput a = SyntheticBenchmarkInput({120, 160}, 40, 1);
+  DepthEstimatorOptions o = SmallRandom();
+  torch::manual_seed(0);
+  o.stage2 = Stage2Method::kAlignmentOnly;
+  DepthEstimator ga(o);
+  EXPECT_EQ(ga.stage2(), Stage2Method::kAlignmentOnly);
+  FrameOptions frame;
+  frame.output_size = {60, 200};
+  const DepthEstimate g = ga.Estimate(a.left, a.sparse, frame);
+  EXPECT_EQ(g.stage2, Stage2Method::kAlignmentOnly);
+  EXPECT_EQ(g.depth.size, (ImageSize{60, 200}));
+  EXPECT_EQ(g.timings.refinement_ms, 0.0);
+  // Alignment only: z^ = z~ = clamp(s·z + t, 1/12, 10) exactly, pixel by pixel, at the network size.
+  ASSERT_EQ(g.relative.size, g.network_inverse.size);
+  for (size_t i = 0; i < g.relative.values.size(); i += 97) {
+    const double z = g.alignment.scale * g.relative.values[i] + g.alignment.shift;
+    EXPECT_NEAR(g.network_inverse.values[i], std::clamp(z, 1.0 / 12, 10.0), 1e-5 * std::max(1.0, z)) << i;
+  }
+  const DepthEstimate full = SharedEstimator().Estimate(a.left, a.sparse);
+  EXPECT_EQ(full.stage2, Stage2Method::kRefinement);
+  EXPECT_EQ(full.depth.size, a.left.size);  // default: the image's size
+  EXPECT_GT(full.timings.refinement_ms, 0.0);
+  EXPECT_STREQ(Stage2Name(Stage2Method::kFilteredScaleMap), "ga-scalemap");
+  EXPECT_STREQ(Stage2Description(Stage2Method::kRefinement), "refinement network");
+}
+
+// Two laser spots and a camera: stage 1 takes the laser formula (mode kLaser, t = 0) instead of least squares.
+TEST(DepthEstimator, LaserCameraSelectsTheLaserAlignment) {
+  DepthEstimator& estimator = SharedEstimator();
+  const BenchmarkInput a = SyntheticBenchmarkInput({120, 160}, 40, 1);
+  SparsePoints spots;
+  spots.frame = a.left.size;
+  spots.points = {{60.5f, 60.5f, 1.5f}, {100.5f, 60.5f, 1.5f}};
+  FrameOptions frame;
+  Intrinsics k;
+  k.fx = k.fy = 150;
+  k.cx = 79.5;
+  k.cy = 59.5;
+  k.size = a.left.size;
+  frame.laser_camera = k;
+  const DepthEstimate laser = estimator.Estimate(a.left, spots, frame);
+  // Random weights may give the spots a relative depth that makes the laser scale non-positive: then the laser
+  // fit itself reports the degenerate case.
+  EXPECT_TRUE(laser.alignment.mode == AlignmentMode::kLaser || laser.alignment.reason.find("laser") != std::string::npos)
+      << laser.alignment.reason;
+  EXPECT_EQ(laser.alignment.shift, 0.0);
+  const DepthEstimate ls = estimator.Estimate(a.left, spots);
+  EXPECT_NE(ls.alignment.mode, AlignmentMode::kLaser);
+  EXPECT_EQ(ls.alignment.reason.find("laser"), std::string::npos) << ls.alignment.reason;
+  // A batch may not mix laser and least-squares frames.
+  EXPECT_THROW(estimator.EstimateBatch({a.left, a.left}, {spots, spots}, {frame, FrameOptions{}}), Error);
+}
+
+// A library leaves its host process alone unless asked: no thread-count change by default.
+TEST(DepthEstimator, DoesNotChangeProcessSettingsByDefault) {
+  const int before = torch::get_num_threads();
+  DepthEstimatorOptions o;
+  EXPECT_EQ(o.num_threads, 0);
+  EXPECT_FALSE(o.retain_freed_memory);
+  o.random_weights = true;
+  o.preprocess.fixed_size = {112, 140};
+  torch::set_num_threads(1);
+  { DepthEstimator e(o); }
+  EXPECT_EQ(torch::get_num_threads(), 1);
+  torch::set_num_threads(before);
 }
 
 TEST(DepthEstimator, RejectsBadBatchesAndConflictingWeights) {

@@ -3,8 +3,10 @@
 #include <torch/torch.h>
 
 #include "spade/checkpoint/load.h"
+#include "spade/geometry/tensor_convert.h"
 #include "spade/nn/dav2.h"
-#include "spade/nn/tensor_io.h"
+#include "spade/nn/device.h"
+#include "spade/nn/preprocess.h"
 #include "spade/util/check.h"
 
 namespace spade {

@@ -6,8 +6,8 @@
 
 #include "spade/core/depth_map.h"
 #include "spade/core/image.h"
-#include "spade/nn/device.h"
-#include "spade/nn/preprocess.h"
+#include "spade/nn/inference_options.h"
+#include "spade/nn/preprocess_options.h"
 
 namespace spade {
 

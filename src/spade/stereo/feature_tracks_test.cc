@@ -34,8 +34,8 @@ TEST(FeatureTracks, TracksFollowAKnownShift) {
     const TrackedFrame f = tracker.Track(Frame(tex, k, dx, dy, h, w), depth);
     std::printf("frame %d: %s\n", k, f.Summary().c_str());
     ASSERT_EQ(f.points.size(), f.track_ids.size());
-    if (k == 0) EXPECT_EQ(f.tracked, 0);
-    if (k > 0) EXPECT_GT(f.tracked, f.features / 2);
+    if (k == 0) { EXPECT_EQ(f.tracked, 0); }
+    if (k > 0) { EXPECT_GT(f.tracked, f.features / 2); }
     EXPECT_GT(f.points.size(), 50u);
     EXPECT_GT(f.without_depth, 0);  // the left half has no ground truth
     std::map<long long, std::pair<float, float>> now;
@@ -80,7 +80,7 @@ TEST(FeatureTracks, StereoDepthAndReset) {
     EXPECT_FALSE(f.stereo_too_few);
     ASSERT_GT(f.points.size(), 50u);
     for (const SparsePoint& p : f.points.points) EXPECT_NEAR(p.depth_m, 2.0, 0.05);
-    if (k == 1) EXPECT_GT(f.tracked, f.features / 2);
+    if (k == 1) { EXPECT_GT(f.tracked, f.features / 2); }
   }
   tracker.Reset();
   const TrackedFrame f = tracker.Track(Frame(tex, 0, 0, 0, h, w), DepthMap(ImageSize{h, w}));

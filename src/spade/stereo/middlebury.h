@@ -11,7 +11,6 @@
 
 #include "spade/core/depth_map.h"
 #include "spade/core/image.h"
-#include "spade/io/npy.h"
 #include "spade/stereo/stereo_calibration.h"
 
 namespace spade {
@@ -35,13 +34,6 @@ struct MiddleburyPair {
   std::vector<float> disparity_px;   // left ground-truth disparity, row-major, NaN/inf = unknown
   DepthMap gt_depth;                 // Z = B·f/(d + doffs), metres; invalid where the disparity is unknown
 };
-
-// Reads one array of a NumPy .npz archive (entries stored or deflated; deflate needs a build with zlib).
-// entry "" = the archive's only entry. Throws spade::Error naming the file when it is missing, not a zip, has no
-// such entry (listing the entries), is compressed with another method, or the build lacks zlib.
-NpyArray ReadNpzArray(const std::string& path, const std::string& entry = "");
-// Whether ReadNpzArray can inflate deflated entries (built with zlib).
-bool NpzDeflateSupported();
 
 // Depth from disparity, Z = B·f/(d + doffs) (metres); pixels with a non-finite disparity or d + doffs <= 0 are
 // invalid. Throws when disparity_px.size() != size.NumPixels().

@@ -1,5 +1,5 @@
-// Internal to the stereo module (not installed, not for other modules): OpenCV views of core images, the
-// rectifier's maps and the SIFT helpers shared by stereo matching and feature tracking.
+// Internal to the stereo module (not for other modules): OpenCV views of core images, the rectifier's maps and
+// the SIFT helpers shared by stereo matching and feature tracking.
 #pragma once
 
 #include <opencv2/core.hpp>

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <sstream>
 
+#include "spade/geometry/rotation.h"
 #include "spade/util/check.h"
 
 namespace spade {
@@ -51,32 +52,18 @@ class Surface {
 
 RigidTransform RigidTransform::FromRotationVector(std::array<double, 3> w, std::array<double, 3> t) {
   RigidTransform out;
+  out.rotation = RotationFromVector(w);
   out.translation_m = t;
-  const double theta = Norm(w);
-  if (theta < 1e-15) return out;
-  const double kx = w[0] / theta, ky = w[1] / theta, kz = w[2] / theta;
-  const double c = std::cos(theta), s = std::sin(theta), v = 1 - c;
-  out.rotation = {c + kx * kx * v,      kx * ky * v - kz * s, kx * kz * v + ky * s,
-                  ky * kx * v + kz * s, c + ky * ky * v,      ky * kz * v - kx * s,
-                  kz * kx * v - ky * s, kz * ky * v + kx * s, c + kz * kz * v};
   return out;
 }
 
 void RigidTransform::Check() const {
   for (double x : rotation) SPADE_CHECK(std::isfinite(x), "rigid transform: rotation has a non-finite entry");
   for (double x : translation_m) SPADE_CHECK(std::isfinite(x), "rigid transform: translation_m is not finite");
-  const auto& r = rotation;
-  double worst = 0;
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) {
-      double s = 0;
-      for (int k = 0; k < 3; ++k) s += r[k * 3 + i] * r[k * 3 + j];
-      worst = std::max(worst, std::abs(s - (i == j ? 1.0 : 0.0)));
-    }
-  const double det = r[0] * (r[4] * r[8] - r[5] * r[7]) - r[1] * (r[3] * r[8] - r[5] * r[6]) +
-                     r[2] * (r[3] * r[7] - r[4] * r[6]);
-  SPADE_CHECK(worst < 1e-6 && det > 0, "rigid transform: rotation is not a rotation matrix (|RᵀR − I| = ", worst,
-              ", det ", det, ")");
+  const RotationDeviation d = MeasureRotation(rotation);
+  SPADE_CHECK(d.orthonormality < 1e-6 && d.determinant > 0,
+              "rigid transform: rotation is not a rotation matrix (|RᵀR − I| = ", d.orthonormality, ", det ",
+              d.determinant, ")");
 }
 
 std::array<double, 3> RigidTransform::ApplyRotation(const std::array<double, 3>& x) const {

@@ -8,6 +8,7 @@
 
 #include "spade/stereo/opencv_internal.h"
 #include "spade/util/check.h"
+#include "spade/util/statistics.h"
 
 namespace spade {
 
@@ -29,11 +30,10 @@ ImageU8 DrawSparseOverlay(const ImageU8& image, const SparsePoints& points, cons
   const SparsePoints pts = points.frame == image.size || points.frame.Empty() ? points : points.ScaledTo(image.size);
   ColorRange range{options.min_depth_m, options.max_depth_m};
   if (!(range.high > range.low) && !pts.points.empty()) {
-    std::vector<float> d;
+    std::vector<double> d;
     for (const SparsePoint& p : pts.points) d.push_back(p.depth_m);
-    std::sort(d.begin(), d.end());
-    range.low = d[static_cast<size_t>(std::lround(0.02 * (d.size() - 1)))];
-    range.high = d[static_cast<size_t>(std::lround(0.98 * (d.size() - 1)))];
+    range.low = static_cast<float>(Percentile(d, 2));
+    range.high = static_cast<float>(Percentile(d, 98));
     if (!(range.high > range.low)) range.high = range.low + 1e-3f;
   }
   for (const SparsePoint& p : pts.points) {

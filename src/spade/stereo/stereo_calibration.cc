@@ -4,11 +4,14 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <map>
 #include <sstream>
 
+#include "spade/geometry/rotation.h"
+#include "spade/io/intrinsics_io.h"
 #include "spade/stereo/opencv_internal.h"
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
@@ -36,108 +39,86 @@ void CheckDistortion(const std::vector<double>& d, const char* name) {
 
 cv::Mat ToMat3x3(const std::array<double, 9>& a) { return cv::Mat(3, 3, CV_64F, const_cast<double*>(a.data())).clone(); }
 
-std::array<double, 9> FromMat3x3(const cv::Mat& m, const std::string& file, const char* key) {
+using Fields = std::map<std::string, CalibrationField>;
+
+std::array<double, 9> To3x3(const CalibrationField& m, const std::string& file, const std::string& key) {
   SPADE_CHECK(m.rows == 3 && m.cols == 3, file, ": ", key, " must be a 3x3 matrix, got ", m.rows, "x", m.cols);
-  cv::Mat d;
-  m.convertTo(d, CV_64F);
   std::array<double, 9> out{};
-  for (int i = 0; i < 9; ++i) out[i] = d.at<double>(i / 3, i % 3);
+  std::copy(m.values.begin(), m.values.end(), out.begin());
   return out;
 }
 
-std::vector<double> FromVector(const cv::Mat& m) {
-  if (m.empty()) return {};
-  cv::Mat d;
-  m.convertTo(d, CV_64F);
-  d = d.reshape(1, 1);
-  return std::vector<double>(d.begin<double>(), d.end<double>());
-}
-
-cv::Mat ReadMatKey(const cv::FileStorage& fs, std::initializer_list<const char*> keys, std::string* used) {
+// The first of `keys` with values, or nullptr.
+const CalibrationField* FindMatrix(const Fields& fields, std::initializer_list<const char*> keys, std::string* used) {
   for (const char* k : keys) {
-    const cv::FileNode node = fs[k];
-    if (node.empty() || node.isNone()) continue;
-    cv::Mat m;
-    if (node.isSeq()) {
-      std::vector<double> values;
-      node >> values;
-      m = cv::Mat(values, true);
-    } else {
-      node >> m;
-    }
-    if (!m.empty()) {
+    auto it = fields.find(k);
+    if (it != fields.end() && !it->second.values.empty()) {
       *used = k;
-      return m;
+      return &it->second;
     }
   }
-  return cv::Mat();
+  return nullptr;
 }
 
-bool ReadNumber(const cv::FileStorage& fs, std::initializer_list<const char*> keys, double* out) {
+bool ReadNumber(const Fields& fields, std::initializer_list<const char*> keys, double* out) {
   for (const char* k : keys) {
-    const cv::FileNode node = fs[k];
-    if (node.isReal() || node.isInt()) {
-      *out = static_cast<double>(node);
+    auto it = fields.find(k);
+    if (it != fields.end() && it->second.scalar) {
+      *out = it->second.values[0];
       return true;
     }
   }
   return false;
 }
 
-ImageSize ReadSize(const cv::FileStorage& fs, const std::string& path) {
+ImageSize ReadSize(const Fields& fields, const std::string& path) {
   double w = 0, h = 0;
-  if (ReadNumber(fs, {"image_width", "width"}, &w) && ReadNumber(fs, {"image_height", "height"}, &h))
+  if (ReadNumber(fields, {"image_width", "width"}, &w) && ReadNumber(fields, {"image_height", "height"}, &h))
     return {static_cast<int>(h), static_cast<int>(w)};
   for (const char* k : {"image_size", "size", "imageSize"}) {
-    const cv::FileNode node = fs[k];
-    if (node.isSeq() && node.size() == 2) {
-      return {static_cast<int>(static_cast<double>(node[1])), static_cast<int>(static_cast<double>(node[0]))};
-    }
+    auto it = fields.find(k);
+    if (it != fields.end() && !it->second.scalar && it->second.values.size() == 2)
+      return {static_cast<int>(it->second.values[1]), static_cast<int>(it->second.values[0])};
   }
   SPADE_THROW(path, ": missing the image size (image_width + image_height, width + height, or image_size: [w, h])");
 }
 
-StereoCalibration ReadFileStorage(const std::string& path, const StereoCalibrationReadOptions& options) {
-  cv::FileStorage fs;
-  try {
-    fs.open(path, cv::FileStorage::READ);
-  } catch (const cv::Exception& e) {
-    SPADE_THROW(path, ": not a readable OpenCV FileStorage file (", e.what(), ")");
-  }
-  SPADE_CHECK(fs.isOpened(), path, ": not a readable OpenCV FileStorage file");
+StereoCalibration ReadCalibrationFile(const std::string& path, const StereoCalibrationReadOptions& options) {
+  const Fields fields = ReadCalibrationFields(path);
   StereoCalibration c;
-  c.size = ReadSize(fs, path);
+  c.size = ReadSize(fields, path);
   c.rectify_alpha = options.rectify_alpha;
   double f = 0;
-  if (ReadNumber(fs, {"focal", "f", "focal_px"}, &f)) {
+  if (ReadNumber(fields, {"focal", "f", "focal_px"}, &f)) {
     double b = 0;
-    SPADE_CHECK(ReadNumber(fs, {"baseline", "baseline_m"}, &b), path, ": a rectified calibration needs `baseline` (m)");
+    SPADE_CHECK(ReadNumber(fields, {"baseline", "baseline_m"}, &b), path,
+                ": a rectified calibration needs `baseline` (m)");
     double cx = -1, cy = -1, doffs = 0;
-    ReadNumber(fs, {"cx"}, &cx);
-    ReadNumber(fs, {"cy"}, &cy);
-    ReadNumber(fs, {"doffs", "doffs_px"}, &doffs);
+    ReadNumber(fields, {"cx"}, &cx);
+    ReadNumber(fields, {"cy"}, &cy);
+    ReadNumber(fields, {"doffs", "doffs_px"}, &doffs);
     c = StereoCalibration::FromRectified(c.size, f, b, cx, cy, doffs);
   } else {
     std::string used;
-    cv::Mat k1 = ReadMatKey(fs, {"K1", "M1", "camera_matrix_left"}, &used);
-    SPADE_CHECK(!k1.empty(), path, ": missing K1 (or M1), or `focal` for a rectified pair");
-    c.k_left = FromMat3x3(k1, path, used.c_str());
-    cv::Mat k2 = ReadMatKey(fs, {"K2", "M2", "camera_matrix_right"}, &used);
-    SPADE_CHECK(!k2.empty(), path, ": missing K2 (or M2)");
-    c.k_right = FromMat3x3(k2, path, used.c_str());
-    c.d_left = FromVector(ReadMatKey(fs, {"D1", "distortion_left"}, &used));
-    c.d_right = FromVector(ReadMatKey(fs, {"D2", "distortion_right"}, &used));
-    cv::Mat r = ReadMatKey(fs, {"R"}, &used);
-    SPADE_CHECK(!r.empty(), path, ": missing R (rotation, X_right = R·X_left + T)");
-    if (r.total() == 3) {  // a Rodrigues vector
-      cv::Mat rm;
-      cv::Rodrigues(r.reshape(1, 3), rm);
-      r = rm;
+    const CalibrationField* k1 = FindMatrix(fields, {"K1", "M1", "camera_matrix_left"}, &used);
+    SPADE_CHECK(k1, path, ": missing K1 (or M1), or `focal` for a rectified pair");
+    c.k_left = To3x3(*k1, path, used);
+    const CalibrationField* k2 = FindMatrix(fields, {"K2", "M2", "camera_matrix_right"}, &used);
+    SPADE_CHECK(k2, path, ": missing K2 (or M2)");
+    c.k_right = To3x3(*k2, path, used);
+    if (const CalibrationField* d1 = FindMatrix(fields, {"D1", "distortion_left"}, &used)) c.d_left = d1->values;
+    if (const CalibrationField* d2 = FindMatrix(fields, {"D2", "distortion_right"}, &used)) c.d_right = d2->values;
+    const CalibrationField* r = FindMatrix(fields, {"R"}, &used);
+    SPADE_CHECK(r, path, ": missing R (rotation, X_right = R·X_left + T)");
+    if (r->values.size() == 3) {  // a rotation vector (cv::Rodrigues form)
+      c.right_from_left_rotation = RotationFromVector({r->values[0], r->values[1], r->values[2]});
+    } else {
+      c.right_from_left_rotation = To3x3(*r, path, "R");
     }
-    c.right_from_left_rotation = FromMat3x3(r, path, "R");
-    const std::vector<double> t = FromVector(ReadMatKey(fs, {"T"}, &used));
-    SPADE_CHECK(t.size() == 3, path, ": T must have 3 values, got ", t.size());
-    for (int i = 0; i < 3; ++i) c.right_from_left_translation_m[i] = t[i] * options.translation_unit_m;
+    const CalibrationField* t = FindMatrix(fields, {"T"}, &used);
+    const size_t nt = t ? t->values.size() : 0;
+    SPADE_CHECK(nt == 3, path, ": T must have 3 values, got ", nt);
+    for (int i = 0; i < 3; ++i) c.right_from_left_translation_m[i] = t->values[i] * options.translation_unit_m;
     c.rectified = false;
   }
   try {
@@ -223,19 +204,10 @@ void StereoCalibration::Check() const {
   CheckCameraMatrix(k_right, "K2 (k_right)");
   CheckDistortion(d_left, "D1 (d_left)");
   CheckDistortion(d_right, "D2 (d_right)");
-  const auto& r = right_from_left_rotation;
-  for (double x : r) SPADE_CHECK(Finite(x), "stereo calibration: R has a non-finite entry");
-  double worst = 0;  // max |RᵀR − I|
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) {
-      double s = 0;
-      for (int k = 0; k < 3; ++k) s += r[k * 3 + i] * r[k * 3 + j];
-      worst = std::max(worst, std::abs(s - (i == j ? 1.0 : 0.0)));
-    }
-  const double det = r[0] * (r[4] * r[8] - r[5] * r[7]) - r[1] * (r[3] * r[8] - r[5] * r[6]) +
-                     r[2] * (r[3] * r[7] - r[4] * r[6]);
-  SPADE_CHECK(worst < 1e-3 && det > 0, "stereo calibration: R is not a rotation (|RᵀR − I| = ", worst, ", det ", det,
-              ")");
+  for (double x : right_from_left_rotation) SPADE_CHECK(Finite(x), "stereo calibration: R has a non-finite entry");
+  const RotationDeviation rd = MeasureRotation(right_from_left_rotation);
+  SPADE_CHECK(rd.orthonormality < 1e-3 && rd.determinant > 0, "stereo calibration: R is not a rotation (|RᵀR − I| = ",
+              rd.orthonormality, ", det ", rd.determinant, ")");
   const auto& t = right_from_left_translation_m;
   SPADE_CHECK(Finite(t[0]) && Finite(t[1]) && Finite(t[2]), "stereo calibration: T is not finite");
   SPADE_CHECK(std::hypot(t[0], t[1], t[2]) > 0, "stereo calibration: T (baseline) is zero");
@@ -292,7 +264,7 @@ StereoCalibration ReadStereoCalibration(const std::string& path, const StereoCal
   if (ext == ".txt") return ReadMiddlebury(path);
   SPADE_CHECK(ext == ".yaml" || ext == ".yml" || ext == ".xml", path,
               ": unknown stereo calibration format (expected .yaml, .yml, .xml or Middlebury .txt)");
-  return ReadFileStorage(path, options);
+  return ReadCalibrationFile(path, options);
 }
 
 StereoRectifier::StereoRectifier(const StereoCalibration& calibration) {

@@ -72,7 +72,7 @@ struct StereoCalibrationReadOptions {
 };
 
 // Reads a stereo calibration. Formats:
-//   .yaml/.yml/.xml (cv::FileStorage): a raw calibration with K1 (or M1), D1, K2 (or M2), D2, R, T and the image
+//   .yaml/.yml/.xml (io/intrinsics_io.h's ReadCalibrationFields): a raw calibration with K1 (or M1), D1, K2 (or M2), D2, R, T and the image
 //     size as image_width + image_height, width + height, or image_size / size = [width, height]; or a rectified
 //     pair with focal (or f), baseline (metres), optional cx, cy, doffs, and the size.
 //   .txt: Middlebury calib.txt (cam0=[f 0 cx; 0 f cy; 0 0 1], cam1=[...], doffs, baseline in mm, width, height).

@@ -11,6 +11,7 @@
 
 #include "spade/io/image_io.h"
 #include "spade/io/npy.h"
+#include "spade/io/npz.h"
 #include "spade/stereo/middlebury.h"
 #include "spade/stereo/sparse_overlay.h"
 #include "spade/stereo/test_helpers.h"
@@ -137,11 +138,9 @@ TEST(StereoSparse, MiddleburyMotorcycleAgainstGroundTruth) {
                     disp_path = kSkimage + "motorcycle_disp.npz";
   if (!FileExists(left_path) || !FileExists(right_path) || !FileExists(disp_path))
     GTEST_SKIP() << "skipped: the Middlebury Motorcycle pair of python3-skimage is not installed (" << kSkimage << ")";
-#ifndef SPADE_HAVE_ZLIB
-  GTEST_SKIP() << "skipped: built without zlib, cannot inflate " << disp_path;
-#else
+  if (!NpzDeflateSupported()) GTEST_SKIP() << "skipped: built without zlib, cannot inflate " << disp_path;
   const ImageU8 left = ReadRgbImage(left_path), right = ReadRgbImage(right_path);
-  const NpyArray disp = ReadNpzArray(disp_path, "arr_0.npy");  // stereo/middlebury.h
+  const NpyArray disp = ReadNpzArray(disp_path, "arr_0.npy");
   ASSERT_EQ(disp.shape, (std::vector<int64_t>{500, 741}));
   const std::vector<float> gt_disp = disp.ToFloat32();
   // Calibration of the 4x down-sampled images (skimage.data.stereo_motorcycle docstring).
@@ -177,7 +176,6 @@ TEST(StereoSparse, MiddleburyMotorcycleAgainstGroundTruth) {
     EXPECT_GT(s.within5, 0.93);
     EXPECT_LT(s.p95, 0.05);
   }
-#endif
 }
 
 TEST(StereoSparse, DifferentImageSizesThrow) {
@@ -220,10 +218,10 @@ TEST(StereoSparse, OverlayColoursTheDotsByDepth) {
   ColorRange used;
   const ImageU8 out = DrawSparseOverlay(grey, pts, {}, &used);
   ASSERT_EQ(out.channels, 3);
-  EXPECT_FLOAT_EQ(used.low, 1.0f);
-  EXPECT_FLOAT_EQ(used.high, 5.0f);
-  // Dot centres carry the colour map's value at t = (high − d)/(high − low): 1 for the near dot, 0 for the far
-  // one; untouched pixels stay grey.
+  EXPECT_FLOAT_EQ(used.low, 1.08f);  // 2nd and 98th percentiles of {1, 5} (NumPy's linear rule)
+  EXPECT_FLOAT_EQ(used.high, 4.92f);
+  // Dot centres carry the colour map's value at t = (high − d)/(high − low), clamped to [0, 1]: 1 for the near
+  // dot, 0 for the far one; untouched pixels stay grey.
   std::uint8_t near_rgb[3], far_rgb[3];
   ColormapRgb(Colormap::kTurbo, 1.0f, near_rgb);
   ColormapRgb(Colormap::kTurbo, 0.0f, far_rgb);

@@ -5,8 +5,10 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
@@ -35,6 +37,18 @@ std::string SharedDir() {
   if (!std::filesystem::is_directory(std::filesystem::path(dir) / "fixtures")) return "";
   return dir;
 }
+
+bool SharedRequired() {
+  const char* ci = std::getenv("CI");
+  return ci != nullptr && std::strcmp(ci, "true") == 0;
+}
+
+namespace {
+std::atomic<bool> shared_missing{false};
+}  // namespace
+
+void NoteSharedMissing() { shared_missing = true; }
+bool SharedWasMissing() { return shared_missing; }
 
 std::string FixturePath(const std::string& name) { return SharedDir() + "/fixtures/" + name; }
 std::string FlseaDir() { return SharedDir() + "/data/flsea"; }

@@ -9,8 +9,9 @@
 
 namespace spade::testing {
 
-// The shared folder (fixtures/, data/): $SPADE_SHARED_DIR, else ../shared beside the source tree.
-// Returns "" when it does not exist.
+// The shared folder (fixtures/, data/): $SPADE_SHARED_DIR when set, else ../shared beside the source tree
+// (compiled in). Returns "" when it has no fixtures/ folder, so SPADE_SHARED_DIR=/nonexistent simulates a
+// machine without ../shared.
 std::string SharedDir();
 std::string FixturePath(const std::string& name);  // SharedDir()/fixtures/name
 std::string FlseaDir();                            // SharedDir()/data/flsea
@@ -32,11 +33,25 @@ void WriteRaw(const std::string& path, const std::string& bytes);
 // path and the problem), and reports the message otherwise.
 void ExpectErrorContaining(const std::function<void()>& call, const std::vector<std::string>& needles);
 
+// Whether a missing ../shared must fail the tests that need it instead of skipping them: true when the
+// environment has CI=true (a CI run without fixtures must not look green).
+bool SharedRequired();
+// Records that a test was skipped because ../shared is missing; the shared gtest main then exits with
+// kSkipExitCode (when nothing failed), so CTest reports the test program as skipped, not passed.
+void NoteSharedMissing();
+bool SharedWasMissing();
+constexpr int kSkipExitCode = 77;  // CTest's SKIP_RETURN_CODE (set on every test in the CMake files)
+
 }  // namespace spade::testing
 
-// Skips the current test with a clear message when ../shared (fixtures and data) is absent.
-#define SPADE_REQUIRE_SHARED()                                                                          \
-  do {                                                                                                  \
-    if (::spade::testing::SharedDir().empty())                                                          \
-      GTEST_SKIP() << "skipped: ../shared (fixtures and FLSea frames) not found; set SPADE_SHARED_DIR"; \
+// Skips the current test with a clear message when ../shared (fixtures and data) is absent (SharedDir() is ""),
+// and fails it instead under CI=true. Use at the top of a TEST body (it returns from the enclosing function).
+#define SPADE_REQUIRE_SHARED()                                                                             \
+  do {                                                                                                     \
+    if (::spade::testing::SharedDir().empty()) {                                                           \
+      if (::spade::testing::SharedRequired())                                                              \
+        FAIL() << "../shared (fixtures and FLSea frames) not found and CI=true: set SPADE_SHARED_DIR";     \
+      ::spade::testing::NoteSharedMissing();                                                               \
+      GTEST_SKIP() << "skipped: ../shared (fixtures and FLSea frames) not found; set SPADE_SHARED_DIR";    \
+    }                                                                                                      \
   } while (0)

@@ -1,4 +1,7 @@
-spade_add_module(NAME train DEPS spade_eval)
+# Public headers use tensors (nn); the evaluation, checkpoints and geometry only in .cc files.
+spade_add_module(NAME train DEPS spade_nn spade_io PRIVATE_DEPS spade_eval spade_checkpoint spade_geometry
+                 nlohmann_json::nlohmann_json yaml-cpp
+                 TEST_DEPS spade_pipeline)
 
 # Data-parallel training (distributed.cc) uses LibTorch's c10d; the symbols are in libtorch_cpu.so. Its
 # ProcessGroupGloo.hpp compiles only with USE_C10D_GLOO (Debian's Caffe2Targets.cmake already puts it, with

@@ -81,8 +81,9 @@ pid_t StartWorker(const std::string& mode, int rank, int port, const std::string
   std::vector<char*> envp;
   for (auto& s : env) envp.push_back(s.data());
   envp.push_back(nullptr);
-  std::string self = "/proc/self/exe", filter = "--gtest_filter=DistributedWorker.Run";
-  char* argv[] = {self.data(), filter.data(), nullptr};
+  std::string self = "/proc/self/exe", filter = "--gtest_filter=DistributedWorker.DISABLED_Run",
+              also_disabled = "--gtest_also_run_disabled_tests";
+  char* argv[] = {self.data(), filter.data(), also_disabled.data(), nullptr};
   posix_spawn_file_actions_t fa;
   posix_spawn_file_actions_init(&fa);
   const std::string log = dir + "/log" + std::to_string(rank) + ".txt";
@@ -120,10 +121,11 @@ double MaxAbsDiff(const StateDict& a, torch::nn::Module& b, bool buffers) {
   return m;
 }
 
-// Worker mode: run only as a process started by the tests below.
-TEST(DistributedWorker, Run) {
+// Worker mode: not a test of its own but the entry point of the processes StartWorker starts (with
+// --gtest_also_run_disabled_tests). DISABLED_ keeps it out of a normal run and out of the test count.
+TEST(DistributedWorker, DISABLED_Run) {
   const char* mode_env = std::getenv("SPADE_DIST_WORKER");
-  if (!mode_env) GTEST_SKIP() << "runs only as a worker process started by the other tests";
+  ASSERT_NE(mode_env, nullptr) << "runs only as a worker process started by the Distributed tests";
   const std::string mode = mode_env, dir = std::getenv("SPADE_DIST_OUT");
   const DistributedOptions d = DistributedOptionsFromEnvironment(CurrentEnvironment());
   TrainOptions o = Tiny(dir + "/run", 1, 1);

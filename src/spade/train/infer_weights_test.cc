@@ -49,7 +49,7 @@ TEST(TrainedWeights, LoadInTheInferencePipeline) {
   EXPECT_TRUE(estimator.HasRefinement());
   EXPECT_NE(estimator.WeightsSummary().find("weights_final.pt"), std::string::npos) << estimator.WeightsSummary();
   const DepthEstimate refined = estimator.Estimate(scene.image, scene.sparse);
-  EXPECT_EQ(refined.stage2, "refinement network");
+  EXPECT_EQ(refined.stage2, Stage2Method::kRefinement);
   ASSERT_EQ(refined.depth.size, scene.image.size);
 
   DepthEstimatorOptions without;

@@ -22,15 +22,12 @@
 #include "spade/checkpoint/load.h"
 #include "spade/checkpoint/torch_checkpoint.h"
 #include "spade/eval/metrics.h"
+#include "spade/geometry/tensor_convert.h"
+#include "spade/io/line_plot.h"
 #include "spade/nn/spade_model.h"
 #include "spade/train/communicator.h"
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
-
-#ifdef SPADE_HAVE_OPENCV
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-#endif
 
 namespace spade {
 
@@ -88,12 +85,7 @@ std::int64_t ReadI64(const StateDict& d, const std::string& key, const std::stri
   return d.At(key).item<std::int64_t>();
 }
 
-ImageF InverseToMetresImage(const at::Tensor& inv) {
-  const at::Tensor d = (1.0 / inv.to(at::kFloat)).contiguous().cpu();
-  ImageF img({static_cast<int>(d.size(-2)), static_cast<int>(d.size(-1))}, 1);
-  std::memcpy(img.data.data(), d.data_ptr<float>(), img.data.size() * sizeof(float));
-  return img;
-}
+ImageF InverseToMetresImage(const at::Tensor& inv) { return TensorToImageF(1.0 / inv.to(at::kFloat)); }
 
 }  // namespace
 
@@ -155,11 +147,11 @@ struct Trainer::Impl {
   }
 
   // Stage 2 (SpadeModel::ForwardFromRelative) on a batch: ga_inverse = z~, scale_filtered = ε~, inverse = z^.
-  SpadeOutput Run(const TrainBatch& b, bool refine) {
+  SpadeOutput Run(const TrainBatch& b) {
     at::Tensor relative;
     std::array<at::Tensor, 4> layers;
     Backbone(b, &relative, &layers);
-    return model->ForwardFromRelative(relative, layers, b.sparse_m, refine);
+    return model->ForwardFromRelative(relative, layers, b.sparse_m);  // default: the refinement network
   }
 
   // The refinement network's parameters and buffers (what is broadcast, saved and compared).
@@ -286,7 +278,7 @@ StepStats Trainer::TrainStep(const std::vector<TrainBatch>& micro_batches) {
   // (the order of a data-parallel group's sum-then-divide, so both give the same mean gradient).
   at::Tensor terms = at::zeros({4}, at::kDouble);  // total, rmse, silog, grad
   for (const TrainBatch& batch : micro_batches) {
-    const SpadeOutput f = m.Run(batch, true);
+    const SpadeOutput f = m.Run(batch);
     const at::Tensor pred_full = ResizeAlignCorners(f.inverse, {static_cast<int>(batch.gt_inverse.size(2)),
                                                                 static_cast<int>(batch.gt_inverse.size(3))});
     const LossTerms loss = SpadeLoss(pred_full, batch.gt_inverse, batch.gt_valid, m.options.loss);
@@ -355,7 +347,7 @@ ValidationStats Trainer::Validate() {
     double loss_sum = 0;
     const GlobalAlignmentOptions& align = m.model->options().alignment;
     while (loader.Next(&b)) {
-      const SpadeOutput f = m.Run(b, true);
+      const SpadeOutput f = m.Run(b);
       const ImageSize gs{static_cast<int>(b.gt_inverse.size(2)), static_cast<int>(b.gt_inverse.size(3))};
       loss_sum += SpadeLoss(ResizeAlignCorners(f.inverse, gs), b.gt_inverse, b.gt_valid, m.options.loss).total.item<double>();
       const at::Tensor jbf_inv = at::clamp(f.ga_inverse * f.scale_filtered, align.clamp_min_inv, align.clamp_max_inv);
@@ -639,8 +631,18 @@ TrainResult Trainer::Run(std::int64_t stop_after) {
 // ------------------------------------------------------------------------------------------------ plot
 
 void WriteLossPlot(const std::string& metrics_jsonl, const std::string& png_path) {
-#ifdef SPADE_HAVE_OPENCV
-  std::vector<std::pair<double, double>> train, val;
+  if (!LinePlotAvailable()) return;  // no OpenCV: no picture, the metrics file has the numbers
+  LinePlotSeries train, mean, val;
+  train.name = "train";
+  train.rgb = 0xa0c8eb;  // light blue
+  train.line_width = 1;
+  train.marker_radius = 0;
+  mean.name = "running mean";
+  mean.rgb = 0x003cb4;
+  mean.marker_radius = 0;
+  val.name = "validation";
+  val.rgb = 0xdc0000;
+  val.line_width = 1;
   {
     std::ifstream in(metrics_jsonl);
     std::string line;
@@ -648,52 +650,24 @@ void WriteLossPlot(const std::string& metrics_jsonl, const std::string& png_path
       if (line.empty()) continue;
       const json j = json::parse(line, nullptr, false);
       if (j.is_discarded() || !j.contains("loss")) continue;
-      (j.value("type", "") == "val" ? val : train).emplace_back(j.value("step", 0.0), j.value("loss", 0.0));
+      LinePlotSeries& s = j.value("type", "") == "val" ? val : train;
+      s.x.push_back(j.value("step", 0.0));
+      s.values.push_back(j.value("loss", 0.0));
     }
   }
-  const int W = 900, H = 500, left = 70, right = 20, top = 40, bottom = 50;
-  cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
-  double max_step = 1, lo = 1e30, hi = -1e30;
-  for (auto* v : {&train, &val})
-    for (auto& p : *v) max_step = std::max(max_step, p.first), lo = std::min(lo, p.second), hi = std::max(hi, p.second);
-  if (lo > hi) lo = 0, hi = 1;
-  if (hi - lo < 1e-9) hi = lo + 1;
-  auto X = [&](double s) { return left + static_cast<int>((W - left - right) * s / max_step); };
-  auto Y = [&](double l) { return H - bottom - static_cast<int>((H - top - bottom) * (l - lo) / (hi - lo)); };
-  cv::rectangle(img, {left, top}, {W - right, H - bottom}, cv::Scalar(0, 0, 0), 1);
-  for (int t = 0; t <= 4; ++t) {
-    const double l = lo + (hi - lo) * t / 4;
-    cv::line(img, {left, Y(l)}, {W - right, Y(l)}, cv::Scalar(225, 225, 225), 1);
-    cv::putText(img, StrCat(std::round(l * 1000) / 1000), {5, Y(l) + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
-                cv::Scalar(0, 0, 0), 1);
+  mean.x = train.x;
+  double ema = 0;
+  for (size_t i = 0; i < train.values.size(); ++i) {
+    ema = i == 0 ? train.values[0] : 0.9 * ema + 0.1 * train.values[i];
+    mean.values.push_back(ema);
   }
-  cv::putText(img, StrCat("step (0 .. ", static_cast<long long>(max_step), ")"), {W / 2 - 60, H - 15},
-              cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0), 1);
-  cv::putText(img, "loss: train (light), train running mean (blue), validation (red)", {left, 25},
-              cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0), 1);
-  for (size_t i = 1; i < train.size(); ++i)
-    cv::line(img, {X(train[i - 1].first), Y(train[i - 1].second)}, {X(train[i].first), Y(train[i].second)},
-             cv::Scalar(235, 200, 160), 1, cv::LINE_AA);
-  double ema = train.empty() ? 0 : train[0].second;
-  cv::Point prev;
-  for (size_t i = 0; i < train.size(); ++i) {
-    ema = i == 0 ? train[0].second : 0.9 * ema + 0.1 * train[i].second;
-    const cv::Point p{X(train[i].first), Y(ema)};
-    if (i > 0) cv::line(img, prev, p, cv::Scalar(180, 60, 0), 2, cv::LINE_AA);
-    prev = p;
-  }
-  for (size_t i = 0; i < val.size(); ++i) {
-    const cv::Point p{X(val[i].first), Y(val[i].second)};
-    cv::circle(img, p, 4, cv::Scalar(0, 0, 220), -1, cv::LINE_AA);
-    if (i > 0) cv::line(img, {X(val[i - 1].first), Y(val[i - 1].second)}, p, cv::Scalar(0, 0, 220), 1, cv::LINE_AA);
-  }
-  std::vector<unsigned char> png;
-  SPADE_CHECK(cv::imencode(".png", img, png), "cannot encode the loss plot ", png_path);
-  WriteBytesAtomically(png_path, std::string(png.begin(), png.end()));
-#else
-  (void)metrics_jsonl;
-  (void)png_path;
-#endif
+  LinePlotData plot;
+  plot.title = "training loss";
+  plot.x_label = "step";
+  plot.y_label = "loss";
+  plot.y_from_zero = false;
+  plot.series = {train, mean, val};
+  DrawLinePlot(png_path, plot);
 }
 
 }  // namespace spade

@@ -48,7 +48,9 @@ TEST(Trainer, OverfitsASingleBatch) {
   o.max_steps = 30;
   o.lr = 2e-3;
   std::vector<double> losses;
-  Trainer trainer(o, TrainCallbacks{[&](const StepStats& s) { losses.push_back(s.loss); }});
+  TrainCallbacks callbacks;
+  callbacks.on_step = [&](const StepStats& s) { losses.push_back(s.loss); };
+  Trainer trainer(o, callbacks);
   const TrainResult r = trainer.Run();
   ASSERT_EQ(losses.size(), 30u);
   EXPECT_EQ(r.steps, 30);
@@ -70,8 +72,10 @@ TEST(Trainer, LossFallsOnSeveralScenesAndValidationReportsBaselines) {
   o.val_every = 15;
   std::vector<double> losses;
   std::vector<ValidationStats> vals;
-  Trainer trainer(o, TrainCallbacks{[&](const StepStats& s) { losses.push_back(s.loss); },
-                                    [&](const ValidationStats& v) { vals.push_back(v); }});
+  TrainCallbacks callbacks;
+  callbacks.on_step = [&](const StepStats& s) { losses.push_back(s.loss); };
+  callbacks.on_validation = [&](const ValidationStats& v) { vals.push_back(v); };
+  Trainer trainer(o, callbacks);
   trainer.Run();
   ASSERT_EQ(losses.size(), 30u);
   double first = 0, last = 0;

@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <cstdlib>
 #include <fstream>
+#include <vector>
 
 #include <sys/resource.h>
 
@@ -11,6 +12,7 @@
 #include "spade/util/check.h"
 #include "spade/util/memory.h"
 #include "spade/util/progress.h"
+#include "spade/util/statistics.h"
 #include "spade/util/string_util.h"
 
 namespace spade {
@@ -41,6 +43,28 @@ TEST(StringUtil, ParseNumbers) {
   EXPECT_THROW(ParseInt("4.2", "n"), Error);
   EXPECT_EQ(FileExtension("a/b.c/file.TIFF"), ".tiff");
   EXPECT_EQ(FileExtension("a/b.c/file"), "");
+}
+
+TEST(Statistics, MedianIsNumpys) {
+  EXPECT_EQ(Median({3.0, 1.0, 2.0}), 2.0);
+  EXPECT_EQ(Median({4.0, 1.0, 3.0, 2.0}), 2.5);  // mean of the two middle values
+  EXPECT_EQ(Median({7.0}), 7.0);
+  EXPECT_THROW(Median({}), Error);
+}
+
+TEST(Statistics, PercentileIsNumpysLinearRule) {
+  // Sorted 1 2 3 4 5 100 (N = 6): p10 at position 0.5 -> 1.5; p90 at 4.5 -> 52.5 (np.percentile).
+  const std::vector<double> x = {100, 3, 1, 5, 2, 4};
+  EXPECT_EQ(Percentile(x, 10), 1.5);
+  EXPECT_EQ(Percentile(x, 90), 52.5);
+  EXPECT_EQ(Percentile(x, 0), 1.0);
+  EXPECT_EQ(Percentile(x, 100), 100.0);
+  EXPECT_EQ(Percentile(x, 50), 3.5);
+  // np.percentile([0, 0.2, 0.5, 0.9], 90) = 0.78: position 2.7, from the upper end 0.9 - 0.4 * 0.3.
+  EXPECT_EQ(Percentile({0.9, 0.0, 0.5, 0.2}, 90), 0.9 - (0.9 - 0.5) * (1.0 - (0.9 * 3 - 2)));
+  EXPECT_THROW(Percentile({}, 50), Error);
+  EXPECT_THROW(Percentile(x, 101), Error);
+  EXPECT_THROW(Percentile(x, -1), Error);
 }
 
 TEST(AtomicFile, WritesAndLeavesNoTempOnFailure) {

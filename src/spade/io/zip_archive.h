@@ -1,5 +1,6 @@
-// A minimal zip archive reader and writer for the layout torch.save uses: every entry *stored* (no compression),
-// each entry's data 64-byte aligned, ZIP64 end records when the archive is large. No LibTorch here.
+// A minimal zip archive reader and writer (torch.save checkpoints, NumPy .npz): the writer stores every entry (no
+// compression) with its data 64-byte aligned, as torch.save does, and ZIP64 end records when the archive is large;
+// the reader returns stored entries (npz.h inflates deflated ones from data_offset). No LibTorch here.
 //
 // Reader: the end-of-central-directory record (and the ZIP64 end record when the 32-bit fields are saturated)
 // gives the central directory; each central entry gives the local header, whose name and extra field lengths give

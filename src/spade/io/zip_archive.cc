@@ -1,4 +1,4 @@
-#include "spade/checkpoint/zip_archive.h"
+#include "spade/io/zip_archive.h"
 
 #include <array>
 #include <limits>

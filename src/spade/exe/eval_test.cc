@@ -1,0 +1,52 @@
+// `spade eval` as a user runs it, on a synthetic frame written here (no ../shared needed).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "spade/io/depth_io.h"
+#include "spade/io/image_io.h"
+#include "spade/testing/testing.h"
+#include "spade/util/atomic_file.h"
+#include "spade/util/string_util.h"
+
+namespace spade {
+namespace {
+
+testing::CommandResult RunSpade(const std::string& args) {
+  return testing::RunCommand(std::string(SPADE_EXE_PATH) + " " + args);
+}
+
+// `--method files` scores a prediction file with the protocol of SPEC §7: +inf → the range cap r, NaN, −inf
+// and negative values → 0.01 m (a +inf used to be read as a missing value and scored as 0.01 m).
+TEST(EvalCommand, FilesMethodScoresInfinityAsTheRangeCap) {
+  const std::string dir = testing::TempDir();
+  const ImageSize size{4, 4};
+  WriteRgbImage(dir + "/f.png", ImageU8(size, 3, 100));
+  WriteFloatMapNpy(dir + "/gt.npy", size, std::vector<float>(16, 2.0f));
+  WriteBytesAtomically(dir + "/s.csv", "row,column,depth\n1.5,1.5,2.0\n2.5,2.5,2.0\n");
+  WriteBytesAtomically(dir + "/list.txt", "f.png gt.npy s.csv\n");
+  CreateDirectories(dir + "/pred");
+  std::vector<float> pred(16, 2.0f);  // exact everywhere except the first row
+  pred[0] = std::numeric_limits<float>::infinity();
+  pred[1] = std::numeric_limits<float>::quiet_NaN();
+  pred[2] = -std::numeric_limits<float>::infinity();
+  pred[3] = -1.0f;
+  WriteFloatMapNpy(dir + "/pred/f.npy", size, pred);
+  const testing::CommandResult r =
+      RunSpade("eval --list " + dir + "/list.txt --method files --pred " + dir + "/pred --sparse-frame 4x4 " +
+               "--ranges 10,5 --out " + dir + "/out");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const nlohmann::json j = nlohmann::json::parse(ReadFileToString(dir + "/out/metrics.json"));
+  const nlohmann::json& ranges = j.at("runs").at(0).at("ranges");
+  // g = 2 on 16 pixels; errors: +inf → |r − 2|, the other three → |0.01 − 2| = 1.99, the rest 0.
+  EXPECT_NEAR(ranges.at("10").at("mae").get<double>(), (8.0 + 3 * 1.99) / 16, 1e-6) << ranges.dump();
+  EXPECT_NEAR(ranges.at("5").at("mae").get<double>(), (3.0 + 3 * 1.99) / 16, 1e-6) << ranges.dump();
+  EXPECT_EQ(ranges.at("10").at("pixels").get<long long>(), 16);
+}
+
+}  // namespace
+}  // namespace spade

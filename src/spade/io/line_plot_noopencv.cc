@@ -1,0 +1,20 @@
+// Line plots for builds without OpenCV (SPADE_WITH_OPENCV=OFF): DrawLinePlot throws, so that every module still
+// links. With OpenCV, line_plot.cc provides these instead.
+#include "spade/config.h"
+
+#ifndef SPADE_HAVE_OPENCV
+
+#include "spade/io/line_plot.h"
+#include "spade/util/check.h"
+
+namespace spade {
+
+bool LinePlotAvailable() { return false; }
+
+void DrawLinePlot(const std::string& png_path, const LinePlotData&) {
+  SPADE_THROW(png_path, ": cannot draw the plot, this build has no OpenCV (SPADE_WITH_OPENCV=OFF)");
+}
+
+}  // namespace spade
+
+#endif  // SPADE_HAVE_OPENCV
