@@ -1,12 +1,12 @@
 // `spade bench`: per-stage speed of the SPADE pipeline (pipeline/benchmark.h) and the agreement of reduced
 // precision with float32.
 #include <CLI/CLI.hpp>
-#include "spade/config.h"
 
 #include <cstdio>
 #include <string>
 #include <thread>
 
+#include "spade/config.h"
 #include "spade/exe/run_functions.h"
 #include "spade/nn/device.h"
 #include "spade/pipeline/benchmark.h"

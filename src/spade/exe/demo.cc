@@ -1,10 +1,10 @@
 // `spade demo`: the main job on a fresh machine (app/demo.h): the whole pipeline on a real stereo pair with ground
 // truth and on a synthetic underwater scene; metrics table, depth files, colour views, point clouds, figures.
 #include <CLI/CLI.hpp>
-#include "spade/config.h"
 
 #include <cstdio>
 
+#include "spade/config.h"
 #include "spade/exe/run_functions.h"
 #include "spade/util/check.h"
 

@@ -1,10 +1,10 @@
 // `spade stereo`: sparse metric depth points from a stereo pair (SIFT, SPEC §8), one pair or a folder of pairs.
 #include <CLI/CLI.hpp>
-#include "spade/config.h"
 
 #include <cstdio>
 #include <string>
 
+#include "spade/config.h"
 #include "spade/exe/run_functions.h"
 #include "spade/util/check.h"
 

@@ -1,11 +1,11 @@
 // `spade stream`: a folder of stereo pairs through the streaming pipeline (pipeline/streaming.h): stereo SIFT
 // points on worker threads overlapped with the networks; reports throughput and latency percentiles.
 #include <CLI/CLI.hpp>
-#include "spade/config.h"
 
 #include <cstdio>
 #include <string>
 
+#include "spade/config.h"
 #include "spade/exe/run_functions.h"
 #include "spade/util/check.h"
 

@@ -1,5 +1,4 @@
 #include <ATen/Parallel.h>
-#include "spade/config.h"
 #include <torch/version.h>
 
 #include <cstdio>
@@ -7,6 +6,7 @@
 #include <set>
 #include <string>
 
+#include "spade/config.h"
 #ifdef SPADE_HAVE_OPENCV
 #include <opencv2/core/version.hpp>
 #endif

@@ -1,11 +1,11 @@
 // The OpenCV (PNG, TIFF) and OpenEXR codecs behind depth_io.cc.
 #include <opencv2/core.hpp>
-#include "spade/config.h"
 #include <opencv2/imgcodecs.hpp>
 
 #include <cstring>
 #include <exception>
 
+#include "spade/config.h"
 #include "spade/io/depth_io_internal.h"
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
