@@ -12,7 +12,7 @@ set(_src ${PROJECT_SOURCE_DIR}/src/spade)
 add_library(spade_fuzz_parsers STATIC
   ${_src}/util/check.cc ${_src}/util/string_util.cc ${_src}/util/atomic_file.cc ${_src}/util/logging.cc
   ${_src}/core/depth_map.cc ${_src}/core/image.cc ${_src}/core/intrinsics.cc ${_src}/core/sparse_points.cc
-  ${_src}/io/npy.cc ${_src}/io/depth_io.cc ${_src}/io/sparse_io.cc ${_src}/io/intrinsics_io.cc
+  ${_src}/io/npy.cc ${_src}/io/image_header.cc ${_src}/io/depth_io.cc ${_src}/io/sparse_io.cc ${_src}/io/intrinsics_io.cc
   ${_src}/io/frame_list.cc ${_src}/io/ply.cc
   ${_src}/io/zip_archive.cc ${_src}/checkpoint/pickle.cc ${_src}/checkpoint/torch_records.cc
   ${_src}/checkpoint/safetensors_header.cc

@@ -20,4 +20,9 @@ case " $* " in
   *" --out "* | *" --out="*) ;;
   *) echo "demo: writing to $CALLER_DIR/spade_demo (--out DIR to choose)" ;;
 esac
+# Without weights the demo runs offline on the weight-free methods; it prints the one command that fetches them.
+if [ -z "$("$BUILD_DIR/src/spade/exe/spade" models 2>/dev/null | grep -m1 'present:')" ]; then
+  echo "demo: no pretrained weights found; fetch them (once) with:"
+  echo "  $BUILD_DIR/src/spade/exe/spade models download all"
+fi
 exec "$BUILD_DIR/src/spade/exe/spade" demo "$@"

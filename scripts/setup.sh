@@ -13,6 +13,8 @@ PACKAGES=(
   libgloo-dev             # Gloo headers for c10d data-parallel training (LibTorch ships the library)
   libgtest-dev libgmock-dev libbenchmark-dev
   python3-skimage         # ships the Middlebury Motorcycle stereo pair used by tests and the demo
+  libcurl4-openssl-dev ca-certificates  # `spade models download`: HTTPS (system CA store), redirects, resume
+  openssl python3         # tests: a self-signed certificate and a local HTTPS server (app/testdata/https_server.py)
 )
 
 missing=()

@@ -121,7 +121,8 @@ std::string MissingWeightsNote(const std::vector<std::string>& searched_dirs) {
       "No pretrained weights found (looked in: ", dirs, "). SPADE's networks need two files:\n",
       "  1. ", dav2.file_names[0], "  Depth Anything V2 Small, ", dav2.licence, ", about 99 MB:\n     ", dav2.url,
       "\n  2. ", spade.file_names[0], "  the SPADE authors' trained model: ", spade.source, "\n",
-      "Put them in ./models (or the folder named by $SPADE_MODELS_DIR or --models-dir), or pass --backbone and "
+      "Fetch both into ./models with one command (resumable, verified):\n  spade models download all\n"
+      "or put them in ./models (or the folder named by $SPADE_MODELS_DIR or --models-dir), or pass --backbone and "
       "--weights; `spade models` lists what is found and `spade models verify FILE` checks a file.\n"
       "With only file 1, the demo runs DA V2 Small + global alignment + the filtered scale map.\n");
 }

@@ -5,6 +5,8 @@
 #include <cmath>
 
 #include "spade/app/figure.h"
+#include "spade/checkpoint/hashinit.h"
+#include "spade/checkpoint/torch_checkpoint.h"
 #include "spade/io/depth_io.h"
 #include "spade/io/image_io.h"
 #include "spade/io/npz.h"
@@ -72,6 +74,43 @@ TEST(Demo, MissingWeightsNoteNamesTheFilesAndFolders) {
   EXPECT_NE(note.find("underwater_depth_pipeline.pt"), std::string::npos);
   EXPECT_NE(note.find("Apache-2.0"), std::string::npos);
   EXPECT_NE(note.find("looked in: models, /srv/models"), std::string::npos);
+  EXPECT_NE(note.find("\n  spade models download all\n"), std::string::npos) << note;
+}
+
+// With weights in a models folder the demo runs the network path: the full SPADE model (stage 1 + refinement)
+// from underwater_depth_pipeline.pt, or stage 1 + the filtered scale map from a backbone alone. Hashinit weights
+// (fixtures key tables): the numbers are meaningless, the path taken is what is checked.
+TEST(Demo, WeightsInTheModelsFolderSelectTheNetworkPath) {
+  SPADE_REQUIRE_SHARED();
+  const std::string models = testing::TempDir() + "/demo_models";
+  CreateDirectories(models);
+  DemoOptions o;
+  o.out_dir = testing::TempDir() + "/demo_net";
+  o.models_dir = models;
+  o.run_motorcycle = false;
+  o.synthetic.size = {120, 160};
+  o.baselines = {"linear"};
+  o.num_threads = 2;
+
+  const std::string backbone = models + "/depth_anything_v2_vits.pth";
+  SaveTorchCheckpoint(backbone, MakeHashinitStateDict(ReadKeyTable(testing::FixturePath("dav2_vits_keys.tsv"))));
+  const DemoResult stage1 = RunDemo(o);
+  EXPECT_TRUE(stage1.network);
+  EXPECT_EQ(stage1.network_name, "ga-scalemap");
+  ASSERT_EQ(stage1.cases.size(), 1u);
+  EXPECT_EQ(stage1.cases[0].written_method, "ga-scalemap");
+  EXPECT_NE(stage1.weights_summary.find(backbone), std::string::npos) << stage1.weights_summary;
+
+  const std::string full = models + "/underwater_depth_pipeline.pt";
+  SaveTorchCheckpoint(full, MakeHashinitStateDict(ReadKeyTable(testing::FixturePath("spade_keys.tsv"))));
+  const DemoResult spade = RunDemo(o);
+  EXPECT_TRUE(spade.network);
+  EXPECT_EQ(spade.network_name, "spade");
+  EXPECT_EQ(spade.cases[0].written_method, "spade");
+  EXPECT_NE(spade.weights_summary.find(full), std::string::npos) << spade.weights_summary;
+  bool scored = false;
+  for (const auto& sc : spade.cases[0].scores) scored = scored || sc.method == "spade";
+  EXPECT_TRUE(scored);
 }
 
 TEST(Demo, MissingExplicitWeightsAndBadOptionsThrow) {

@@ -6,7 +6,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <string>
 #include <utility>
+#include <vector>
 
 #include "spade/util/check.h"
 #include "spade/util/statistics.h"
@@ -38,6 +40,47 @@ void PutText(cv::Mat& canvas, const std::string& text, cv::Point origin, double 
               cv::LINE_AA);
 }
 
+int TextWidth(const std::string& text, double scale, int thickness) {
+  int baseline = 0;
+  return cv::getTextSize(text, cv::FONT_HERSHEY_SIMPLEX, scale, thickness, &baseline).width;
+}
+
+// A label laid out to fit `max_width` pixels: on one line, shrunk down to 80 % if that is enough, otherwise
+// wrapped at spaces (a single word wider than the space is shrunk until it fits).
+struct FittedText {
+  std::vector<std::string> lines;
+  double scale = 1;
+};
+
+FittedText FitText(const std::string& text, double scale, int thickness, int max_width) {
+  const int width = TextWidth(text, scale, thickness);
+  if (width <= max_width || text.empty()) return {{text}, scale};
+  if (width * 0.8 <= max_width) return {{text}, scale * max_width / width};
+  FittedText fitted{{}, scale * 0.9};
+  std::string line;
+  size_t start = 0;
+  while (start <= text.size()) {
+    size_t end = text.find(' ', start);
+    if (end == std::string::npos) end = text.size();
+    const std::string word = text.substr(start, end - start);
+    const std::string longer = line.empty() ? word : line + " " + word;
+    if (!line.empty() && TextWidth(longer, fitted.scale, thickness) > max_width) {
+      fitted.lines.push_back(line);
+      line = word;
+    } else {
+      line = longer;
+    }
+    start = end + 1;
+  }
+  fitted.lines.push_back(line);
+  for (const std::string& l : fitted.lines)
+    fitted.scale = std::min(fitted.scale, fitted.scale * max_width / std::max(1, TextWidth(l, fitted.scale, thickness)));
+  return fitted;
+}
+
+// Height in pixels of `lines` lines of text at `scale` with their spacing.
+int LinesHeight(size_t lines, double scale) { return static_cast<int>(std::lround(lines * 30.0 * scale)); }
+
 }  // namespace
 
 void FigureOptions::Check() const {
@@ -63,15 +106,36 @@ ImageU8 ComposeFigure(const std::vector<FigurePanel>& panels, const std::string&
     scaled.push_back(s);
     width += w + options.gap_px;
   }
-  const int height = options.title_height + options.label_height + options.panel_height + options.gap_px;
+  // Labels and title fit their width (shrunk or wrapped) instead of running into the next panel or off the
+  // figure; their strips grow when a wrapped label needs more lines than fit.
+  const double title_scale = options.font_scale * 1.15;
+  const FittedText fitted_title = FitText(title, title_scale, 2, width - 2 * options.gap_px - 4);
+  std::vector<FittedText> labels;
+  int label_height = options.label_height;
+  for (size_t i = 0; i < panels.size(); ++i) {
+    labels.push_back(FitText(panels[i].label, options.font_scale, 1, scaled[i].cols + options.gap_px - 4));
+    if (options.label_height > 0 && labels.back().lines.size() > 1)
+      label_height = std::max(label_height, LinesHeight(labels.back().lines.size(), labels.back().scale) + 10);
+  }
+  int title_height = options.title_height;
+  if (title_height > 0 && fitted_title.lines.size() > 1)
+    title_height = std::max(title_height, LinesHeight(fitted_title.lines.size(), fitted_title.scale) + 12);
+  const int height = title_height + label_height + options.panel_height + options.gap_px;
   cv::Mat canvas(height, width, CV_8UC3, cv::Scalar(28, 28, 32));
-  if (options.title_height > 0)
-    PutText(canvas, title, {options.gap_px + 2, options.title_height - 11}, options.font_scale * 1.15, 2);
+  // Text is set bottom-up from the strip's lower edge, so a one-line label sits where it always did.
+  const auto put_lines = [&](const FittedText& t, int x, int bottom_baseline, int thickness) {
+    const int line_step = LinesHeight(1, t.scale);
+    for (size_t k = 0; k < t.lines.size(); ++k) {
+      const int baseline = bottom_baseline - static_cast<int>(t.lines.size() - 1 - k) * line_step;
+      PutText(canvas, t.lines[k], {x, baseline}, t.scale, thickness);
+    }
+  };
+  if (title_height > 0) put_lines(fitted_title, options.gap_px + 2, title_height - 11, 2);
   int x = options.gap_px;
-  const int y = options.title_height + options.label_height;
+  const int y = title_height + label_height;
   for (size_t i = 0; i < panels.size(); ++i) {
     scaled[i].copyTo(canvas(cv::Rect(x, y, scaled[i].cols, scaled[i].rows)));
-    if (options.label_height > 0) PutText(canvas, panels[i].label, {x + 2, y - 9}, options.font_scale);
+    if (label_height > 0) put_lines(labels[i], x + 2, y - 9, 1);
     x += scaled[i].cols + options.gap_px;
   }
   return FromMat(canvas);
@@ -93,36 +157,28 @@ ImageU8 ColorizeAbsError(const DepthMap& prediction, const DepthMap& gt, float m
     max_m = std::max(static_cast<float>(Percentile(std::move(errors), 95)), 1e-3f);
   }
   if (used_max_m) *used_max_m = max_m;
-  const int h = gt.size.height, w = gt.size.width, bar_w = 100;
-  cv::Mat canvas(h, w + bar_w, CV_8UC3, cv::Scalar(0, 0, 0));
+  ImageU8 picture(gt.size, 3);
   std::uint8_t rgb[3];
-  for (int r = 0; r < h; ++r)
-    for (int c = 0; c < w; ++c) {
-      const float e = err[static_cast<size_t>(r) * w + c];
-      cv::Vec3b& px = canvas.at<cv::Vec3b>(r, c);
-      if (e < 0) {
-        px = cv::Vec3b(60, 60, 60);
-        continue;
-      }
-      ColormapRgb(colormap, std::min(1.0f, e / max_m), rgb);
-      px = cv::Vec3b(rgb[0], rgb[1], rgb[2]);
+  bool above_max = false;
+  for (size_t i = 0; i < err.size(); ++i) {
+    std::uint8_t* px = &picture.data[i * 3];
+    if (err[i] < 0) {
+      std::fill(px, px + 3, 60);  // invalid: dark grey, apart from the colour map's black
+      continue;
     }
-  // Colour bar: bright (large error) at the top, with five labels in metres.
-  const int x0 = w + 8, strip = 16, top = 8, bottom = h - 9;
-  for (int y = top; y <= bottom; ++y) {
-    ColormapRgb(colormap, 1.0f - float(y - top) / float(std::max(1, bottom - top)), rgb);
-    cv::line(canvas, {x0, y}, {x0 + strip - 1, y}, cv::Scalar(rgb[0], rgb[1], rgb[2]));
+    above_max = above_max || err[i] > max_m;
+    ColormapRgb(colormap, std::min(1.0f, err[i] / max_m), rgb);
+    std::copy(rgb, rgb + 3, px);
   }
-  const double font = std::max(0.35, std::min(0.6, h / 700.0));
-  for (int k = 0; k <= 4; ++k) {
-    const int y = top + (bottom - top) * k / 4;
-    char text[32];
-    std::snprintf(text, sizeof text, k == 0 ? ">%.2f m" : "%.2f m", max_m * (1.0 - k / 4.0));
-    cv::line(canvas, {x0 + strip, y}, {x0 + strip + 3, y}, cv::Scalar(255, 255, 255));
-    cv::putText(canvas, text, {x0 + strip + 5, y + 4}, cv::FONT_HERSHEY_SIMPLEX, font, cv::Scalar(255, 255, 255), 1,
-                cv::LINE_AA);
-  }
-  return FromMat(canvas);
+  // Bright (large error) at the top; errors above max_m take the top colour, so that end reads "> max".
+  ColourBarOptions bar;
+  bar.colormap = colormap;
+  bar.warm_value = max_m;
+  bar.cold_value = 0;
+  bar.warm_end = above_max ? ColourBarEnd::kSaturated : ColourBarEnd::kClosed;
+  bar.caption = "abs error (m)";
+  bar.min_width = 100;
+  return AppendColourBar(picture, bar);
 }
 
 }  // namespace spade

@@ -25,13 +25,15 @@ struct FigureOptions {
   void Check() const;
 };
 
-// Panels in one row under `title`, on a dark background, each with its label above it.
+// Panels in one row under `title`, on a dark background, each with its label above it. A label wider than its
+// panel (or a title wider than the figure) is shrunk a little or wrapped onto more lines, the strip growing to
+// hold them, so that no text is cut off or runs into the next panel.
 ImageU8 ComposeFigure(const std::vector<FigurePanel>& panels, const std::string& title,
                       const FigureOptions& options = {});
 
 // Absolute error |p − g| (metres) where both maps are valid (same size), coloured with `colormap` on [0, max_m]
-// (0 = dark, max_m and above = bright), invalid pixels dark grey, with a colour bar labelled in metres on the
-// right. max_m <= 0: the 95th percentile of the errors. Throws when the sizes differ or no pixel is valid in both.
+// (0 = dark, max_m and above = bright), invalid pixels dark grey, with a colour bar in metres on the right
+// (AppendColourBar, at least 100 pixels wide; its top reads "> max_m" when errors exceed it). max_m <= 0: the 95th percentile of the errors. Throws when the sizes differ or no pixel is valid in both.
 ImageU8 ColorizeAbsError(const DepthMap& prediction, const DepthMap& gt, float max_m = 0,
                          Colormap colormap = Colormap::kInferno, float* used_max_m = nullptr);
 

@@ -2,11 +2,37 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 
+#include "spade/checkpoint/torch_records.h"
+#include "spade/io/zip_archive.h"
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
+#include "spade/util/string_util.h"
 
 namespace spade {
+namespace {
+
+// Whether a checkpoint holds Depth Anything V2 keys (pretrained.*, depth_head.*). A torch.save zip is judged by
+// its pickled key list (no tensor is built: cheap next to the load that follows); other formats are inspected.
+bool HoldsBackbone(const std::string& path) {
+  char head[4] = {};
+  std::ifstream(path, std::ios::binary).read(head, 4);
+  if (std::string(head, 4) != "PK\x03\x04") return InspectCheckpoint(path).dav2_tensors > 0;
+  const ZipArchive zip = ZipArchive::Open(path);
+  for (const TorchTensorRecord& t : ReadTorchCheckpointRecords(zip).tensors) {
+    if (StartsWith(t.key, "pretrained.") || StartsWith(t.key, "depth_head.")) return true;
+  }
+  return false;
+}
+
+std::string JoinDirs(const std::vector<std::string>& dirs) {
+  std::string s;
+  for (const std::string& d : dirs) s += (s.empty() ? "" : ", ") + d;
+  return s;
+}
+
+}  // namespace
 
 const std::vector<KnownModel>& KnownModels() {
   static const KnownModelSizes sizes;
@@ -15,19 +41,22 @@ const std::vector<KnownModel>& KnownModels() {
        {"depth_anything_v2_vits.pth"},
        "https://huggingface.co/depth-anything/Depth-Anything-V2-Small/resolve/main/depth_anything_v2_vits.pth",
        "Depth Anything V2 release (github.com/DepthAnything/Depth-Anything-V2)", "Apache-2.0", "backbone",
-       sizes.dav2_small_parameters, 0},
+       sizes.dav2_small_parameters, 0, ""},
       {"dav2-small-hf", "Depth Anything V2 Small, Hugging Face transformers port (safetensors; names mapped)",
        {"depth_anything_v2_vits.safetensors", "model.safetensors"},
        "https://huggingface.co/depth-anything/Depth-Anything-V2-Small-hf/resolve/main/model.safetensors",
        "huggingface.co/depth-anything/Depth-Anything-V2-Small-hf", "Apache-2.0", "backbone",
-       sizes.dav2_small_parameters, 0},
+       sizes.dav2_small_parameters, 0, ""},
       {"spade", "SPADE authors' trained model (refinement network + DA V2 Small), full state dict",
-       {"underwater_depth_pipeline.pt", "spade.pt"}, "",
+       {"underwater_depth_pipeline.pt", "spade.pt"},
+       // The Google Drive file linked from the authors' README (large file: Drive answers with a confirmation
+       // page first, followed by app/http_download).
+       "https://drive.google.com/uc?export=download&id=1V9AxrXqA7Z7z60t5PHlwGiL5IWAiNo-3",
        "the SPADE authors' release (github.com/Jayzhang2333/Sparsity-Adaptive-Depth-Estimator)",
-       "see the authors' release", "weights", sizes.dav2_small_parameters, sizes.spade_refinement_parameters},
+       "see the authors' release", "weights", sizes.dav2_small_parameters, sizes.spade_refinement_parameters, ""},
       {"trained", "refinement weights written by `spade train` (weights_final.pt; needs a dav2-small backbone)",
        {"weights_final.pt", "spade_refinement.pt"}, "", "your own `spade train` run (<out_dir>/weights_final.pt)",
-       "yours", "weights", 0, sizes.spade_refinement_parameters},
+       "yours", "weights", 0, sizes.spade_refinement_parameters, ""},
   };
   return models;
 }
@@ -40,6 +69,8 @@ const KnownModel& FindKnownModel(const std::string& name) {
   }
   SPADE_THROW("unknown model '", name, "'; known models: ", names);
 }
+
+std::vector<std::string> DefaultDownloadModels() { return {"dav2-small", "spade"}; }
 
 std::vector<std::string> ModelSearchDirs(const std::string& models_dir) {
   std::vector<std::string> dirs;
@@ -71,12 +102,15 @@ ResolvedWeights ResolveWeights(const std::string& weights_path, const std::strin
   if (!weights_path.empty()) {
     SPADE_CHECK(FileExists(weights_path), weights_path, ": --weights file not found");
     r.weights_path = weights_path;
-    r.weights_have_backbone = InspectCheckpoint(weights_path).dav2_tensors > 0;
+    // Only needed to decide whether to look for a backbone.
+    r.weights_have_backbone = backbone_path.empty() && HoldsBackbone(weights_path);
   } else if (std::string p = FindModelFile(FindKnownModel("spade"), r.searched); !p.empty()) {
     r.weights_path = p;
     r.weights_have_backbone = true;
+    r.weights_found = true;
   } else if (p = FindModelFile(FindKnownModel("trained"), r.searched); !p.empty()) {
     r.weights_path = p;
+    r.weights_found = true;
   }
   if (!backbone_path.empty()) {
     SPADE_CHECK(FileExists(backbone_path), backbone_path, ": --backbone file not found");
@@ -84,8 +118,37 @@ ResolvedWeights ResolveWeights(const std::string& weights_path, const std::strin
   } else if (!r.weights_have_backbone) {
     r.backbone_path = FindModelFile(FindKnownModel("dav2-small"), r.searched);
     if (r.backbone_path.empty()) r.backbone_path = FindModelFile(FindKnownModel("dav2-small-hf"), r.searched);
+    r.backbone_found = !r.backbone_path.empty();
   }
   return r;
+}
+
+std::string ResolvedWeights::Describe() const {
+  const auto found_in = [](const std::string& path) {
+    return "found in " + std::filesystem::path(path).parent_path().string();
+  };
+  std::string s;
+  if (weights_path.empty()) {
+    s = "no SPADE weights given (--weights) or found in " + JoinDirs(searched);
+  } else {
+    s = "weights " + weights_path + " (" + (weights_found ? found_in(weights_path) : "--weights") +
+        (weights_have_backbone ? "; with its Depth Anything V2 part)" : ")");
+  }
+  if (!backbone_path.empty()) {
+    s += "; backbone " + backbone_path + " (" + (backbone_found ? found_in(backbone_path) : "--backbone") + ")";
+  } else if (!weights_have_backbone) {
+    s += "; no Depth Anything V2 backbone given (--backbone) or found in " + JoinDirs(searched);
+  }
+  return s;
+}
+
+std::string MissingWeightsMessage(const ResolvedWeights& r) {
+  return StrCat("no weights: give --weights SPADE.pt (full checkpoint) or at least --backbone ",
+                FindKnownModel("dav2-small").file_names.front(), ", or put ", FindKnownModel("spade").file_names.front(),
+                " / ", FindKnownModel("dav2-small").file_names.front(),
+                " in a models folder (--models-dir, $SPADE_MODELS_DIR, ./models; searched: ", JoinDirs(r.searched),
+                "; `spade models` lists what is found)",
+                r.weights_path.empty() ? std::string() : "; " + r.weights_path + " holds only the refinement network");
 }
 
 std::string FormatCount(std::int64_t n) {

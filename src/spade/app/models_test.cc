@@ -74,6 +74,46 @@ TEST(Models, ResolveWeightsPrefersExplicitPathsAndNamesMissingFiles) {
   }
 }
 
+// The lookup every network command shares: a given --weights lacking Depth Anything V2 gets the backbone from the
+// folders, a full one does not (judged from its key list); Describe and the missing-weights message say where
+// each file came from and which folders were searched.
+TEST(Models, ResolveWeightsLooksForABackboneOnlyWhenTheWeightsLackOne) {
+  const std::string dir = testing::TempDir() + "/lookup";
+  CreateDirectories(dir);
+  ::unsetenv("SPADE_MODELS_DIR");
+  StateDict refinement, full;
+  refinement.Add("scale_map_learner.w", at::ones({2}));
+  full.Add("pretrained.w", at::ones({2}));
+  full.Add("scale_map_learner.w", at::ones({2}));
+  const std::string refinement_path = dir + "/mine_refinement.pt", full_path = dir + "/mine_full.pt";
+  SaveTorchCheckpoint(refinement_path, refinement);
+  SaveTorchCheckpoint(full_path, full);
+  const std::string folder = dir + "/models";
+  CreateDirectories(folder);
+
+  ResolvedWeights r = ResolveWeights(refinement_path, "", folder);
+  EXPECT_FALSE(r.HasBackbone());
+  const std::string message = MissingWeightsMessage(r);
+  EXPECT_NE(message.find("--backbone depth_anything_v2_vits.pth"), std::string::npos) << message;
+  EXPECT_NE(message.find("searched: " + folder + ", models"), std::string::npos) << message;
+  EXPECT_NE(message.find(refinement_path + " holds only the refinement network"), std::string::npos) << message;
+
+  WriteBytesAtomically(folder + "/depth_anything_v2_vits.pth", "x");
+  r = ResolveWeights(refinement_path, "", folder);
+  EXPECT_EQ(r.backbone_path, folder + "/depth_anything_v2_vits.pth");
+  EXPECT_TRUE(r.backbone_found);
+  EXPECT_FALSE(r.weights_found);
+  EXPECT_EQ(r.Describe(), "weights " + refinement_path + " (--weights); backbone " + folder +
+                              "/depth_anything_v2_vits.pth (found in " + folder + ")");
+  r = ResolveWeights(full_path, "", folder);
+  EXPECT_TRUE(r.weights_have_backbone);
+  EXPECT_EQ(r.backbone_path, "");
+  EXPECT_EQ(r.Describe(), "weights " + full_path + " (--weights; with its Depth Anything V2 part)");
+  r = ResolveWeights("", "", folder);
+  EXPECT_EQ(r.Describe(), "no SPADE weights given (--weights) or found in " + folder + ", models; backbone " + folder +
+                              "/depth_anything_v2_vits.pth (found in " + folder + ")");
+}
+
 TEST(Models, VerifyReportsUnreadableAndMismatchedFiles) {
   const std::string dir = testing::TempDir();
   EXPECT_FALSE(VerifyModelFile(dir + "/absent.pth").ok);

@@ -3,8 +3,10 @@
 #include <torch/nn/module.h>
 #include <torch/types.h>
 
+#include <filesystem>
 #include <fstream>
 #include <map>
+#include <system_error>
 
 #include "spade/checkpoint/hf_depth_anything.h"
 #include "spade/util/check.h"
@@ -20,6 +22,10 @@ std::string ShapeString(const std::vector<int64_t>& shape) {
 }
 
 StateDict LoadStateDict(const std::string& path, CheckpointInfo* info_out, bool map_hugging_face) {
+  // An ifstream opens a folder and reads 0 bytes from it, which would read as an unknown format.
+  std::error_code ec;
+  SPADE_CHECK(!std::filesystem::is_directory(path, ec), path,
+              ": is a directory, not a checkpoint file (give the .pth / .pt / .safetensors file inside it)");
   std::ifstream in(path, std::ios::binary);
   SPADE_CHECK(in.good(), path, ": cannot open checkpoint");
   char head[9] = {};

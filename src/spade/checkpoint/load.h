@@ -23,7 +23,7 @@ struct CheckpointInfo {
 
 // Reads a checkpoint, choosing the format from the file's first bytes: "PK\3\4" (zip) → torch.save checkpoint;
 // an 8-byte little-endian length followed by '{' → safetensors. A legacy (pre-1.6, non-zip) torch.save file or
-// anything else is refused with an error naming the file. Hugging Face Depth Anything names are mapped onto the
+// anything else is refused with an error naming the file (a folder: "is a directory"). Hugging Face Depth Anything names are mapped onto the
 // official ones (MapHuggingFaceDepthAnythingToOfficial) when detected and map_hugging_face is set.
 StateDict LoadStateDict(const std::string& path, CheckpointInfo* info = nullptr, bool map_hugging_face = true);
 

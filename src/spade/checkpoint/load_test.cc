@@ -8,6 +8,7 @@
 #include <torch/torch.h>
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 
 #include "spade/checkpoint/hashinit.h"
@@ -170,6 +171,18 @@ TEST(LoadStateDict, FullDaV2HashinitRoundTrip) {
   const CheckpointSummary s = SummarizeStateDict(back);
   EXPECT_EQ(s.model, "Depth Anything V2 Small");
   EXPECT_EQ(s.parameter_values, 24785089);
+}
+
+TEST(LoadStateDict, AFolderIsADirectoryNotAnUnknownFormat) {
+  const std::string dir = testing::TempDir() + "/weights.pth";
+  std::filesystem::create_directories(dir);
+  testing::ExpectErrorContaining([&] { LoadStateDict(dir); },
+                                 {dir + ": is a directory, not a checkpoint file", "inside it"});
+  try {
+    LoadStateDict(dir);
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()).find("unknown checkpoint format"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

@@ -19,6 +19,7 @@
 #include "spade/io/sparse_io.h"
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
+#include "spade/util/error_message.h"
 
 namespace spade {
 
@@ -30,7 +31,8 @@ std::string SparseSampling::Label() const {
 
 void EvalOptions::Check() const {
   SPADE_CHECK(!list.empty(), "EvalOptions.list is empty: give the frame list (--list)");
-  SPADE_CHECK(!sparse_frame.Empty(), "EvalOptions.sparse_frame must be positive, got ", sparse_frame.ToString());
+  SPADE_CHECK(sparse_frame.height >= 0 && sparse_frame.width >= 0 && (sparse_frame.height > 0) == (sparse_frame.width > 0),
+              "EvalOptions.sparse_frame must be positive (or 0x0 for the image's size), got ", sparse_frame.ToString());
   SPADE_CHECK(!methods.empty(), "EvalOptions.methods is empty: choose at least one method (--method)");
   for (const MethodOptions& m : methods) m.Check();
   metrics.Check();
@@ -97,6 +99,16 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
   if (options.max_frames > 0 && static_cast<long long>(entries.size()) > options.max_frames) {
     entries.resize(options.max_frames);
   }
+  const MissingListFiles missing =
+      FindMissingListFiles(entries, options.list, options.root, ListField::kRequired, ListField::kOptional);
+  SPADE_CHECK(missing.frames == 0, missing.message);
+  if (!options.sparse_frame.Empty()) {
+    for (const FrameEntry& e : entries) {
+      SPADE_CHECK(e.sparse.empty() || !IsSparseDepthImagePath(e.sparse), e.sparse, " (frame ", e.id,
+                  "): a sparse depth image holds its points in its own frame; --sparse-frame ",
+                  options.sparse_frame.ToString(), " applies to text point files only: drop it");
+    }
+  }
   std::vector<std::unique_ptr<DepthMethod>> methods;
   for (const MethodOptions& m : options.methods) methods.push_back(MakeDepthMethod(m));
   const std::vector<SparseSampling> samplings = options.Samplings();
@@ -116,15 +128,14 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
   auto skip_all = [&](const std::string& id, const std::string& reason) {
     for (EvalRun& run : result.runs) run.skipped.push_back({id, reason});
   };
+  std::string frame_warning;  // the first frame's sparse-frame warning
+  long long frame_warnings = 0;
 
   long long done = 0;
   for (const FrameEntry& entry : entries) {
-    SPADE_CHECK(!entry.gt.empty(), options.list, ": frame ", entry.id, " lists no ground truth");
-    SPADE_CHECK(FileExists(entry.rgb), entry.rgb, ": RGB image of frame ", entry.id, " does not exist");
-    SPADE_CHECK(FileExists(entry.gt), entry.gt, ": ground truth of frame ", entry.id, " does not exist");
     EvalFrame frame;
     frame.id = entry.id;
-    frame.rgb = ReadRgbImage(entry.rgb);
+    frame.rgb = ReadRgbImage(entry.rgb, options.image_read);
     if (intrinsics) {
       // Intrinsics without a size refer to the image they come with.
       frame.intrinsics = *intrinsics;
@@ -132,22 +143,30 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
     }
     std::string skip_reason;
     try {
-      frame.gt = ReadDepth(entry.gt);
+      DepthReadOptions gt_read;
+      gt_read.max_pixels = options.image_read.max_pixels;
+      frame.gt = ReadDepth(entry.gt, gt_read);
     } catch (const std::exception& e) {  // not only spade::Error: std::bad_alloc, ... skip the frame too
       skip_reason = std::string("ground truth unusable: ") + e.what();
     }
     if (skip_reason.empty() && CountGtInRange(frame.gt, options.gt_min_m, options.gt_max_m) == 0) {
       skip_reason = "no ground truth in " + Range(options.gt_min_m, options.gt_max_m);
     }
+    const ImageSize sparse_frame = options.sparse_frame.Empty() ? frame.rgb.size : options.sparse_frame;
     SparsePoints file_points;
-    file_points.frame = options.sparse_frame;
+    file_points.frame = sparse_frame;
     std::string sparse_problem;  // only matters for samplings that use the file's points
     if (entry.sparse.empty()) {
       sparse_problem = "no sparse file listed";
     } else {
-      SPADE_CHECK(FileExists(entry.sparse), entry.sparse, ": sparse points of frame ", entry.id, " do not exist");
       try {
-        file_points = ReadSparsePoints(entry.sparse, options.sparse_frame);
+        SparseRejections rejections;
+        SparseReadReport report;
+        SparseReadOptions sparse_read;
+        sparse_read.image.max_pixels = options.image_read.max_pixels;
+        file_points = ReadSparsePoints(entry.sparse, sparse_frame, sparse_read, &rejections, &report);
+        const std::string w = SparseFrameWarning(report, rejections, frame.rgb.size);
+        if (!w.empty() && frame_warnings++ == 0) frame_warning = entry.sparse + ": " + w;
       } catch (const std::exception& e) {
         sparse_problem = std::string("sparse points unusable: ") + e.what();
       }
@@ -186,13 +205,18 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
             run.frames.push_back(std::move(metrics));
             run.frame_points.push_back(static_cast<long long>(sampled.size()));
           } catch (const std::exception& e) {
-            run.failed.push_back({entry.id, e.what()});
+            run.failed.push_back({entry.id, OneLineErrorMessage(e, "frame " + entry.id)});
           }
         }
       }
     }
     ++done;
     if (progress) progress(done, result.frames_listed, entry.id);
+  }
+  if (frame_warnings > 0) {
+    result.warnings.push_back(frame_warnings == 1 ? frame_warning
+                                                  : StrCat(frame_warning, " (and the same on ", frame_warnings - 1,
+                                                           " more of the ", entries.size(), " frames)"));
   }
   for (EvalRun& run : result.runs) run.summary = AverageOverFrames(run.frames, options.metrics);
   if (!options.out_dir.empty()) result.files_written = WriteEvaluationOutputs(options, result);
@@ -222,7 +246,7 @@ nlohmann::json OptionsJson(const EvalOptions& o) {
   nlohmann::json j;
   j["list"] = o.list;
   j["root"] = o.root;
-  j["sparse_frame"] = o.sparse_frame.ToString();
+  j["sparse_frame"] = o.sparse_frame.Empty() ? std::string("image") : o.sparse_frame.ToString();
   j["ranges_m"] = o.metrics.ranges_m;
   j["min_depth_m"] = o.metrics.min_depth_m;
   j["points"] = o.sampling.points;

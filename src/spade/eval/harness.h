@@ -2,7 +2,7 @@
 // (SPEC §7; metrics.h).
 //
 // For each listed frame (rgb, gt, sparse): read the RGB image, the ground truth (metres) and the sparse points
-// (text coordinates in `sparse_frame`); skip the frame, with the reason recorded, when no ground-truth pixel lies
+// (text coordinates in `sparse_frame`, by default the image's size); skip the frame, with the reason recorded, when no ground-truth pixel lies
 // in [gt_min_m, gt_max_m]. Then for each sparse sampling (the file's points, a seeded random subset of N points,
 // or a spatial pattern drawn from the ground truth; a sweep runs several) and each method: skip the frame for
 // that run when no sampled point lies in [sparse_min_m, sparse_max_m] (or the pattern cannot be placed), else
@@ -17,6 +17,7 @@
 #include "spade/core/image.h"
 #include "spade/eval/methods.h"
 #include "spade/eval/metrics.h"
+#include "spade/io/image_header.h"
 
 namespace spade {
 
@@ -32,7 +33,9 @@ struct SparseSampling {
 struct EvalOptions {
   std::string list;                      // frame list, one "rgb gt sparse" line per frame
   std::string root;                      // folder the list's relative paths refer to ("" = the list's folder)
-  ImageSize sparse_frame{240, 320};      // pixel frame of the sparse text files (height x width)
+  ImageReadOptions image_read;           // size limit of every image, ground truth and sparse depth image read
+  ImageSize sparse_frame;                // pixel frame of the sparse text files (height x width; FLSea: 240x320);
+                                         //   0x0 = each image's size, as `spade infer`
   std::vector<MethodOptions> methods;    // methods to run, in order (results keep this order)
   MetricsOptions metrics;                // range caps and minimum depth of the metrics
   SparseSampling sampling;               // the sampling when `sweep` is empty
@@ -75,6 +78,9 @@ struct EvalRun {
 
 struct EvalResult {
   long long frames_listed = 0;            // frames read from the list (after max_frames)
+  // Inputs that look wrong but were used (sparse coordinates that do not fit their frame: SparseFrameWarning),
+  // once per kind: the first frame's message and how many frames had it.
+  std::vector<std::string> warnings;
   std::vector<EvalRun> runs;              // samplings outer, methods inner
   std::vector<std::string> files_written;  // paths written to out_dir
 };
@@ -83,7 +89,8 @@ struct EvalResult {
 using EvalProgressCallback = std::function<void(long long done, long long total, const std::string& frame_id)>;
 
 // Runs the evaluation; writes the outputs when options.out_dir is set (WriteEvaluationOutputs). Throws on bad
-// options, an unreadable list, a listed file that does not exist, or what a method throws.
+// options, an unreadable list, listed files that do not exist (FindMissingListFiles: once, naming the folder
+// paths are resolved against), a sparse_frame given for sparse depth images, or what a method's factory throws.
 EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback& progress = {});
 
 // Writes, atomically, into options.out_dir (created when missing):

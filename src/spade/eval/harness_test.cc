@@ -269,6 +269,39 @@ TEST(Harness, AFrameThatThrowsAnyExceptionFailsAloneAndTheRunGoesOn) {
   EXPECT_EQ(json.at("runs")[0].at("frames_failed").size(), 2u);
 }
 
+// The sparse frame defaults to each image's size (as in `spade infer`): FLSea's 240x320 CSVs then draw one warning
+// for the run naming the fix; missing files fail at once, naming the folder paths resolve against.
+TEST(Harness, DefaultFrameIsTheImageAndMisfitsAndMissingFilesAreSaidOnce) {
+  SPADE_REQUIRE_SHARED();
+  const std::string tmp = testing::TempDir();
+  RegisterTestMethods(tmp);
+  EvalOptions o = FlseaOptions("test_nn");
+  o.sparse_frame = ImageSize{};
+  o.max_frames = 2;
+  EvalResult r = RunEvaluation(o);
+  ASSERT_EQ(r.warnings.size(), 1u);
+  EXPECT_NE(r.warnings[0].find("top-left"), std::string::npos) << r.warnings[0];
+  EXPECT_NE(r.warnings[0].find("--sparse-frame 240x320"), std::string::npos) << r.warnings[0];
+  EXPECT_NE(r.warnings[0].find("(and the same on 1 more of the 2 frames)"), std::string::npos) << r.warnings[0];
+  o.sparse_frame = ImageSize{240, 320};
+  EXPECT_TRUE(RunEvaluation(o).warnings.empty());
+
+  EvalOptions missing = FlseaOptions("test_nn");
+  missing.root = tmp + "/nowhere";
+  testing::ExpectErrorContaining([&] { RunEvaluation(missing); },
+                                 {"15 of 15 frames name files that do not exist", tmp + "/nowhere/rgb/",
+                                  "resolved against --root '" + tmp + "/nowhere'"});
+  const std::string id = "16233044541765633";
+  WriteFloatMapNpy(tmp + "/sparse.npy", ImageSize{4, 4}, std::vector<float>(16, 2.0f));
+  WriteBytesAtomically(tmp + "/image_sparse.txt", testing::FlseaDir() + "/rgb/" + id + ".tiff " +
+                                                      testing::FlseaDir() + "/gt_depth/" + id +
+                                                      "_SeaErra_abs_depth.tif sparse.npy\n");
+  EvalOptions image = FlseaOptions("test_nn");
+  image.list = tmp + "/image_sparse.txt";
+  testing::ExpectErrorContaining([&] { RunEvaluation(image); },
+                                 {tmp + "/sparse.npy", "--sparse-frame 240x320 applies to text point files only"});
+}
+
 TEST(Harness, OptionsCheckNamesTheField) {
   EvalOptions o;
   auto message = [](const EvalOptions& opt) {

@@ -24,4 +24,10 @@ if(SPADE_BUILD_TESTS)
     set_tests_properties(exe_${_tn} PROPERTIES ENVIRONMENT "SPADE_SHARED_DIR=${SPADE_SHARED_DIR}" TIMEOUT 900
                                              SKIP_RETURN_CODE 77)  # 77: skipped, ../shared missing
   endforeach()
+  # The hostile-input catalogue builds a genuine PNG decompression bomb with zlib (else a header-only one).
+  find_package(ZLIB QUIET)
+  if(ZLIB_FOUND)
+    target_link_libraries(exe_hostile_input_test PRIVATE ZLIB::ZLIB)
+    target_compile_definitions(exe_hostile_input_test PRIVATE SPADE_TEST_HAVE_ZLIB=1)
+  endif()
 endif()

@@ -4,6 +4,9 @@
 // Each case asserts: a non-zero exit code that is not a signal (no crash, no uncaught exception), a message
 // naming the file (or option) and the problem, and no output file, not even a partial or temporary one.
 // Tests run as root, so "unreadable" is a folder, an empty, truncated or garbage file rather than chmod 000.
+// Hostile files (decompression bombs, lying headers), run under an address-space limit with their peak memory
+// checked: hostile_input_test.cc.
+#include <ATen/ATen.h>
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
@@ -420,6 +423,236 @@ TEST(BadInput, UnknownCommandsAndOptions) {
   ExpectCleanFailure("inspect-checkpoint", {"file"}, "");
   ExpectCleanFailure("bench --runs abc", {"--runs"}, "");
   ExpectCleanFailure("stream --no-such-option", {"--left-dir is required"}, "");
+}
+
+// --- stereo: the counts tell the likely mistake ------------------------------------------------------------------
+
+// The skimage Middlebury Motorcycle pair (741x500) with its rig on the command line; `baseline` in metres.
+std::string MotorcycleArgs(const std::string& left, const std::string& right, const std::string& out,
+                           const std::string& baseline = "0.193001") {
+  return "stereo --left " + Quote(left) + " --right " + Quote(right) + " --out " + Quote(out) +
+         " --focal 994.978 --cx 311.193 --cy 254.877 --doffs 31.086 --baseline " + baseline;
+}
+
+TEST(BadInput, StereoSwappedPairAndBaselineInMillimetres) {
+  const std::string data = "/usr/lib/python3/dist-packages/skimage/data/";
+  const std::string left = data + "motorcycle_left.png", right = data + "motorcycle_right.png";
+  if (!fs::exists(left) || !fs::exists(right))
+    GTEST_SKIP() << "skipped: the Middlebury Motorcycle pair of python3-skimage is not installed (" << data << ")";
+  const std::string o = OutDir();
+  const std::string out = o + "/points.csv";
+  // Right given as left: every match has a negative disparity.
+  ExpectCleanFailure(MotorcycleArgs(right, left, out),
+                     {"d>0 0", "only 0 matches (< 10): frame skipped; all ",
+                      " epipolar matches have a negative disparity (x_left < x_right): the left and right images "
+                      "are probably swapped",
+                      out + " not written"},
+                     o);
+  // 193.001 mm given as metres: every depth is 1000 times too deep.
+  ExpectCleanFailure(MotorcycleArgs(left, right, out, "193.001"),
+                     {"matches are deeper than max_depth_m (12 m; median ",
+                      "is the baseline (193.001 m) in millimetres? Give it in metres (0.193001)", out + " not written"},
+                     o);
+}
+
+// --- a folder where a checkpoint file belongs ----------------------------------------------------------------------
+
+TEST(BadInput, CheckpointFolderIsADirectory) {
+  const Inputs& in = GetInputs();
+  const std::string o = OutDir();
+  // `spade train --backbone` reaches the checkpoint reader with the folder.
+  const std::string config = in.dir + "/folder_backbone.yaml";
+  WriteBytes(config, "backbone: random-init\nbatch_size: 1\n");
+  ExpectCleanFailure("train --config " + Quote(config) + " --out " + Quote(o + "/run") + " --steps 1 --backbone " +
+                         Quote(in.folder),
+                     {"spade train: error: " + in.folder + ": is a directory, not a checkpoint file"}, o);
+  // infer and inspect-checkpoint refuse the folder before reading it; none calls it a format.
+  for (const std::string& args : {InferArgs(in, in.image, in.sparse, in.folder, o + "/depth.npy"),
+                                  "inspect-checkpoint " + Quote(in.folder)}) {
+    const RunResult r = RunSpade(args);
+    EXPECT_NE(r.exit_code, 0) << r.output;
+    EXPECT_NE(r.output.find(in.folder), std::string::npos) << r.output;
+    EXPECT_EQ(r.output.find("unknown checkpoint format"), std::string::npos) << r.output;
+  }
+}
+
+// --- weights of a reduced refinement architecture ------------------------------------------------------------------
+
+TEST(BadInput, InferWeightsOfAReducedArchitecture) {
+  SPADE_REQUIRE_SHARED();
+  const Inputs& in = GetInputs();
+  const std::string o = OutDir();
+  // The decoder projections scratch.layerN_rn of a net trained with `refinement: {dims: [16, 16, 32, 32]}` (the
+  // shapes that tell the architecture; the other keys would only add shape mismatches).
+  StateDict reduced;
+  const std::vector<int64_t> dims = {16, 16, 32, 32};
+  for (size_t i = 0; i < dims.size(); ++i)
+    reduced.Add("scale_map_learner.scratch.layer" + std::to_string(i + 1) + "_rn.weight",
+                at::zeros({int64_t{64} << i, dims[i], 3, 3}));
+  const std::string weights = in.dir + "/reduced_weights_final.pt";
+  SaveTorchCheckpoint(weights, reduced);
+  ExpectCleanFailure(InferArgs(in, in.image, in.sparse, in.backbone, o + "/depth.npy", "--weights " + Quote(weights)),
+                     {weights + ": trained with refinement.dims [16,16,32,32]; infer needs the default architecture "
+                                "(refinement.dims [96,128,256,512])"},
+                     o);
+  const RunResult r = RunSpade(InferArgs(in, in.image, in.sparse, in.backbone, o + "/depth.npy",
+                                         "--weights " + Quote(weights)));
+  EXPECT_EQ(r.output.find("shape mismatch"), std::string::npos) << r.output;
+}
+
+// --- train: the error form of every command, and the nearest key ---------------------------------------------------
+
+TEST(BadInput, TrainConfigErrorsSuggestTheNearestKey) {
+  const Inputs& in = GetInputs();
+  const std::string o = OutDir();
+  const std::string config = in.dir + "/misspelt.yaml";
+  WriteBytes(config, "backbone: random-init\nepoch: 3\n");
+  ExpectCleanFailure("train --config " + Quote(config) + " --out " + Quote(o + "/run"),
+                     {"spade train: error: " + config + ": unknown key 'epoch' (did you mean 'epochs'?)"}, o);
+  const RunResult r = RunSpade("train --config " + Quote(config) + " --out " + Quote(o + "/run"));
+  EXPECT_EQ(r.output.find("[error]"), std::string::npos) << r.output;
+}
+
+// --- infer: sparse units, frames, the models folder, list paths (issue 23) ------------------------------------------
+
+// Points whose depths are in millimetres: no depth inside the valid range fails before the model is loaded, and
+// names the unit; a 16-bit PNG read with the wrong encoding likewise; --sparse-encoding mm reads the CSV.
+TEST(BadInput, InferSparseDepthsInTheWrongUnit) {
+  SPADE_REQUIRE_SHARED();
+  const Inputs& in = GetInputs();
+  const std::string o = OutDir();
+  const std::string out = o + "/depth.npy";
+  const std::string mm = in.dir + "/points_mm.csv";
+  WriteBytes(mm, "row,column,depth\n10.5,20.5,1500\n30.5,40.5,2000\n20.5,50.5,2500\n40.5,10.5,3000\n");
+  const std::string loaded = "Depth Anything V2 from";
+  ExpectCleanFailure(InferArgs(in, in.image, mm, in.backbone, out),
+                     {mm + ": no sparse depth inside the valid range (0.1, 12) m: all 4 depths are at or above 12 m "
+                           "(median 2500 m): millimetres? give metres or --sparse-encoding mm"},
+                     o);
+  EXPECT_EQ(RunSpade(InferArgs(in, in.image, mm, in.backbone, out)).output.find(loaded), std::string::npos);
+  // A 16-bit PNG in millimetres read as whole metres.
+  const std::string png = in.dir + "/sparse_mm.png";
+  std::vector<float> metres(48 * 64, 0.0f);
+  metres[10 * 64 + 20] = 1.5f;
+  metres[30 * 64 + 40] = 2.5f;
+  WriteDepth(png, DepthMap::FromMetres({48, 64}, metres), DepthEncoding::kMillimetresU16);
+  ExpectCleanFailure(InferArgs(in, in.image, png, in.backbone, out, "--sparse-encoding m16"),
+                     {png, "all 2 depths are at or above 12 m", "--sparse-encoding mm or kitti"}, o);
+  ExpectCleanFailure(InferArgs(in, in.image, png, in.backbone, out, "--sparse-encoding cm"),
+                     {"--sparse-encoding: unknown encoding 'cm'", "mm (millimetres)", "m16 (whole metres)"}, o);
+  // --sparse-frame does not apply to a sparse depth image: refused, not ignored.
+  ExpectCleanFailure(InferArgs(in, in.image, png, in.backbone, out, "--sparse-encoding mm --sparse-frame 24x32"),
+                     {png, "--sparse-frame 24x32 applies to text point files only"}, o);
+  // The right unit: the same points are used, and the outputs say their units.
+  const RunResult r = RunSpade(InferArgs(in, in.image, mm, in.backbone, o + "/depth.png", "--sparse-encoding mm"));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("4 rows read, 4 kept (none dropped), 4 used by alignment"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("wrote " + o + "/depth.png (uint16, millimetres, 48x64)"), std::string::npos) << r.output;
+  fs::remove(o + "/depth.png");
+}
+
+// The colour range takes both ends or none; --help lists every sparse encoding and the one default frame.
+TEST(BadInput, InferColourRangeAndHelp) {
+  const Inputs& in = GetInputs();
+  const std::string o = OutDir();
+  const std::string args = InferArgs(in, in.image, in.sparse, in.backbone, o + "/d.npy",
+                                     "--color " + Quote(o + "/c.png") + " ");
+  ExpectCleanFailure(args + "--color-min 1", {"--color-min requires --color-max"}, o);
+  ExpectCleanFailure(args + "--color-max 4", {"--color-max requires --color-min"}, o);
+  ExpectCleanFailure(args + "--color-min 5 --color-max 3", {"--color-max (3 m) must exceed --color-min (5 m)"}, o);
+  const RunResult help = RunSpade("infer --help");
+  EXPECT_EQ(help.exit_code, 0) << help.output;
+  for (const char* needle : {"m16 (whole metres)", "kitti (metres x 256)", "default: each", "--models-dir"})
+    EXPECT_NE(help.output.find(needle), std::string::npos) << needle << " in:\n" << help.output;
+}
+
+// The weights not given come from the models folders, and the run says which files it used; with none anywhere
+// the error names the folders searched.
+TEST(BadInput, InferFindsTheWeightsInTheModelsFolders) {
+  SPADE_REQUIRE_SHARED();
+  const Inputs& in = GetInputs();
+  const std::string o = OutDir();
+  const std::string args = "infer --image " + Quote(in.image) + " --sparse " + Quote(in.sparse) + " --threads 2";
+  {
+    // From a folder without ./models and with no $SPADE_MODELS_DIR.
+    const RunResult none = testing::RunCommand("cd " + Quote(OutDir()) + " && env -u SPADE_MODELS_DIR " +
+                                               std::string(SPADE_EXE_PATH) + " " + args + " --out " +
+                                               Quote(o + "/d.npy"));
+    EXPECT_EQ(none.exit_code, 2) << none.output;
+    for (const char* needle : {"no weights", "--backbone depth_anything_v2_vits.pth", "searched: models;"})
+      EXPECT_NE(none.output.find(needle), std::string::npos) << needle << " in:\n" << none.output;
+    EXPECT_TRUE(fs::is_empty(o));
+  }
+  // in.dir holds depth_anything_v2_vits.pth.
+  const RunResult r = RunSpade(args + " --models-dir " + Quote(in.dir) + " --out " + Quote(o + "/d.npy"));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("backbone " + in.dir + "/depth_anything_v2_vits.pth (found in " + in.dir + ")"),
+            std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("Depth Anything V2 from " + in.dir + "/depth_anything_v2_vits.pth"), std::string::npos)
+      << r.output;
+  fs::remove(o + "/d.npy");
+}
+
+// List entries that cannot be opened are reported once with the folder they were looked for in; a run whose first
+// frames all fail the same way stops there.
+TEST(BadInput, InferListPathsAndRunsThatOnlyFail) {
+  SPADE_REQUIRE_SHARED();
+  const Inputs& in = GetInputs();
+  const std::string o = OutDir();
+  const std::string list = in.dir + "/relative_list.txt";
+  WriteBytes(list, "rgb/a.png - sparse/a.csv\nrgb/b.png - sparse/b.csv\nrgb/c.png - sparse/c.csv\n");
+  const std::string list_args = " --backbone " + Quote(in.backbone) + " --out-dir " + Quote(o) + " --threads 2";
+  ExpectCleanFailure("infer --list " + Quote(list) + list_args,
+                     {list + ": 3 of 3 frames name files that do not exist (first: line 1, rgb " + in.dir +
+                          "/rgb/a.png); relative paths are resolved against the list's folder '" + in.dir +
+                          "' (--root changes it)"},
+                     o);
+  ExpectCleanFailure("infer --list " + Quote(list) + " --root " + Quote(in.dir + "/data") + list_args,
+                     {"3 of 3 frames", in.dir + "/data/rgb/a.png", "resolved against --root '" + in.dir + "/data'"}, o);
+  // Five frames whose points are all in millimetres: the first three fail alike, the run stops.
+  const std::string mm = in.dir + "/list_mm.csv";
+  WriteBytes(mm, "row,column,depth\n10.5,20.5,1500\n30.5,40.5,2000\n");
+  std::string five;
+  for (int i = 0; i < 5; ++i) {
+    const std::string image = in.dir + "/mm_frame" + std::to_string(i) + ".png";
+    fs::copy_file(in.image, image, fs::copy_options::overwrite_existing);
+    five += image + " - " + mm + "\n";
+  }
+  WriteBytes(in.dir + "/list_mm.txt", five);
+  const RunResult r = RunSpade("infer --list " + Quote(in.dir + "/list_mm.txt") + list_args);
+  EXPECT_EQ(r.exit_code, 3) << r.output;
+  EXPECT_NE(r.output.find("the first 3 frames all failed the same way (above); stopping, 2 frames not tried"),
+            std::string::npos)
+      << r.output;
+  EXPECT_EQ(r.output.find("mm_frame3"), std::string::npos) << "a frame after the stop was tried:\n" << r.output;
+  EXPECT_TRUE(fs::is_empty(o)) << r.output;
+  // A sparse depth image in a list with --sparse-frame is refused before anything runs.
+  WriteFloatMapNpy(in.dir + "/list_sparse.npy", {48, 64}, std::vector<float>(48 * 64, 2.0f));
+  WriteBytes(in.dir + "/list_npy.txt", in.image + " - " + in.dir + "/list_sparse.npy\n");
+  ExpectCleanFailure("infer --list " + Quote(in.dir + "/list_npy.txt") + " --sparse-frame 24x32" + list_args,
+                     {"line 1", "list_sparse.npy is a sparse depth image", "--sparse-frame 24x32"}, o);
+}
+
+// `spade eval` looks for network weights in the same folders as infer, and says which it used.
+TEST(BadInput, EvalFindsTheWeightsInTheModelsFolders) {
+  SPADE_REQUIRE_SHARED();
+  const Inputs& in = GetInputs();
+  const std::string o = OutDir();
+  const std::string args = "eval --list " + Quote(testing::FlseaDir() + "/list.txt") +
+                           " --sparse-frame 240x320 --method ga --max-frames 1 --threads 2 --out " + Quote(o + "/eval");
+  const RunResult none = testing::RunCommand("cd " + Quote(OutDir()) + " && env -u SPADE_MODELS_DIR " +
+                                             std::string(SPADE_EXE_PATH) + " " + args);
+  EXPECT_EQ(none.exit_code, 2) << none.output;
+  EXPECT_NE(none.output.find("no weights"), std::string::npos) << none.output;
+  EXPECT_NE(none.output.find("searched: models;"), std::string::npos) << none.output;
+  EXPECT_TRUE(fs::is_empty(o));
+  const RunResult r = RunSpade(args + " --models-dir " + Quote(in.dir));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("backbone " + in.dir + "/depth_anything_v2_vits.pth (found in " + in.dir + ")"),
+            std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("| ga | all points | 1 |"), std::string::npos) << r.output;
 }
 
 }  // namespace

@@ -6,7 +6,9 @@
 #include <string>
 #include <thread>
 
+#include "spade/app/models.h"
 #include "spade/config.h"
+#include "spade/exe/cli.h"
 #include "spade/exe/run_functions.h"
 #include "spade/nn/device.h"
 #include "spade/pipeline/benchmark.h"
@@ -43,14 +45,17 @@ int RunBench(int argc, char** argv) {
   BenchmarkOptions o;
   auto& est = o.estimator;
   est.num_threads = static_cast<int>(std::thread::hardware_concurrency());
-  std::string precision = "fp32", size = "336x448", frame = "608x968", json_out, left, right;
+  std::string precision = "fp32", size = "336x448", frame = "608x968", json_out, left, right, models_dir;
   double focal = 0, baseline = 0;
   bool no_stereo = false, no_compare = false;
-  app.add_option("--weights", est.weights_path, "SPADE checkpoint (full or refinement-only); default: none");
-  app.add_option("--backbone", est.backbone_path, "Depth Anything V2 Small checkpoint; default: none");
+  app.add_option("--weights", est.weights_path,
+                 "SPADE checkpoint (full or refinement-only); default: from the models folders");
+  app.add_option("--backbone", est.backbone_path, "Depth Anything V2 Small checkpoint; default: from the models folders");
+  app.add_option("--models-dir", models_dir,
+                 "folder searched for the weights not given, before $SPADE_MODELS_DIR and ./models");
   app.add_option("--hashinit", est.hashinit_table,
                  "instead of checkpoints: hashinit weights from a key table (shared/fixtures/spade_keys.tsv); "
-                 "default without any: random weights");
+                 "default with no checkpoint given or found: random weights");
   app.add_option("--device", est.device, "cpu, cuda or cuda:N")->capture_default_str();
   app.add_option("--precision", precision, "network precision: fp32, bf16 (CPU and CUDA), fp16 (CUDA only)")
       ->capture_default_str();
@@ -68,13 +73,23 @@ int RunBench(int argc, char** argv) {
   app.add_flag("--no-stereo", no_stereo, "skip the stereo stage (synthetic sparse points)");
   app.add_flag("--no-compare", no_compare, "skip the float32 agreement run");
   app.add_option("--json", json_out, "also write the report as JSON (written atomically)");
-  CLI11_PARSE(app, argc, argv);
+  ImageReadOptions image_read;
+  AddMaxImagePixelsOption(app, &image_read.max_pixels);
+  SPADE_PARSE_COMMAND_LINE(app, argc, argv);
 
   est.precision = ParsePrecision(precision);
   const auto net = ParseHeightWidth(size, "--size");
   est.preprocess.fixed_size = {net.first, net.second};
   const auto fr = ParseHeightWidth(frame, "--frame");
   const ImageSize frame_size{fr.first, fr.second};
+  if (est.hashinit_table.empty()) {  // the weights not given come from the models folders, as in every command
+    const ResolvedWeights w = ResolveWeights(est.weights_path, est.backbone_path, models_dir);
+    SPADE_CHECK(w.HasBackbone() || (w.weights_path.empty() && w.backbone_path.empty()), MissingWeightsMessage(w));
+    est.weights_path = w.weights_path;
+    est.backbone_path = w.backbone_path;
+    std::printf("models: %s%s\n", w.Describe().c_str(),
+                w.HasBackbone() ? "" : ": random weights (timings valid, depth values not)");
+  }
   est.random_weights = est.weights_path.empty() && est.backbone_path.empty() && est.hashinit_table.empty();
   o.compare_fp32 = !no_compare;
   SPADE_CHECK(left.empty() == right.empty(), "give both --left and --right, or neither");
@@ -91,7 +106,7 @@ int RunBench(int argc, char** argv) {
       rp = std::string(kSkimageDir) + "motorcycle_right.png";
     }
     if (!lp.empty()) {
-      const ImageU8 l = ReadRgbImage(lp), r = ReadRgbImage(rp);
+      const ImageU8 l = ReadRgbImage(lp, image_read), r = ReadRgbImage(rp, image_read);
       const bool motorcycle = left.empty();
       const StereoCalibration cal =
           motorcycle ? StereoCalibration::FromRectified(l.size, kMotorcycle[0], kMotorcycle[1], kMotorcycle[2],

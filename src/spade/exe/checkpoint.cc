@@ -5,6 +5,7 @@
 #include <iostream>
 
 #include "spade/checkpoint/inspect.h"
+#include "spade/exe/cli.h"
 #include "spade/exe/run_functions.h"
 #include "spade/util/check.h"
 
@@ -20,18 +21,10 @@ int RunInspectCheckpoint(int argc, char** argv) {
   bool json = false;
   app.add_option("file", path, "checkpoint file (.pth / .pt / .safetensors)")->required()->check(CLI::ExistingFile);
   app.add_flag("--json", json, "print a JSON document instead of text (default: text)");
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e);
-  }
-  try {
-    const CheckpointSummary summary = InspectCheckpoint(path);
-    std::cout << (json ? FormatSummaryJson(summary) : FormatSummaryText(summary));
-  } catch (const Error& e) {
-    std::fprintf(stderr, "inspect-checkpoint: %s\n", e.what());
-    return 1;
-  }
+  SPADE_PARSE_COMMAND_LINE(app, argc, argv);
+  // Errors go to the command boundary (spade.cc): one line, exit 2.
+  const CheckpointSummary summary = InspectCheckpoint(path);
+  std::cout << (json ? FormatSummaryJson(summary) : FormatSummaryText(summary));
   return 0;
 }
 

@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "spade/config.h"
+#include "spade/exe/cli.h"
 #include "spade/exe/run_functions.h"
 #include "spade/util/check.h"
 
@@ -48,13 +49,17 @@ int RunDemo(int argc, char** argv) {
   app.add_option("--seed", o.synthetic.seed, "seed of the synthetic scene")->capture_default_str();
   app.add_option("--device", o.device, "network device: cpu, cuda or cuda:N")->capture_default_str();
   app.add_option("--threads", o.num_threads, "CPU threads for LibTorch (0 = its default)")->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
+  SPADE_PARSE_COMMAND_LINE(app, argc, argv);
   o.use_weights = !no_weights;
   o.run_motorcycle = !only_synthetic;
 
   DemoResult r = RunDemo(o, [](const std::string& line) { std::fprintf(stderr, "demo: %s\n", line.c_str()); });
   if (r.network) {
-    std::printf("Network: %s\n%s\n\n", r.network_name.c_str(), r.weights_summary.c_str());
+    std::printf("Network: %s\n%s\n", r.network_name.c_str(), r.weights_summary.c_str());
+    if (r.network_name != "spade")
+      std::printf("Only the backbone was found: stage 1 + the filtered scale map. For the full SPADE path "
+                  "(refinement network) fetch the authors' weights with:\n  spade models download spade\n");
+    std::printf("\n");
   } else {
     std::printf("%s\n", o.use_weights ? MissingWeightsNote(r.searched_dirs).c_str()
                                       : "Weights ignored (--no-weights).\n");

@@ -5,31 +5,50 @@
 #include <string>
 #include <vector>
 
+#include "spade/app/models.h"
 #include "spade/eval/harness.h"
+#include "spade/exe/cli.h"
 #include "spade/exe/run_functions.h"
 #include "spade/io/depth_io.h"
 #include "spade/io/frame_list.h"
+#include "spade/nn/inference_options.h"
+#include "spade/util/check.h"
+#include "spade/util/logging.h"
 #include "spade/util/progress.h"
 #include "spade/util/string_util.h"
 
 namespace spade {
+namespace {
+
+// Whether the method runs the networks (and so needs weights): ga, ga-scalemap, spade.
+bool IsNetworkMethod(const std::string& name) {
+  for (const Stage2Method s : {Stage2Method::kAlignmentOnly, Stage2Method::kFilteredScaleMap, Stage2Method::kRefinement}) {
+    if (name == Stage2Name(s)) return true;
+  }
+  return false;
+}
+
+}  // namespace
 
 int RunEval(int argc, char** argv) {
   EvalOptions options;
   MethodOptions method;
-  std::string methods_text, sparse_frame = options.sparse_frame.ToString(), ranges_text = "10,5,2";
+  std::string methods_text, sparse_frame, models_dir, ranges_text = "10,5,2";
   std::string network_size = method.network_size.ToString(), pred_encoding = "auto", precision = "fp32";
   CLI::App app{"Evaluate depth methods on a frame list (SPADE protocol: per frame, then averaged over frames)",
                "spade eval"};
   app.add_option("--list", options.list, "frame list, one 'rgb gt sparse' line per frame")->required();
   app.add_option("--root", options.root, "folder the list's relative paths refer to (default: the list's folder)");
-  app.add_option("--sparse-frame", sparse_frame, "pixel frame HEIGHTxWIDTH of the sparse text files")
-      ->capture_default_str();
+  app.add_option("--sparse-frame", sparse_frame,
+                 "HEIGHTxWIDTH of the frame the sparse text files' coordinates refer to (FLSea CSVs: 240x320); "
+                 "default: each image's size, as in every command");
   app.add_option("--method", methods_text,
                  "method(s), comma-separated: nn, linear, guided, files, or a registered network method")
       ->required();
   app.add_option("--backbone", method.backbone, "network methods: relative-depth backbone weights");
   app.add_option("--weights", method.weights, "network methods: refinement / model weights");
+  app.add_option("--models-dir", models_dir,
+                 "network methods: folder searched for the weights not given, before $SPADE_MODELS_DIR and ./models");
   app.add_option("--device", method.device, "network methods: cpu, cuda, cuda:N")->capture_default_str();
   app.add_option("--precision", precision, "network methods: fp32, bf16 (CPU and CUDA), fp16 (CUDA)")
       ->capture_default_str();
@@ -60,21 +79,33 @@ int RunEval(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--out", options.out_dir, "output folder: metrics.json, metrics.md, frames.csv (sweep.png)")
       ->required();
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e);
-  }
+  AddMaxImagePixelsOption(app, &options.image_read.max_pixels);
+  SPADE_PARSE_COMMAND_LINE(app, argc, argv);
 
-  const auto [fh, fw] = ParseHeightWidth(sparse_frame, "--sparse-frame");
-  options.sparse_frame = ImageSize{fh, fw};
+  if (!sparse_frame.empty()) {
+    const auto [fh, fw] = ParseHeightWidth(sparse_frame, "--sparse-frame");
+    options.sparse_frame = ImageSize{fh, fw};
+  }
   const auto [nh, nw] = ParseHeightWidth(network_size, "--size");
   method.network_size = ImageSize{nh, nw};
-  method.pred_read.encoding = ParseDepthEncoding(pred_encoding);
+  try {
+    method.pred_read.encoding = ParseDepthEncoding(pred_encoding);
+  } catch (const Error& e) {
+    SPADE_THROW("--pred-unit: ", e.what());
+  }
   method.precision = ParsePrecision(precision);
   method.pred_read.keep_positive_infinity = true;  // a +inf prediction scores as the range cap (SPEC §7)
   options.metrics.ranges_m.clear();
   for (const std::string& r : Split(ranges_text, ',')) options.metrics.ranges_m.push_back(ParseDouble(Trim(r), "--ranges"));
+  bool network = false;
+  for (const std::string& name : Split(methods_text, ',')) network |= IsNetworkMethod(Trim(name));
+  if (network) {  // the weights not given come from the models folders, as in every command
+    const ResolvedWeights w = ResolveWeights(method.weights, method.backbone, models_dir);
+    SPADE_CHECK(w.HasBackbone(), MissingWeightsMessage(w));
+    method.weights = w.weights_path;
+    method.backbone = w.backbone_path;
+    LogInfo("models: ", w.Describe());
+  }
   for (const std::string& name : Split(methods_text, ',')) {
     MethodOptions m = method;
     m.name = Trim(name);
@@ -90,6 +121,7 @@ int RunEval(int argc, char** argv) {
     bar.Advance();
   });
   bar.Finish();
+  for (const std::string& w : result.warnings) LogWarning(w);
   std::printf("%s", FormatMetricsTable(result).c_str());
   for (const EvalRun& run : result.runs) {
     if (!run.skipped.empty()) {

@@ -4,11 +4,15 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <map>
 
+#include "spade/app/models.h"
+#include "spade/exe/cli.h"
 #include "spade/exe/run_functions.h"
 #include "spade/geometry/alignment_options.h"
 #include "spade/io/depth_io.h"
 #include "spade/io/frame_list.h"
+#include "spade/io/sparse_io.h"
 #include "spade/pipeline/frame_pipeline.h"
 #include "spade/util/atomic_file.h"
 #include "spade/util/batch.h"
@@ -19,17 +23,33 @@
 namespace spade {
 namespace {
 
-// `frame`: the pixel frame the text points were checked against (named when points fell outside it).
-void PrintFrameSummary(const std::string& name, const FrameResult& r, ImageSize frame) {
+// The encodings --sparse-encoding takes (io/sparse_io.h: text files and sparse depth images).
+constexpr char kSparseEncodings[] = "m (metres), mm (millimetres), kitti (metres x 256) or m16 (whole metres)";
+// A list run stops when this many frames have failed in the same way before any frame succeeded.
+constexpr long long kStopAfterIdenticalFailures = 3;
+
+void PrintFrameSummary(const std::string& name, const FrameResult& r) {
   const auto& a = r.estimate.alignment;
-  std::printf("%s: %lld sparse points read (%s), %lld used by alignment, mode %s (scale %.5g, shift %.5g 1/m)%s%s\n",
-              name.c_str(), r.sparse_report.kept, r.sparse_rejections.Summary(frame).c_str(), a.points_used,
+  std::printf("%s: %s, %lld used by alignment, mode %s (scale %.5g, shift %.5g 1/m)%s%s\n", name.c_str(),
+              SparseReadSummary(r.sparse_report, r.sparse_rejections).c_str(), a.points_used,
               AlignmentModeName(a.mode), a.scale, a.shift, a.reason.empty() ? "" : ": ", a.reason.c_str());
 }
 
-// Throws naming the path unless it is an existing file (not a folder).
-void CheckInputFile(const std::string& path, const char* what) {
-  SPADE_CHECK(!IsDirectory(path), path, ": the ", what, " is a folder, not a file");
+// A frame's error with the frame's own paths and id blanked, so that one failure on several frames compares equal.
+std::string FailurePattern(std::string message, const FrameJob& f, const std::string& id) {
+  for (const std::string* s : {&f.image_path, &f.sparse_path, &f.depth_out, &f.color_out, &id}) {
+    if (s->empty()) continue;
+    for (size_t at = message.find(*s); at != std::string::npos; at = message.find(*s, at + 1)) {
+      message.replace(at, s->size(), "*");
+    }
+  }
+  return message;
+}
+
+// Throws naming the path unless it exists; a folder too unless `folder_ok` (a checkpoint: its loader says what to
+// give instead).
+void CheckInputFile(const std::string& path, const char* what, bool folder_ok = false) {
+  SPADE_CHECK(folder_ok || !IsDirectory(path), path, ": the ", what, " is a folder, not a file");
   SPADE_CHECK(FileExists(path), path, ": cannot open the ", what, " (no such file)");
 }
 
@@ -57,21 +77,26 @@ int RunInfer(int argc, char** argv) {
       "without refinement weights the weight-free 'GA + filtered scale map'. Output at the image's resolution."};
   FrameJob job;
   DepthEstimatorOptions est;
-  std::string sparse_frame, precision = "fp32", list, root, out_dir, depth_ext = ".npy", sparse_encoding;
+  std::string sparse_frame, precision = "fp32", list, root, out_dir, depth_ext = ".npy", sparse_encoding, models_dir;
   app.add_option("--image", job.image_path, "RGB image (PNG, JPEG, TIFF)");
   app.add_option("--sparse", job.sparse_path,
-                 "sparse points: CSV/TXT 'row,column,depth' (depth in metres) or a sparse depth image (0 = empty)");
+                 "sparse points: CSV/TXT 'row,column,depth' (depth in metres unless --sparse-encoding) or a sparse "
+                 "depth image (0 = empty)");
   app.add_option("--sparse-frame", sparse_frame,
-                 "HEIGHTxWIDTH of the frame the point coordinates refer to (FLSea CSVs: 240x320); default: the "
-                 "image's size");
+                 "HEIGHTxWIDTH of the frame text point coordinates refer to (FLSea CSVs: 240x320); default: each "
+                 "image's size (in every command, --list included); not for sparse depth images (own frame)");
   app.add_option("--sparse-encoding", sparse_encoding,
-                 "unit of a 16-bit sparse depth PNG: mm (millimetres) or kitti (metres x 256)");
+                 std::string("unit of the sparse depths: ") + kSparseEncodings +
+                     "; default: metres (text files, float images); 16-bit depth images need mm, kitti or m16");
   app.add_option("--weights", est.weights_path,
-                 "SPADE checkpoint (.pt/.pth/.safetensors; full or refinement-only); omit for the weight-free "
+                 "SPADE checkpoint (.pt/.pth/.safetensors; full or refinement-only); default: "
+                 "underwater_depth_pipeline.pt (or weights_final.pt) from the models folders, else the weight-free "
                  "stage 2");
   app.add_option("--backbone", est.backbone_path,
                  "Depth Anything V2 Small checkpoint, when --weights lacks it (depth_anything_v2_vits.pth or the "
-                 "Hugging Face model.safetensors)");
+                 "Hugging Face model.safetensors); default: from the models folders");
+  app.add_option("--models-dir", models_dir,
+                 "folder searched for the weights not given, before $SPADE_MODELS_DIR and ./models");
   app.add_option("--out", job.depth_out,
                  "output metric depth, metres, format from the extension: .npy / .tif(f) float32, .png uint16 (--png-unit)");
   std::string png_unit = "mm";
@@ -79,11 +104,15 @@ int RunInfer(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--net-out", job.network_out, "also write metric depth at the network size (336x448), .npy, m");
   app.add_option("--color", job.color_out, "also write a colour view (PNG, turbo, colour bar in metres)");
-  app.add_option("--color-min", job.color_min_m, "colour range minimum, metres (with --color-max)");
-  app.add_option("--color-max", job.color_max_m, "colour range maximum, metres; default: 2..98 % percentiles");
+  auto* color_min = app.add_option("--color-min", job.color_min_m, "colour range minimum, metres");
+  auto* color_max = app.add_option("--color-max", job.color_max_m,
+                                   "colour range maximum, metres; default (neither given): the 2..98 % percentiles "
+                                   "of the frame");
+  color_min->needs(color_max);
+  color_max->needs(color_min);
   app.add_option("--ply", job.ply_out, "also write a PLY point cloud (x y z metres, camera frame, + RGB)");
   app.add_option("--intrinsics", job.intrinsics_path,
-                 "camera intrinsics for --ply: OpenCV YAML/XML, ROS camera_info YAML or K.txt (pixels)");
+                 "camera intrinsics for --ply: OpenCV YAML/XML, ROS camera_info YAML, K.txt or Middlebury calib.txt (pixels)");
   app.add_option("--list", list, "instead of --image/--sparse: a list file, one frame a line 'rgb gt sparse'");
   app.add_option("--root", root, "folder the list's paths are relative to (default: the list's folder)");
   app.add_option("--out-dir", out_dir, "with --list: folder for <id>_depth<ext> (and _color.png with --color)");
@@ -92,7 +121,9 @@ int RunInfer(int argc, char** argv) {
   app.add_option("--precision", precision, "network precision: fp32, bf16 (CPU and CUDA), fp16 (CUDA)")
       ->capture_default_str();
   app.add_option("--threads", est.num_threads, "CPU threads (0 = LibTorch default)")->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
+  AddMaxImagePixelsOption(app, &job.image_read.max_pixels);
+  SPADE_PARSE_COMMAND_LINE(app, argc, argv);
+  job.sparse_read.image.max_pixels = job.image_read.max_pixels;
 
   est.precision = ParsePrecision(precision);
   SPADE_CHECK(png_unit == "mm" || png_unit == "kitti", "--png-unit: expected mm or kitti, got '", png_unit, "'");
@@ -101,13 +132,17 @@ int RunInfer(int argc, char** argv) {
     const auto hw = ParseHeightWidth(sparse_frame, "--sparse-frame");
     job.sparse_frame = {hw.first, hw.second};
   }
-  if (!sparse_encoding.empty()) job.sparse_read.image.encoding = ParseDepthEncoding(sparse_encoding);
-  SPADE_CHECK(!est.weights_path.empty() || !est.backbone_path.empty(),
-              "no weights: give --weights SPADE.pt (full checkpoint) or at least --backbone "
-              "depth_anything_v2_vits.pth (see `spade models`)");
+  if (!sparse_encoding.empty()) {
+    try {
+      job.sparse_read.image.encoding = ParseDepthEncoding(sparse_encoding);
+    } catch (const Error&) {
+      SPADE_THROW("--sparse-encoding: unknown encoding '", sparse_encoding, "'; choose ", kSparseEncodings);
+    }
+  }
 
   // Every input and output path is checked before the weights are loaded (a typo must not cost a model load).
   std::vector<FrameEntry> frames;
+  FrameInputs inputs;  // one frame: read and checked (units, frame) before the weights are loaded
   if (list.empty()) {
     job.Check();
     CheckInputFile(job.image_path, "image (--image)");
@@ -116,27 +151,51 @@ int RunInfer(int argc, char** argv) {
     for (const std::string* out : {&job.depth_out, &job.network_out, &job.color_out, &job.ply_out}) {
       if (!out->empty()) CheckOutputFile(*out);
     }
+    inputs = ReadFrameInputs(job);
   } else {
     SPADE_CHECK(!out_dir.empty(), "--list needs --out-dir");
+    job.CheckOptions();
     frames = ReadFrameList(list, root);
+    const MissingListFiles missing = FindMissingListFiles(frames, list, root, ListField::kUnused, ListField::kRequired);
+    SPADE_CHECK(!missing.All(), missing.message);
+    if (missing.frames > 0) LogWarning(missing.message, "; those frames fail");
+    if (!job.sparse_frame.Empty()) {
+      for (const FrameEntry& e : frames) {
+        SPADE_CHECK(!IsSparseDepthImagePath(e.sparse), list, ": line ", e.line, ": ", e.sparse,
+                    " is a sparse depth image, which holds its points in its own frame; --sparse-frame ",
+                    job.sparse_frame.ToString(), " applies to text point files only: drop it");
+      }
+    }
     CreateDirectories(out_dir);
     CheckWritableFolder(out_dir, out_dir);
   }
-  if (!est.weights_path.empty()) CheckInputFile(est.weights_path, "weights (--weights)");
-  if (!est.backbone_path.empty()) CheckInputFile(est.backbone_path, "backbone (--backbone)");
+  if (!est.weights_path.empty()) CheckInputFile(est.weights_path, "weights (--weights)", /*folder_ok=*/true);
+  if (!est.backbone_path.empty()) CheckInputFile(est.backbone_path, "backbone (--backbone)", /*folder_ok=*/true);
+  // The weights not given come from the models folders (--models-dir, $SPADE_MODELS_DIR, ./models).
+  const ResolvedWeights weights = ResolveWeights(est.weights_path, est.backbone_path, models_dir);
+  SPADE_CHECK(weights.HasBackbone(), MissingWeightsMessage(weights));
+  est.weights_path = weights.weights_path;
+  est.backbone_path = weights.backbone_path;
 
   DepthEstimator estimator(est);
+  LogInfo("models: ", weights.Describe());
   LogInfo(estimator.WeightsSummary());
   if (list.empty()) {
-    const FrameResult r = ProcessFrame(job, estimator);
-    PrintFrameSummary(job.image_path, r, job.sparse_frame.Empty() ? r.estimate.depth.size : job.sparse_frame);
+    const FrameResult r = ProcessFrame(job, estimator, std::move(inputs));
+    PrintFrameSummary(job.image_path, r);
     std::printf("stage 2: %s; %.1f ms\n", Stage2Description(r.estimate.stage2), r.estimate.timings.total_ms);
-    for (const auto& path : r.written) std::printf("wrote %s\n", path.c_str());
+    std::fflush(stdout);
+    for (const FrameWarning& w : r.warnings) LogWarning(w.message);
+    for (const WrittenOutput& out : r.written) std::printf("wrote %s (%s)\n", out.path.c_str(), out.contents.c_str());
     return 0;
   }
   ProgressBar progress("infer", static_cast<long long>(frames.size()), "frame");
-  int failed = 0;
+  long long failed = 0, succeeded = 0, same_failures = 0;
+  std::string first_failure;  // FailurePattern of the first failure
+  std::map<std::string, long long> warnings;  // kind -> frames with it (the first frame's is shown)
+  size_t tried = 0;
   for (const auto& frame : frames) {
+    ++tried;
     FrameJob f = job;
     f.image_path = frame.rgb;
     f.sparse_path = frame.sparse;
@@ -145,19 +204,46 @@ int RunInfer(int argc, char** argv) {
     f.network_out.clear();
     f.ply_out.clear();
     // Any exception (spade::Error, c10::Error, std::bad_alloc, ...) fails this frame only, named in the log.
+    std::string error;
     const bool ok = RunBatchItem(
         frame.id,
         [&] {
           const FrameResult r = ProcessFrame(f, estimator);
+          for (const FrameWarning& w : r.warnings) {
+            if (warnings[w.kind]++ == 0) LogWarning(w.message);  // once per kind; the count comes at the end
+          }
           progress.SetSuffix(std::string(AlignmentModeName(r.estimate.alignment.mode)) + ", " +
                              std::to_string(r.estimate.alignment.points_used) + " pts");
         },
-        [](const std::string& message) { LogError(message); });
-    if (!ok) ++failed;
-    progress.Advance();
+        [&error](const std::string& message) {
+          error = message;
+          LogError(message);
+        });
+    if (ok) {
+      ++succeeded;
+      progress.Advance();
+      continue;
+    }
+    ++failed;
+    progress.AdvanceFailed();
+    const std::string pattern = FailurePattern(error, f, frame.id);
+    if (failed == 1) first_failure = pattern;
+    if (pattern == first_failure) ++same_failures;
+    // Nothing has worked and every failure so far is the same one: the rest would fail the same way.
+    if (succeeded == 0 && same_failures == failed && failed >= kStopAfterIdenticalFailures && tried < frames.size()) {
+      progress.Finish();
+      std::fprintf(stderr,
+                   "spade infer: the first %lld frames all failed the same way (above); stopping, %zu frames not "
+                   "tried. Relative list paths are resolved against %s\n",
+                   failed, frames.size() - tried, DescribeFrameListBase(list, root).c_str());
+      return 3;
+    }
   }
   progress.Finish();
-  std::printf("%zu frames, %d failed; outputs in %s\n", frames.size(), failed, out_dir.c_str());
+  for (const auto& [kind, count] : warnings) {
+    if (count > 1) LogWarning("the same ", kind, " warning on ", count - 1, " more frames");
+  }
+  std::printf("%zu frames, %lld failed; outputs in %s\n", frames.size(), failed, out_dir.c_str());
   return failed == 0 ? 0 : 3;
 }
 

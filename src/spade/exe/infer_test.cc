@@ -130,6 +130,33 @@ TEST(InferCommand, MissingWeightsAndBadFrameAreExplained) {
   EXPECT_FALSE(FileExists(out + "/d.npy"));
 }
 
+// FLSea's 240x320 CSVs read against their 608x968 images (the default frame, in list mode as for one frame): a
+// warning naming --sparse-frame 240x320, once for the list; a frame too small for most points names it too.
+TEST(InferCommand, PointsThatDoNotFitTheirFrameNameTheFrameThatFits) {
+  SPADE_REQUIRE_SHARED();
+  const Files& f = SharedFiles();
+  const std::string out = testing::TempDir();
+  WriteBytesAtomically(out + "/list.txt", f.image + " " + f.gt + " " + f.csv + "\n" + f.image + " " + f.gt + " " +
+                                              f.csv + "\n");
+  RunResult r = RunSpade("infer --list " + out + "/list.txt --backbone " + f.backbone + " --out-dir " + out + "/pred");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  for (const std::string& needle :
+       {f.csv + ": all 458 points lie in the top-left 39% x 32% of the 608x968 frame they were read in",
+        std::string("probably refer to a smaller frame; give it, e.g. --sparse-frame 240x320"),
+        std::string("the same sparse-frame warning on 1 more frames"), std::string("2 frames, 0 failed")}) {
+    EXPECT_NE(r.output.find(needle), std::string::npos) << needle << " in:\n" << r.output;
+  }
+  r = RunSpade("infer --image " + f.image + " --sparse " + f.csv + " --sparse-frame 100x100 --backbone " +
+               f.backbone + " --out " + out + "/d.npy");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("points lie outside the 100x100 frame they were read in (rows reach 237.9, columns 313.5): "
+                          "their coordinates refer to a larger frame; give it, e.g. --sparse-frame 240x320"),
+            std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("458 rows read, "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("wrote " + out + "/d.npy (float32, metres, 608x968)"), std::string::npos) << r.output;
+}
+
 TEST(RelativeCommand, OfficialAndFixedPathsMatchTheReference) {
   SPADE_REQUIRE_SHARED();
   const Files& f = SharedFiles();

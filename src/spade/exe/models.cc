@@ -1,15 +1,21 @@
-// `spade models`: the pretrained models SPADE knows, where it looks for them, checks and downloads (app/models.h,
+// `spade models`: the pretrained models SPADE knows, where it looks for them, checks and HTTPS downloads (app/models.h,
 // app/http_download.h).
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
+#include <atomic>
+#include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 
 #include "spade/app/http_download.h"
 #include "spade/app/models.h"
+#include "spade/exe/cli.h"
 #include "spade/exe/run_functions.h"
 #include "spade/util/check.h"
-#include "spade/util/progress.h"
+#include "spade/util/atomic_file.h"
+#include "spade/util/string_util.h"
 
 namespace spade {
 namespace {
@@ -29,8 +35,88 @@ void PrintList(const std::string& models_dir) {
     std::printf("               file: %s  (%s, --%s)\n", names.c_str(), m.licence.c_str(), m.role.c_str());
     std::printf("               from: %s\n", m.url.empty() ? m.source.c_str() : m.url.c_str());
   }
-  std::printf("\nCheck a file: spade models verify FILE [--model NAME]. Download over plain HTTP (a mirror): "
-              "spade models download NAME --url http://...\n");
+  std::printf("\nDownload the files the demo uses: spade models download all. Check a file: spade models verify "
+              "FILE [--model NAME].\n");
+}
+
+std::atomic<bool> g_interrupted{false};
+extern "C" void OnInterrupt(int) { g_interrupted = true; }
+
+// Downloads one model into dir (skipped when a valid file is there); prints what it did and the SHA-256.
+void DownloadOne(const KnownModel& m, const std::string& dir, std::string url, DownloadOptions dl) {
+  if (url.empty()) url = m.url;
+  SPADE_CHECK(!url.empty(), "model '", m.name, "' has no known download URL; get it from ", m.source,
+              " and pass --url, or copy the file into a models folder");
+  const std::string present = FindModelFile(m, {dir});
+  if (!present.empty()) {
+    const ModelVerification v = VerifyModelFile(present, &m);
+    SPADE_CHECK(v.ok, m.name, ": ", present, " is already there but fails verification (", v.Summary(),
+                "); delete or move it to download again");
+    std::printf("%s: %s already present and valid (%s); skipped\n  sha256 %s\n", m.name.c_str(), present.c_str(),
+                v.Summary().c_str(), Sha256File(present).c_str());
+    return;
+  }
+  CreateDirectories(dir);
+  const std::string dest = (std::filesystem::path(dir) / m.file_names.front()).string();
+  std::printf("%s: %s\n  -> %s\n", m.name.c_str(), url.c_str(), dest.c_str());
+  std::fflush(stdout);
+  std::error_code ec;
+  const auto part_size = std::filesystem::file_size(dest + ".part", ec);
+  ByteProgress bar("  " + m.name, ec ? 0 : static_cast<std::int64_t>(part_size));
+  dl.on_progress = [&bar](std::int64_t done, std::int64_t total) { bar.Update(done, total); };
+  std::string sha256, summary;
+  const DownloadReport r = DownloadFile(url, dest, dl, [&](const std::string& part) {
+    sha256 = Sha256File(part);
+    SPADE_CHECK(m.sha256.empty() || sha256 == m.sha256, "SHA-256 ", sha256, " differs from the published ",
+                m.sha256);
+    const ModelVerification v = VerifyModelFile(part, &m);
+    SPADE_CHECK(v.ok, v.Summary());
+    summary = v.Summary();
+  });
+  bar.Finish();
+  std::string how = StrCat(r.attempts, r.attempts == 1 ? " transfer" : " transfers");
+  if (r.resumed_from > 0) how += ", resumed at " + FormatBytes(r.resumed_from);
+  if (r.confirm_pages > 0) how += StrCat(", ", r.confirm_pages, " confirmation page followed");
+  std::printf("%s: saved %s (%s, %lld bytes; %s)\n  verified: %s%s\n  sha256 %s\n", m.name.c_str(), dest.c_str(),
+              FormatBytes(r.bytes).c_str(), static_cast<long long>(r.bytes), how.c_str(), summary.c_str(),
+              m.sha256.empty() ? "" : "; SHA-256 matches the published one", sha256.c_str());
+}
+
+int Download(std::vector<std::string> names, const std::string& dir, const std::string& url,
+             const std::string& cacert, DownloadOptions dl) {
+  SPADE_CHECK(DownloadSupported(), "this build of SPADE has no libcurl, so it cannot download (install "
+              "libcurl4-openssl-dev and reconfigure with -DSPADE_WITH_CURL=ON); or fetch the files yourself, put "
+              "them in ", dir, " and check them with `spade models verify FILE`");
+  if (names.size() == 1 && names[0] == "all") names = DefaultDownloadModels();
+  std::vector<const KnownModel*> models;
+  for (const std::string& n : names) models.push_back(&FindKnownModel(n));
+  SPADE_CHECK(url.empty() || models.size() == 1, "--url names the source of one model, got ", models.size());
+  dl.ca_bundle = cacert;
+  if (dl.ca_bundle.empty())
+    if (const char* env = std::getenv("SPADE_CA_BUNDLE")) dl.ca_bundle = env;
+  dl.low_speed_time_s = std::max(dl.connect_timeout_s, 1.0);
+  dl.cancel = &g_interrupted;
+  dl.Check();
+  auto* previous_int = std::signal(SIGINT, OnInterrupt);
+  auto* previous_term = std::signal(SIGTERM, OnInterrupt);
+  std::string failures;
+  for (const KnownModel* m : models) {
+    try {
+      DownloadOne(*m, dir, url, dl);
+    } catch (const std::exception& e) {
+      if (models.size() == 1) {
+        std::signal(SIGINT, previous_int);
+        std::signal(SIGTERM, previous_term);
+        throw;
+      }
+      failures += (failures.empty() ? "" : "; ") + m->name + ": " + e.what();
+    }
+    if (g_interrupted) break;
+  }
+  std::signal(SIGINT, previous_int);
+  std::signal(SIGTERM, previous_term);
+  SPADE_CHECK(failures.empty(), failures);
+  return 0;
 }
 
 }  // namespace
@@ -54,15 +140,21 @@ int RunModels(int argc, char** argv) {
                      "file name, else any recognised model");
 
   CLI::App* download = app.add_subcommand(
-      "download", "download a known model over plain HTTP into the first models folder, resumable (.part file)");
-  std::string name, url;
+      "download", "download known models over HTTPS (libcurl) into a models folder: resumable (<file>.part), "
+                  "verified (SHA-256 where published; keys, shapes and parameter counts), then renamed");
+  std::vector<std::string> names;
+  std::string url, dir, cacert;
   DownloadOptions dl;
-  download->add_option("name", name, "known model (see `spade models list`)")->required();
-  download->add_option("--url", url, "http:// URL (default: the model's known URL; https needs curl, see the error)");
-  download->add_option("--attempts", dl.max_attempts, "connections tried, each resuming the last")
+  download->add_option("name", names, "known models: dav2-small, dav2-small-hf, spade; or 'all' (dav2-small and spade)")
+      ->required();
+  download->add_option("--dir", dir, "target folder (default: --models-dir, else $SPADE_MODELS_DIR, else ./models)");
+  download->add_option("--url", url, "download from this URL instead of the known one (one model only: a mirror)");
+  download->add_option("--cacert", cacert, "PEM file of extra trusted certificates (default: $SPADE_CA_BUNDLE)");
+  download->add_option("--attempts", dl.max_attempts, "transfers tried, each resuming the last")->capture_default_str();
+  download->add_option("--timeout", dl.connect_timeout_s,
+                       "connect timeout, seconds; also the time below 1 kB/s after which a transfer is cut and resumed")
       ->capture_default_str();
-  download->add_option("--timeout", dl.timeout_s, "socket timeout, seconds")->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
+  SPADE_PARSE_COMMAND_LINE(app, argc, argv);
   (void)list;
 
   if (verify->parsed()) {
@@ -80,40 +172,8 @@ int RunModels(int argc, char** argv) {
                 v.Summary().c_str());
     return v.ok ? 0 : 1;
   }
-  if (download->parsed()) {
-    const KnownModel& m = FindKnownModel(name);
-    if (url.empty()) url = m.url;
-    SPADE_CHECK(!url.empty(), "model '", name, "' has no known download URL; get it from ", m.source,
-                " and pass --url, or copy the file into a models folder");
-    const std::string dir = ModelSearchDirs(models_dir).front();
-    const std::string dest = (std::filesystem::path(dir) / m.file_names.front()).string();
-    SPADE_CHECK(!std::filesystem::exists(dest), dest, " already exists; check it with `spade models verify ", dest,
-                "` or delete it to download again");
-    if (url.rfind("https://", 0) == 0)
-      SPADE_THROW("this build downloads over plain http:// only (no TLS library); for ", url,
-                  " use curl, which resumes the same way, then verify:\n  curl -L -C - -o '", dest, ".part' '", url,
-                  "' && mv '", dest, ".part' '", dest, "' && spade models verify '", dest, "'");
-    HttpUrl::Parse(url);
-    ProgressBar bar("download " + m.file_names.front(), 0, "B");
-    dl.on_progress = [&bar](std::int64_t done, std::int64_t) {
-      static std::int64_t last = 0;
-      if (done - last >= (1 << 20)) {
-        bar.SetSuffix(std::to_string(done >> 20) + " MiB");
-        bar.Advance(done - last);
-        last = done;
-      }
-    };
-    const DownloadReport r = DownloadFile(url, dest, dl, [&m](const std::string& part) {
-      const ModelVerification v = VerifyModelFile(part, &m);
-      SPADE_CHECK(v.ok, part, ": ", v.Summary());
-    });
-    bar.Finish();
-    std::printf("downloaded %s (%lld bytes%s, %d connection%s); verified as %s\n", r.path.c_str(),
-                static_cast<long long>(r.bytes),
-                r.resumed_from > 0 ? (", resumed from " + std::to_string(r.resumed_from)).c_str() : "", r.attempts,
-                r.attempts == 1 ? "" : "s", m.name.c_str());
-    return 0;
-  }
+  if (download->parsed()) return Download(names, dir.empty() ? ModelSearchDirs(models_dir).front() : dir, url,
+                                          cacert, dl);
   PrintList(models_dir);
   return 0;
 }

@@ -3,6 +3,7 @@
 
 #include <cstdio>
 
+#include "spade/exe/cli.h"
 #include "spade/exe/run_functions.h"
 #include "spade/io/colorize.h"
 #include "spade/io/depth_io.h"
@@ -30,10 +31,14 @@ int RunRelative(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--size", size, "fixed network input HEIGHTxWIDTH instead (SPADE: 336x448), aspect not kept");
   app.add_option("--net-out", net_out, "also write the map at the network resolution (.npy)");
-  app.add_option("--color", color, "also write a colour view (PNG, inferno, 2..98 % range)");
+  app.add_option("--color", color,
+                 "also write a colour view (PNG: inferno, bright = nearer, on the 2..98 % range, values beyond "
+                 "it cyan (nearer) / magenta (farther); colour bar of the unitless values)");
   app.add_option("--device", options.device, "cpu, cuda or cuda:N")->capture_default_str();
   app.add_option("--precision", precision, "fp32, bf16, fp16 (CUDA)")->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
+  ImageReadOptions image_read;
+  AddMaxImagePixelsOption(app, &image_read.max_pixels);
+  SPADE_PARSE_COMMAND_LINE(app, argc, argv);
 
   options.preprocess.official_input_size = input_size;
   if (!size.empty()) {
@@ -43,7 +48,8 @@ int RunRelative(int argc, char** argv) {
   }
   options.precision = ParsePrecision(precision);
   SPADE_CHECK(FileExtension(out) == ".npy", out, ": --out must be a .npy file");
-  const ImageU8 rgb = ReadRgbImage(image_path);
+  SPADE_CHECK(color.empty() || FileExtension(color) == ".png", color, ": --color must be a .png file");
+  const ImageU8 rgb = ReadRgbImage(image_path, image_read);
   RelativeDepthEstimator estimator(options);
   const RelativeDepthResult result = estimator.Estimate(rgb);
   WriteInverseDepthNpy(out, result.at_image);
@@ -54,7 +60,12 @@ int RunRelative(int argc, char** argv) {
     std::printf("wrote %s\n", net_out.c_str());
   }
   if (!color.empty()) {
-    WriteRgbImage(color, ColorizeInverseDepth(result.at_image, ColorizeOptions()));
+    ColorizeOptions view;  // what --help promises: inferno on the 2..98 % range, with its colour bar
+    view.colormap = Colormap::kInferno;
+    view.low_percentile = 2;
+    view.high_percentile = 98;
+    view.colour_bar = true;
+    WriteColorPng(color, ColorizeInverseDepth(result.at_image, view));
     std::printf("wrote %s\n", color.c_str());
   }
   return 0;

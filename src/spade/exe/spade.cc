@@ -12,6 +12,7 @@
 
 #include "spade/exe/commands.h"
 #include "spade/util/check.h"
+#include "spade/util/error_message.h"
 #include "spade/util/memory.h"
 
 namespace {
@@ -22,18 +23,38 @@ void PrintUsage(const std::vector<spade::Command>& commands) {
   for (const auto& c : commands) std::printf("  %-22s %s\n", c.name, c.summary);
   std::printf("\nProcess settings: the program uses every CPU core for LibTorch unless OMP_NUM_THREADS or a\n"
               "command's --threads says otherwise, and keeps freed memory for reuse across frames (faster on CPU;\n"
-              "docs/speed.md). The library (DepthEstimatorOptions) does neither unless asked.\n");
+              "docs/speed.md). The library (DepthEstimatorOptions) does neither unless asked.\n"
+              "\nErrors are one line 'spade <command>: error: <message>'; --verbose (anywhere) or SPADE_DEBUG=1 adds\n"
+              "LibTorch's full trace. Exit codes: 0 done, 1 usage, 2 error, 3 some frames failed, 4 out of memory\n"
+              "(docs/errors.md). spade --version = spade version.\n");
+}
+
+// --verbose anywhere on the command line (taken out before the command parses its options) or SPADE_DEBUG=1:
+// errors print LibTorch's full message with its frame list.
+bool TakeVerboseFlag(int* argc, char** argv) {
+  bool verbose = false;
+  int kept = 1;
+  for (int i = 1; i < *argc; ++i) {
+    if (std::strcmp(argv[i], "--verbose") == 0) verbose = true;
+    else argv[kept++] = argv[i];
+  }
+  *argc = kept;
+  argv[kept] = nullptr;
+  const char* debug = std::getenv("SPADE_DEBUG");
+  return verbose || (debug != nullptr && *debug != '\0' && std::strcmp(debug, "0") != 0);
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
   const std::vector<spade::Command> commands = spade::AllCommands();
+  const bool verbose = TakeVerboseFlag(&argc, argv);
   if (argc < 2 || std::strcmp(argv[1], "--help") == 0 || std::strcmp(argv[1], "-h") == 0 ||
       std::strcmp(argv[1], "help") == 0) {
     PrintUsage(commands);
-    return argc < 2 ? 1 : 0;
+    return argc < 2 ? spade::kExitUsage : spade::kExitSuccess;
   }
+  if (std::strcmp(argv[1], "--version") == 0) argv[1] = const_cast<char*>("version");
   // LibTorch's default here can be a single intra-op thread; use every core unless the user chose
   // (OMP_NUM_THREADS, or a command's --threads option, which is applied later).
   if (std::getenv("OMP_NUM_THREADS") == nullptr) {
@@ -46,14 +67,20 @@ int main(int argc, char** argv) {
   const std::string name = argv[1];
   for (const auto& c : commands) {
     if (name != c.name) continue;
+    // Whatever reaches here (spade::Error, c10::Error, cv::Exception, std::bad_alloc, ...) is one line.
     try {
       return c.run(argc - 1, argv + 1);
     } catch (const std::exception& e) {
-      std::fprintf(stderr, "spade %s: error: %s\n", c.name, e.what());
-      return 2;
+      const std::string what = std::string("spade ") + c.name;
+      std::fprintf(stderr, "%s: error: %s\n", what.c_str(),
+                   verbose ? spade::FullErrorMessage(e).c_str() : spade::OneLineErrorMessage(e, what).c_str());
+      return spade::IsOutOfMemory(e) ? spade::kExitOutOfMemory : spade::kExitError;
+    } catch (...) {
+      std::fprintf(stderr, "spade %s: error: unknown exception (not derived from std::exception)\n", c.name);
+      return spade::kExitError;
     }
   }
   std::fprintf(stderr, "spade: unknown command '%s'\n\n", name.c_str());
   PrintUsage(commands);
-  return 1;
+  return spade::kExitUsage;
 }

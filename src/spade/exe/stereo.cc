@@ -5,6 +5,7 @@
 #include <string>
 
 #include "spade/config.h"
+#include "spade/exe/cli.h"
 #include "spade/exe/run_functions.h"
 #include "spade/util/check.h"
 
@@ -34,6 +35,7 @@ int RunStereo(int, char**) {
 namespace {
 
 void PrintResult(const std::string& name, const StereoSparseResult& r) {
+  if (!r.notice.empty()) std::fprintf(stderr, "%s\n", r.notice.c_str());
   std::printf("%s: %s; %.1f ms (detect %.1f, match %.1f, filter %.1f)%s%s\n", name.c_str(),
               r.counts.Summary().c_str(), r.timings.total_ms, r.timings.detect_ms, r.timings.match_ms,
               r.timings.filter_ms, r.too_few_matches ? "; " : "", r.message.c_str());
@@ -67,7 +69,7 @@ int RunStereo(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--out", out, "output CSV (row,column,depth in metres), written atomically");
   app.add_option("--out-dir", out_dir, "folder mode: output folder, <name>.csv per pair");
-  app.add_option("--overlay", overlay, "also write the points coloured by depth (turbo) over the left image, PNG");
+  app.add_option("--overlay", overlay, "also write the points coloured by depth (turbo) over the left image, with a depth legend in metres, PNG");
   app.add_option("--overlay-dir", overlay_dir, "folder mode: overlays as <name>.png");
   app.add_option("--min-depth", o.min_depth_m, "keep depths >= this, metres")->capture_default_str();
   app.add_option("--max-depth", o.max_depth_m, "keep depths <= this, metres")->capture_default_str();
@@ -80,7 +82,13 @@ int RunStereo(int argc, char** argv) {
   app.add_option("--contrast", o.sift.contrast_threshold, "SIFT contrast threshold")->capture_default_str();
   app.add_option("--min-matches", o.min_matches, "fewer points: the pair is reported as too few and skipped")
       ->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
+  app.add_option("--max-working-pixels", o.max_working_pixels,
+                 "a larger pair is detected on a copy downscaled to this many pixels; points, disparities and "
+                 "depths stay in the input frame (0 = no limit)")
+      ->capture_default_str();
+  ImageReadOptions image_read;
+  AddMaxImagePixelsOption(app, &image_read.max_pixels);
+  SPADE_PARSE_COMMAND_LINE(app, argc, argv);
 
   const bool folder = !left_dir.empty() || !right_dir.empty();
   if (folder) {
@@ -108,14 +116,14 @@ int RunStereo(int argc, char** argv) {
     ro.translation_unit_m = t_unit;
     calibration = ReadStereoCalibration(calib, ro);
   } else {
-    calibration = StereoCalibration::FromRectified(ReadRgbImage(first_left).size, focal, baseline, cx, cy, doffs);
+    calibration = StereoCalibration::FromRectified(ReadRgbImage(first_left, image_read).size, focal, baseline, cx, cy, doffs);
     calibration.Check();
   }
   const StereoRectifier rig(calibration);
   std::printf("calibration: %s\n", rig.rectified().Summary().c_str());
 
   if (!folder) {
-    const StereoSparseResult r = ComputeStereoSparse(ReadRgbImage(left), ReadRgbImage(right), rig, o);
+    const StereoSparseResult r = ComputeStereoSparse(ReadRgbImage(left, image_read), ReadRgbImage(right, image_read), rig, o);
     PrintResult(left, r);
     if (r.too_few_matches) {
       std::fprintf(stderr, "spade stereo: %s; %s not written\n", r.message.c_str(), out.c_str());
@@ -126,7 +134,7 @@ int RunStereo(int argc, char** argv) {
                 r.points.frame.ToString().c_str());
     if (!overlay.empty()) {
       ImageU8 l, rr;
-      rig.Rectify(ReadRgbImage(left), ReadRgbImage(right), &l, &rr);
+      rig.Rectify(ReadRgbImage(left, image_read), ReadRgbImage(right, image_read), &l, &rr);
       WriteRgbImage(overlay, DrawSparseOverlay(l, r.points));
       std::printf("wrote %s\n", overlay.c_str());
     }
@@ -136,6 +144,7 @@ int RunStereo(int argc, char** argv) {
   const long long missing = static_cast<long long>(unpaired.size());
   const size_t total = pairs.size() + unpaired.size();
   long long skipped = 0, failed = 0, points = 0;
+  bool noticed = false;
   ProgressBar bar("stereo", static_cast<long long>(total), "pair");
   if (missing > 0) bar.Advance(missing);
   for (const ImagePair& pair : pairs) {
@@ -145,9 +154,13 @@ int RunStereo(int argc, char** argv) {
     const bool ok = RunBatchItem(
         name,
         [&] {
-          const ImageU8 li = ReadRgbImage(pair.left_path);
-          const ImageU8 ri = ReadRgbImage(pair.right_path);
+          const ImageU8 li = ReadRgbImage(pair.left_path, image_read);
+          const ImageU8 ri = ReadRgbImage(pair.right_path, image_read);
           const StereoSparseResult res = ComputeStereoSparse(li, ri, rig, o);
+          if (!res.notice.empty() && !noticed) {  // the rig's pairs share one size: said once
+            std::fprintf(stderr, "\n%s\n", res.notice.c_str());
+            noticed = true;
+          }
           if (res.too_few_matches) {
             ++skipped;
           } else {

@@ -6,8 +6,10 @@
 #include <string>
 
 #include "spade/config.h"
+#include "spade/exe/cli.h"
 #include "spade/exe/run_functions.h"
 #include "spade/util/check.h"
+#include "spade/util/error_message.h"
 
 #ifdef SPADE_HAVE_OPENCV
 #include <algorithm>
@@ -18,6 +20,7 @@
 #include <thread>
 #include <vector>
 
+#include "spade/app/models.h"
 #include "spade/io/depth_io.h"
 #include "spade/io/image_io.h"
 #include "spade/io/image_pairs.h"
@@ -46,7 +49,7 @@ int RunStream(int argc, char** argv) {
       "Anything V2 + alignment + refinement on the network thread. Pairs are matched by file name; results come\n"
       "out in order. Writes <name>.npy (metric depth, metres, at the image size) and stream_summary.json to\n"
       "--out-dir, and prints throughput (frames/s) and latency percentiles (ms, push to result)."};
-  std::string left_dir, right_dir, out_dir, calib, precision = "fp32", policy = "block";
+  std::string left_dir, right_dir, out_dir, calib, precision = "fp32", policy = "block", models_dir;
   double focal = 0, baseline = 0, cx = -1, cy = -1, doffs = 0, t_unit = 1.0, fps = 0;
   DepthEstimatorOptions est;
   est.num_threads = static_cast<int>(std::thread::hardware_concurrency());
@@ -62,11 +65,14 @@ int RunStream(int argc, char** argv) {
   app.add_option("--cx", cx, "principal point x, pixels (default image centre)");
   app.add_option("--cy", cy, "principal point y, pixels (default image centre)");
   app.add_option("--doffs", doffs, "cx_right - cx_left, pixels")->capture_default_str();
-  app.add_option("--weights", est.weights_path, "SPADE checkpoint (full or refinement-only)");
-  app.add_option("--backbone", est.backbone_path, "Depth Anything V2 Small checkpoint");
+  app.add_option("--weights", est.weights_path,
+                 "SPADE checkpoint (full or refinement-only); default: from the models folders");
+  app.add_option("--backbone", est.backbone_path, "Depth Anything V2 Small checkpoint; default: from the models folders");
+  app.add_option("--models-dir", models_dir,
+                 "folder searched for the weights not given, before $SPADE_MODELS_DIR and ./models");
   app.add_option("--hashinit", est.hashinit_table,
-                 "instead of checkpoints: hashinit weights (shared/fixtures/spade_keys.tsv); with no weights at "
-                 "all: random weights (speed only)");
+                 "instead of checkpoints: hashinit weights (shared/fixtures/spade_keys.tsv); with no weights "
+                 "given or found: random weights (speed only)");
   app.add_option("--device", est.device, "cpu, cuda or cuda:N")->capture_default_str();
   app.add_option("--precision", precision, "fp32, bf16, fp16 (CUDA)")->capture_default_str();
   app.add_option("--threads", est.num_threads, "CPU threads for LibTorch (default: all cores)")->capture_default_str();
@@ -77,7 +83,9 @@ int RunStream(int argc, char** argv) {
   app.add_option("--fps", fps, "push pairs at this camera rate, frames/s (0 = as fast as possible)")
       ->capture_default_str();
   app.add_flag("--no-write", no_write, "do not write depth maps (timing only)");
-  CLI11_PARSE(app, argc, argv);
+  ImageReadOptions image_read;
+  AddMaxImagePixelsOption(app, &image_read.max_pixels);
+  SPADE_PARSE_COMMAND_LINE(app, argc, argv);
 
   est.precision = ParsePrecision(precision);
   so.policy = ParseOverflowPolicy(policy);
@@ -95,12 +103,19 @@ int RunStream(int argc, char** argv) {
     calibration = ReadStereoCalibration(calib, ro);
   } else {
     calibration =
-        StereoCalibration::FromRectified(ReadRgbImage(pairs.front().left_path).size, focal, baseline, cx, cy, doffs);
+        StereoCalibration::FromRectified(ReadRgbImage(pairs.front().left_path, image_read).size, focal, baseline, cx, cy, doffs);
   }
   calibration.Check();
   auto rig = std::make_shared<StereoRectifier>(calibration);
+  if (est.hashinit_table.empty()) {  // the weights not given come from the models folders, as in every command
+    const ResolvedWeights w = ResolveWeights(est.weights_path, est.backbone_path, models_dir);
+    SPADE_CHECK(w.HasBackbone() || (w.weights_path.empty() && w.backbone_path.empty()), MissingWeightsMessage(w));
+    est.weights_path = w.weights_path;
+    est.backbone_path = w.backbone_path;
+    std::printf("models: %s\n", w.Describe().c_str());
+  }
   est.random_weights = est.weights_path.empty() && est.backbone_path.empty() && est.hashinit_table.empty();
-  if (est.random_weights) std::printf("note: no weights given: random weights, timings only\n");
+  if (est.random_weights) std::printf("note: no weights given or found: random weights, timings only\n");
   DepthEstimator estimator(est);
   std::printf("%s; %s %s, %d threads; %zu pairs; queue %d, %s, %d stereo threads\n",
               estimator.WeightsSummary().c_str(), est.device.c_str(), PrecisionName(est.precision), est.num_threads,
@@ -123,10 +138,10 @@ int RunStream(int argc, char** argv) {
     try {
       for (size_t i = 0; i < pairs.size(); ++i) {
         if (fps > 0) std::this_thread::sleep_until(start + std::chrono::duration<double>(i / fps));
-        pipeline.PushStereo(ReadRgbImage(pairs[i].left_path), ReadRgbImage(pairs[i].right_path));
+        pipeline.PushStereo(ReadRgbImage(pairs[i].left_path, image_read), ReadRgbImage(pairs[i].right_path, image_read));
       }
     } catch (const std::exception& e) {
-      push_error = e.what();
+      push_error = OneLineErrorMessage(e, "spade stream");
     }
     pipeline.Close(/*drain=*/true);
   });

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <string>
 
+#include "spade/exe/cli.h"
 #include "spade/exe/run_functions.h"
 #include "spade/train/communicator.h"
 #include "spade/train/distributed.h"
@@ -19,14 +20,9 @@ int RunTrain(int argc, char** argv) {
   long long steps = 0;
   // Data-parallel group: environment first (WORLD_SIZE, RANK, MASTER_ADDR, MASTER_PORT; Slurm's SLURM_NTASKS,
   // SLURM_PROCID), flags override.
-  DistributedOptions dist;
+  // Errors, here and below, reach spade.cc, which prints them as every command's ("spade train: error: ...").
+  DistributedOptions dist = DistributedOptionsFromEnvironment(CurrentEnvironment());
   std::string master;
-  try {
-    dist = DistributedOptionsFromEnvironment(CurrentEnvironment());
-  } catch (const Error& e) {
-    LogError(e.what());
-    return 1;
-  }
   CLI::App app{"Train the SPADE refinement network (frozen Depth Anything V2 backbone; SPEC §6). The config (JSON, or "
                "YAML for other extensions) sets every option; defaults: AdamW lr 2e-4 for 6 epochs then 5e-5 for 4 "
                "(10 epochs), weight decay 0.01, batch 16, gradient-norm clip 0.1, input 336x448, loss "
@@ -55,56 +51,47 @@ int RunTrain(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--backend", dist.backend, "process-group backend: auto, gloo or nccl (CUDA builds only)")
       ->capture_default_str();
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e);
-  }
-  try {
-    TrainOptions options = LoadTrainOptions(config, [&](TrainOptions* o) {
-      if (!out_dir.empty()) o->out_dir = out_dir;
-      if (steps > 0) o->max_steps = steps;
-      if (!backbone.empty()) o->backbone = backbone;
-      o->resume = o->resume || resume;
-    });
-    if (!master.empty()) ParseMasterAddress(master, &dist);
-    dist.Check();
-    const bool rank0 = dist.rank == 0;
-    std::shared_ptr<Communicator> comm;
-    if (dist.world_size > 1) comm = ConnectProcessGroup(dist, GroupConfigJson(options));
-    if (rank0 && (options.backbone == "random-init" || options.backbone == "hashinit"))
-      LogWarning("backbone: ", options.backbone, " (for smoke tests only: the relative depth is not meaningful)");
+  SPADE_PARSE_COMMAND_LINE(app, argc, argv);
+  TrainOptions options = LoadTrainOptions(config, [&](TrainOptions* o) {
+    if (!out_dir.empty()) o->out_dir = out_dir;
+    if (steps > 0) o->max_steps = steps;
+    if (!backbone.empty()) o->backbone = backbone;
+    o->resume = o->resume || resume;
+  });
+  if (!master.empty()) ParseMasterAddress(master, &dist);
+  dist.Check();
+  const bool rank0 = dist.rank == 0;
+  std::shared_ptr<Communicator> comm;
+  if (dist.world_size > 1) comm = ConnectProcessGroup(dist, GroupConfigJson(options));
 
-    std::unique_ptr<ProgressBar> bar;
-    double rate_window = 0;
-    // Only rank 0 reports; the other ranks speak only through their errors.
-    TrainCallbacks cb;
-    if (rank0) cb.on_message = [](const std::string& m) { LogInfo(m); };
-    if (rank0) cb.on_step = [&](const StepStats& s) {
-      if (!bar) bar = std::make_unique<ProgressBar>("train", 0, "step");
-      rate_window = rate_window == 0 ? s.seconds : 0.9 * rate_window + 0.1 * s.seconds;
-      char suffix[160];
-      std::snprintf(suffix, sizeof suffix, "step %lld epoch %lld loss %.4f (rmse %.3f silog %.3f grad %.3f) lr %.2e %.2f s/step",
-                    static_cast<long long>(s.step), static_cast<long long>(s.epoch), s.loss, s.rmse, s.silog, s.grad,
-                    s.lr, rate_window);
-      bar->SetSuffix(suffix);
-      bar->Advance();
-    };
-    if (rank0) cb.on_validation = [](const ValidationStats& v) {
-      LogInfo("validation at step ", v.step, " (", v.frames, " frames): loss ", v.loss, "; MAE ", v.mae, " m, RMSE ",
-              v.rmse, " m, AbsRel ", v.abs_rel, " | GA only MAE ", v.ga_mae, " m | GA + JBF MAE ", v.jbf_mae, " m");
-    };
-    if (rank0) cb.on_checkpoint = [](const std::string& path) { LogInfo("checkpoint ", path); };
-    Trainer trainer(options, cb, comm);
-    const TrainResult r = trainer.Run();
-    if (bar) bar->Finish();
-    if (rank0) LogInfo("done: ", r.steps, " steps, final loss ", r.final_loss, "; weights ", r.weights_path, ", checkpoint ",
+  std::unique_ptr<ProgressBar> bar;
+  double rate_window = 0;
+  // Only rank 0 reports; the other ranks speak only through their errors.
+  TrainCallbacks cb;
+  if (rank0) cb.on_message = [](const std::string& m) { LogInfo(m); };
+  if (rank0) cb.on_warning = [](const std::string& m) { LogWarning(m); };
+  if (rank0) cb.on_step = [&](const StepStats& s) {
+    if (!bar) bar = std::make_unique<ProgressBar>("train", 0, "step");
+    rate_window = rate_window == 0 ? s.seconds : 0.9 * rate_window + 0.1 * s.seconds;
+    char suffix[160];
+    std::snprintf(suffix, sizeof suffix, "step %lld epoch %lld loss %.4f (rmse %.3f silog %.3f grad %.3f) lr %.2e %.2f s/step",
+                  static_cast<long long>(s.step), static_cast<long long>(s.epoch), s.loss, s.rmse, s.silog, s.grad,
+                  s.lr, rate_window);
+    bar->SetSuffix(suffix);
+    bar->Advance();
+  };
+  if (rank0) cb.on_validation = [](const ValidationStats& v) {
+    LogInfo("validation at step ", v.step, " (", v.frames, " frames): loss ", v.loss, "; MAE ", v.mae, " m, RMSE ",
+            v.rmse, " m, AbsRel ", v.abs_rel, " | GA only MAE ", v.ga_mae, " m | GA + JBF MAE ", v.jbf_mae, " m");
+  };
+  if (rank0) cb.on_checkpoint = [](const std::string& path) { LogInfo("checkpoint ", path); };
+  Trainer trainer(options, cb, comm);
+  const TrainResult r = trainer.Run();
+  if (bar) bar->Finish();
+  if (rank0)
+    LogInfo("done: ", r.steps, " steps, final loss ", r.final_loss, "; weights ", r.weights_path, ", checkpoint ",
             r.checkpoint_path, ", loss plot ", r.plot_path);
-    return 0;
-  } catch (const Error& e) {
-    LogError(e.what());
-    return 1;
-  }
+  return 0;
 }
 
 }  // namespace spade

@@ -9,6 +9,10 @@
 
 namespace spade {
 
+ImageU8 AppendColourBar(const ImageU8&, const ColourBarOptions&) {
+  SPADE_THROW("colour bars need OpenCV (this build has SPADE_WITH_OPENCV=OFF)");
+}
+
 ImageU8 ColorizeDepth(const DepthMap&, const ColorizeOptions&, ColorRange*) {
   SPADE_THROW("colour views need OpenCV (this build has SPADE_WITH_OPENCV=OFF)");
 }

@@ -30,8 +30,8 @@ ImageSize MapSizeFromShape(const std::vector<int64_t>& shape, const std::string&
   return {static_cast<int>(s[0]), static_cast<int>(s[1])};
 }
 
-internal::RawDepth DecodeNpyDepth(const std::string& path) {
-  const NpyArray array = ReadNpy(path);
+internal::RawDepth DecodeNpyDepth(const std::string& path, int64_t max_pixels) {
+  const NpyArray array = ReadNpy(path, max_pixels);
   internal::RawDepth raw;
   raw.size = MapSizeFromShape(array.shape, path);
   const std::string& t = array.dtype;
@@ -50,9 +50,10 @@ internal::RawDepth DecodeNpyDepth(const std::string& path) {
 
 bool IsPfmSpace(char c) { return c == ' ' || c == '\t' || c == '\n' || c == '\r'; }
 
-internal::RawDepth DecodePfm(const std::string& path) {
+internal::RawDepth DecodePfm(const std::string& path, const ImageReadOptions& limits) {
   const std::string bytes = ReadFileToString(path);
   SPADE_CHECK(!bytes.empty(), path, ": empty file, not a PFM file");
+  if (DetectImageFormat(bytes) == "PFM") ReadImageHeader(bytes, path, limits);
   SPADE_CHECK(bytes.size() >= 2 && bytes[0] == 'P' && (bytes[1] == 'f' || bytes[1] == 'F'), path,
               ": not a PFM file (header must start with 'Pf')");
   SPADE_CHECK(bytes[1] == 'f', path, ": colour PFM ('PF', 3 channels) is not a depth map; need greyscale 'Pf'");
@@ -112,12 +113,19 @@ void WritePfm(const std::string& path, ImageSize size, const std::vector<float>&
   WriteBytesAtomically(path, bytes);
 }
 
-internal::RawDepth DecodeByExtension(const std::string& path) {
+internal::RawDepth DecodeByExtension(const std::string& path, const DepthReadOptions& options) {
   const std::string ext = FileExtension(path);
-  if (ext == ".npy") return DecodeNpyDepth(path);
-  if (ext == ".pfm") return DecodePfm(path);
-  if (ext == ".exr") return internal::DecodeExrDepth(path);
-  if (ext == ".png" || ext == ".tif" || ext == ".tiff") return internal::DecodeDepthImage(path);
+  ImageReadOptions limits;
+  limits.max_pixels = options.max_pixels;
+  if (ext == ".npy") return DecodeNpyDepth(path, options.max_pixels);
+  if (ext == ".pfm") return DecodePfm(path, limits);
+  if (ext == ".exr") return internal::DecodeExrDepth(path, limits);
+  if (ext == ".png" || ext == ".tif" || ext == ".tiff") {
+    const std::string bytes = ReadFileToString(path);
+    SPADE_CHECK(!bytes.empty(), path, ": empty file, not a depth image");
+    ReadImageHeader(bytes, path, limits);
+    return internal::DecodeDepthImage(path, bytes);
+  }
   SPADE_THROW(path, ": unknown depth file extension '", ext, "' (use .tif, .tiff, .png, .npy, .pfm or .exr)");
 }
 
@@ -147,6 +155,11 @@ DepthEncoding ParseDepthEncoding(const std::string& name) {
   SPADE_THROW("unknown depth encoding '", name, "' (choose auto, m, mm, kitti or m16)");
 }
 
+double MetresPerUnit(DepthEncoding encoding) {
+  const double factor = IntegerFactor(encoding);
+  return factor > 0 ? 1.0 / factor : 1.0;
+}
+
 std::string DepthEncodingName(DepthEncoding encoding) {
   switch (encoding) {
     case DepthEncoding::kAuto: return "auto";
@@ -160,6 +173,9 @@ std::string DepthEncodingName(DepthEncoding encoding) {
 
 void DepthReadOptions::Check() const {
   SPADE_CHECK(std::isfinite(scale) && scale > 0, "DepthReadOptions.scale must be finite and > 0, got ", scale);
+  ImageReadOptions limits;
+  limits.max_pixels = max_pixels;
+  limits.Check();
 }
 
 std::string DepthReadReport::Summary() const {
@@ -171,7 +187,7 @@ std::string DepthReadReport::Summary() const {
 
 DepthMap ReadDepth(const std::string& path, const DepthReadOptions& options, DepthReadReport* report) {
   options.Check();
-  internal::RawDepth raw = DecodeByExtension(path);
+  internal::RawDepth raw = DecodeByExtension(path, options);
   double factor = 1.0;  // metres per stored unit
   std::string format = raw.format;
   if (raw.integer) {
@@ -257,15 +273,15 @@ void WriteDepth(const std::string& path, const DepthMap& depth, DepthEncoding en
 void WriteFloatMapNpy(const std::string& path, ImageSize size, const std::vector<float>& values) {
   SPADE_CHECK(!size.Empty() && values.size() == static_cast<size_t>(size.NumPixels()), path, ": cannot write ",
               values.size(), " values as a ", size.ToString(), " map");
-  WriteNpy(path, MakeNpyFloat32({size.height, size.width}, values));
+  WriteNpyFloat32(path, {size.height, size.width}, values.data());
 }
 
 void WriteInverseDepthNpy(const std::string& path, const InverseDepthMap& map) {
   WriteFloatMapNpy(path, map.size, map.values);
 }
 
-ImageF ReadFloatMapNpy(const std::string& path) {
-  const NpyArray array = ReadNpy(path);
+ImageF ReadFloatMapNpy(const std::string& path, int64_t max_pixels) {
+  const NpyArray array = ReadNpy(path, max_pixels);
   const ImageSize size = MapSizeFromShape(array.shape, path);
   SPADE_CHECK(array.dtype[1] == 'f', path, ": npy dtype ", array.dtype, " is not a float map");
   ImageF image(size, 1);
@@ -283,10 +299,10 @@ namespace {
   SPADE_THROW(path, ": PNG/TIFF/EXR depth files need a build with OpenCV (SPADE_WITH_OPENCV); use .npy or .pfm");
 }
 }  // namespace
-RawDepth DecodeDepthImage(const std::string& path) { NoOpenCv(path); }
+RawDepth DecodeDepthImage(const std::string& path, const std::string&) { NoOpenCv(path); }
 void WriteDepthImageFloat(const std::string& path, ImageSize, const std::vector<float>&) { NoOpenCv(path); }
 void WriteDepthImageU16(const std::string& path, ImageSize, const std::vector<uint16_t>&) { NoOpenCv(path); }
-RawDepth DecodeExrDepth(const std::string& path) { NoOpenCv(path); }
+RawDepth DecodeExrDepth(const std::string& path, const ImageReadOptions&) { NoOpenCv(path); }
 void WriteExrDepth(const std::string& path, ImageSize, const std::vector<float>&) { NoOpenCv(path); }
 }  // namespace spade::internal
 #endif

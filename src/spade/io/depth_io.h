@@ -19,6 +19,7 @@
 
 #include "spade/core/depth_map.h"
 #include "spade/core/image.h"
+#include "spade/io/image_header.h"
 
 namespace spade {
 
@@ -34,6 +35,8 @@ enum class DepthEncoding {
 DepthEncoding ParseDepthEncoding(const std::string& name);
 // The inverse of ParseDepthEncoding: "auto", "m", "mm", "kitti", "m16".
 std::string DepthEncodingName(DepthEncoding encoding);
+// Metres per stored unit: 1/1000 (mm), 1/256 (kitti), 1 (m16 and the float encodings).
+double MetresPerUnit(DepthEncoding encoding);
 
 struct DepthReadOptions {
   DepthEncoding encoding = DepthEncoding::kAuto;  // how stored values map to metres (see above)
@@ -42,8 +45,10 @@ struct DepthReadOptions {
   // pixel, so the metrics score it as the range cap r (SPEC §7) instead of as a missing value (0.01 m).
   // false: invalid pixels hold 0, as everywhere else (ground truth, sparse depth images).
   bool keep_positive_infinity = false;
+  // Largest map accepted (height x width), checked on the file's header before anything is decoded.
+  int64_t max_pixels = kDefaultMaxImagePixels;
 
-  // Throws naming the bad field (scale must be finite and > 0).
+  // Throws naming the bad field (scale must be finite and > 0, max_pixels > 0).
   void Check() const;
 };
 
@@ -59,9 +64,11 @@ struct DepthReadReport {
   std::string Summary() const;
 };
 
-// Reads a dense depth map in metres. Throws spade::Error naming the file when it is missing, empty, truncated,
-// of an unknown extension or unsupported layout (several channels, 8-bit), when an integer file is read
-// without an integer encoding ("choose mm or kitti"), or when no pixel is valid.
+// Reads a dense depth map in metres. The header is checked first (ReadImageHeader / the npy shape: at most
+// options.max_pixels, data the file can hold). Throws spade::Error naming the file when it is missing, a
+// folder, empty, truncated, too large, of an unknown extension or unsupported layout (several channels,
+// 8-bit), when an integer file is read without an integer encoding ("choose mm or kitti"), or when no pixel is
+// valid.
 DepthMap ReadDepth(const std::string& path, const DepthReadOptions& options = {}, DepthReadReport* report = nullptr);
 
 // Writes a depth map atomically; invalid pixels are written as 0. Float formats (.tif/.tiff float32, .npy
@@ -76,6 +83,6 @@ void WriteFloatMapNpy(const std::string& path, ImageSize size, const std::vector
 // Writes inverse depth (1/m when metric, unitless when relative) as an H×W float32 .npy.
 void WriteInverseDepthNpy(const std::string& path, const InverseDepthMap& map);
 // Reads a single-channel float map from .npy (shapes as for depth); values as stored, NaN kept.
-ImageF ReadFloatMapNpy(const std::string& path);
+ImageF ReadFloatMapNpy(const std::string& path, int64_t max_pixels = kDefaultMaxImagePixels);
 
 }  // namespace spade

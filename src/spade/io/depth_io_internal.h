@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "spade/core/image.h"
+#include "spade/io/image_header.h"
 
 namespace spade::internal {
 
@@ -17,14 +18,16 @@ struct RawDepth {
   std::string format;         // for reports and messages
 };
 
-// PNG or TIFF through OpenCV (16-bit unsigned or float single channel).
-RawDepth DecodeDepthImage(const std::string& path);
+// PNG or TIFF through OpenCV (16-bit unsigned or float single channel); `bytes` is the file's content, whose
+// header has been checked (ReadImageHeader).
+RawDepth DecodeDepthImage(const std::string& path, const std::string& bytes);
 // Writes float32 (TIFF) or uint16 (PNG/TIFF) single-channel images atomically.
 void WriteDepthImageFloat(const std::string& path, ImageSize size, const std::vector<float>& metres);
 void WriteDepthImageU16(const std::string& path, ImageSize size, const std::vector<uint16_t>& values);
 
 // OpenEXR; throw when the library was built without it.
-RawDepth DecodeExrDepth(const std::string& path);
+// The header is checked against `limits` before the decoder is opened.
+RawDepth DecodeExrDepth(const std::string& path, const ImageReadOptions& limits);
 void WriteExrDepth(const std::string& path, ImageSize size, const std::vector<float>& metres);
 
 }  // namespace spade::internal

@@ -20,10 +20,12 @@
 #endif
 
 namespace spade::internal {
+namespace {
+// EXR headers are a few hundred bytes; one longer than this is refused as truncated.
+constexpr size_t kMaxExrHeaderBytes = 1 << 20;
+}  // namespace
 
-RawDepth DecodeDepthImage(const std::string& path) {
-  const std::string bytes = ReadFileToString(path);
-  SPADE_CHECK(!bytes.empty(), path, ": empty file, not a depth image");
+RawDepth DecodeDepthImage(const std::string& path, const std::string& bytes) {
   const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
   cv::Mat m = cv::imdecode(buffer, cv::IMREAD_UNCHANGED);
   SPADE_CHECK(!m.empty(), path, ": not a readable image (unknown format, corrupt or truncated)");
@@ -69,8 +71,11 @@ void WriteDepthImageU16(const std::string& path, ImageSize size, const std::vect
 
 #ifdef SPADE_HAVE_OPENEXR
 
-RawDepth DecodeExrDepth(const std::string& path) {
-  SPADE_CHECK(!ReadFileToString(path).empty(), path, ": empty file, not an EXR file");
+RawDepth DecodeExrDepth(const std::string& path, const ImageReadOptions& limits) {
+  // The header (attributes) comes first and is small; the pixels are not read here.
+  const std::string prefix = ReadFilePrefix(path, kMaxExrHeaderBytes);
+  SPADE_CHECK(!prefix.empty(), path, ": empty file, not an EXR file");
+  ReadImageHeader(prefix, path, limits);
   try {
     Imf::InputFile file(path.c_str());
     const Imath::Box2i window = file.header().dataWindow();
@@ -124,7 +129,7 @@ void WriteExrDepth(const std::string& path, ImageSize size, const std::vector<fl
 
 #else
 
-RawDepth DecodeExrDepth(const std::string& path) {
+RawDepth DecodeExrDepth(const std::string& path, const ImageReadOptions&) {
   SPADE_THROW(path, ": EXR depth needs a build with OpenEXR (SPADE_HAVE_OPENEXR); convert to .tiff, .npy or .pfm");
 }
 void WriteExrDepth(const std::string& path, ImageSize, const std::vector<float>&) {

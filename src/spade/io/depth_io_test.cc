@@ -181,7 +181,7 @@ TEST(DepthIo, PfmReadsBothEndiannessesBottomRowFirst) {
     EXPECT_EQ(d.depth_m, (std::vector<float>{1, 2, 3, 4})) << name;
   }
   WriteRaw(dir + "/cut.pfm", little.substr(0, little.size() - 2));
-  ExpectReadError(dir + "/cut.pfm", "truncated data: expected 16 bytes");
+  ExpectReadError(dir + "/cut.pfm", "declares 2x2 (16 bytes of pixels) but the file holds only 14 bytes");
   WriteRaw(dir + "/colour.pfm", "PF\n1 1\n-1\n123456789012");
   ExpectReadError(dir + "/colour.pfm", "colour PFM");
   WriteRaw(dir + "/header.pfm", "Pf\n2 x\n-1\n");
@@ -219,7 +219,7 @@ TEST(DepthIo, RejectsBadFilesNamingFileAndProblem) {
   ExpectReadError(dir + "/stack.npy", "not a single-channel map");
 #ifdef SPADE_HAVE_OPENEXR
   WriteRaw(dir + "/text.exr", "not an exr");
-  ExpectReadError(dir + "/text.exr", "cannot read EXR");
+  ExpectReadError(dir + "/text.exr", "not a readable image (unknown format");
 #endif
 }
 

@@ -56,5 +56,47 @@ TEST(FrameList, ReadsFlseaList) {
   EXPECT_EQ(list[0].sparse, testing::FlseaDir() + "/sparse_csv/16233044541765633_features.csv");
 }
 
+TEST(FrameList, MissingFilesAreCountedOnceNamingTheFolderPathsResolveAgainst) {
+  const std::string dir = testing::TempDir();
+  WriteRaw(dir + "/a.png", "x");
+  WriteRaw(dir + "/a.csv", "x");
+  WriteRaw(dir + "/list.txt", "# two frames\na.png - a.csv\nrgb/b.png - b.csv\n");
+  auto list = ReadFrameList(dir + "/list.txt");
+  ASSERT_EQ(list.size(), 2u);
+  EXPECT_EQ(list[0].line, 2);
+  EXPECT_EQ(list[1].line, 3);
+  MissingListFiles m = FindMissingListFiles(list, dir + "/list.txt", "", ListField::kUnused, ListField::kRequired);
+  EXPECT_EQ(m.frames, 1);
+  EXPECT_FALSE(m.All());
+  EXPECT_EQ(m.message, dir + "/list.txt: 1 of 2 frames name files that do not exist (first: line 3, rgb " + dir +
+                           "/rgb/b.png); relative paths are resolved against the list's folder '" + dir +
+                           "' (--root changes it)");
+  // With --root: every frame misses its files, and the message names the root.
+  list = ReadFrameList(dir + "/list.txt", dir + "/elsewhere");
+  m = FindMissingListFiles(list, dir + "/list.txt", dir + "/elsewhere", ListField::kUnused, ListField::kRequired);
+  EXPECT_TRUE(m.All());
+  EXPECT_NE(m.message.find("2 of 2 frames"), std::string::npos) << m.message;
+  EXPECT_NE(m.message.find("against --root '" + dir + "/elsewhere'"), std::string::npos) << m.message;
+  // A field the command needs but the line leaves out; a folder where a file belongs.
+  WriteRaw(dir + "/short.txt", "a.png\n");
+  m = FindMissingListFiles(ReadFrameList(dir + "/short.txt"), dir + "/short.txt", "", ListField::kRequired,
+                           ListField::kOptional);
+  EXPECT_NE(m.message.find("cannot be used (first: line 1 lists no gt file)"), std::string::npos) << m.message;
+  EXPECT_EQ(FindMissingListFiles(ReadFrameList(dir + "/short.txt"), dir + "/short.txt", "", ListField::kOptional,
+                                 ListField::kOptional)
+                .frames,
+            0);
+  // The placeholder gt "-" of a list for `spade infer` is not looked at there, but is a missing file for eval.
+  const auto plain = ReadFrameList(dir + "/list.txt");
+  EXPECT_EQ(FindMissingListFiles(plain, dir + "/list.txt", "", ListField::kUnused, ListField::kUnused).frames, 1);
+  EXPECT_EQ(FindMissingListFiles(plain, dir + "/list.txt", "", ListField::kOptional, ListField::kUnused).frames, 2);
+  WriteRaw(dir + "/folder.txt", ". - a.csv\n");
+  m = FindMissingListFiles(ReadFrameList(dir + "/folder.txt"), dir + "/folder.txt", "", ListField::kUnused,
+                           ListField::kRequired);
+  EXPECT_NE(m.message.find("rgb " + dir + "/. is a folder"), std::string::npos) << m.message;
+  EXPECT_EQ(FrameListBase("list.txt"), "");
+  EXPECT_EQ(DescribeFrameListBase("list.txt"), "the list's folder '.' (--root changes it)");
+}
+
 }  // namespace
 }  // namespace spade

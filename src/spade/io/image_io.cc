@@ -5,7 +5,6 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
-#include <cstring>
 #include <vector>
 
 #include "spade/util/atomic_file.h"
@@ -32,21 +31,26 @@ bool JpegHasEndMarker(const std::string& bytes) {
 
 }  // namespace
 
-ImageU8 ReadRgbImage(const std::string& path) {
+ImageU8 ReadRgbImage(const std::string& path, const ImageReadOptions& options) {
   const std::string bytes = ReadFileToString(path);
   SPADE_CHECK(!bytes.empty(), path, ": empty file, not an image");
+  const ImageHeader header = ReadImageHeader(bytes, path, options);
+  SPADE_CHECK(header.format != "EXR" && header.format != "PFM", path, ": is a float ", header.format,
+              " image, not a colour image (a depth map? pass it with --sparse, not --image)");
   const bool jpeg = IsJpeg(bytes);
   if (jpeg) SPADE_CHECK(JpegHasEndMarker(bytes), path, ": truncated JPEG (no end-of-image marker)");
   const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
   // JPEG through IMREAD_COLOR so EXIF orientation is applied; everything else unchanged so 16-bit and alpha
   // are handled here explicitly.
   cv::Mat m = cv::imdecode(buffer, jpeg ? cv::IMREAD_COLOR : cv::IMREAD_UNCHANGED);
-  SPADE_CHECK(!m.empty(), path, ": not a readable image (unknown format, corrupt or truncated)");
+  SPADE_CHECK(!m.empty(), path, ": not a readable image (", header.Describe(), ": corrupt or truncated)");
   const int depth = m.depth();
   SPADE_CHECK(depth == CV_8U || depth == CV_16U, path, ": is a ", depth == CV_32F || depth == CV_64F ? "float" : "non-8/16-bit",
-              " image with ", m.channels(), " channel(s), not a colour image (depth maps: use ReadDepth)");
+              " image with ", m.channels(), " channel(s), not a colour image (a depth map? pass it with --sparse, not --image)");
   if (depth == CV_16U) m.convertTo(m, CV_8U, 255.0 / 65535.0);  // convertTo rounds and saturates
-  cv::Mat rgb;
+  // The conversion writes straight into the returned image: no third full-resolution copy.
+  ImageU8 image({m.rows, m.cols}, 3);
+  cv::Mat rgb(m.rows, m.cols, CV_8UC3, image.data.data());
   switch (m.channels()) {
     case 1: cv::cvtColor(m, rgb, cv::COLOR_GRAY2RGB); break;
     case 2: {  // grey + alpha
@@ -59,10 +63,7 @@ ImageU8 ReadRgbImage(const std::string& path) {
     case 4: cv::cvtColor(m, rgb, cv::COLOR_BGRA2RGB); break;
     default: SPADE_THROW(path, ": unsupported image with ", m.channels(), " channels");
   }
-  ImageU8 image({rgb.rows, rgb.cols}, 3);
-  for (int r = 0; r < rgb.rows; ++r) {
-    std::memcpy(&image.at(r, 0), rgb.ptr<uint8_t>(r), static_cast<size_t>(rgb.cols) * 3);
-  }
+  SPADE_CHECK(rgb.data == image.data.data(), path, ": internal error: colour conversion reallocated");
   return image;
 }
 

@@ -4,15 +4,17 @@
 #include <string>
 
 #include "spade/core/image.h"
+#include "spade/io/image_header.h"
 
 namespace spade {
 
 // Reads an image as 8-bit RGB (HWC, R first). Conversions: grey → RGB (replicated), BGRA/grey+alpha → RGB
 // (alpha dropped), 16-bit → 8-bit by value·255/65535 rounded; JPEG EXIF orientation is applied. FLSea's LZW
-// TIFFs with horizontal predictor are supported. Throws spade::Error naming the file when it is missing,
-// empty, truncated (JPEG without end marker, PNG/TIFF the decoder rejects), not an image, or a float image
-// (use ReadDepth for depth maps).
-ImageU8 ReadRgbImage(const std::string& path);
+// TIFFs with horizontal predictor are supported. The header is checked before decoding (ReadImageHeader:
+// size limit options.max_pixels, declared data that the file cannot hold), so a decompression bomb costs no
+// memory. Throws spade::Error naming the file when it is missing, a folder, empty, truncated (JPEG without end
+// marker, PNG/TIFF the decoder rejects), not an image, too large, or a float image (use ReadDepth for depth maps).
+ImageU8 ReadRgbImage(const std::string& path, const ImageReadOptions& options = {});
 
 // Writes an 8-bit image with 3 channels (RGB) or 1 channel (grey) atomically; the format follows the
 // extension: .png, .jpg/.jpeg (quality jpeg_quality, 0..100), .tif/.tiff (LZW). Throws naming the file on an

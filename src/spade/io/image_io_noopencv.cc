@@ -39,8 +39,9 @@ int ReadPnmInt(std::istream& in, const std::string& path) {
 
 }  // namespace
 
-ImageU8 ReadRgbImage(const std::string& path) {
+ImageU8 ReadRgbImage(const std::string& path, const ImageReadOptions& options) {
   SPADE_CHECK(IsPpm(path), path, ": this build has no OpenCV (SPADE_WITH_OPENCV=OFF) and reads only binary PPM (.ppm)");
+  ReadImageHeader(ReadFileToString(path), path, options);  // size limit and data length before allocating
   std::ifstream in(path, std::ios::binary);
   SPADE_CHECK(in.good(), path, ": cannot open");
   char magic[2] = {0, 0};

@@ -134,3 +134,36 @@ TEST(ImageIo, WriteRejectsBadArguments) {
 
 }  // namespace
 }  // namespace spade
+
+namespace spade {
+namespace {
+
+// The header check sits in front of every decoder: files OpenCV writes in each format pass it and decode; the
+// size limit is an option; the header's size is what is checked (and what the message names).
+TEST(ImageIo, HeaderCheckPassesGenuineFilesAndAppliesTheLimit) {
+  const std::string dir = testing::TempDir();
+  cv::Mat bgr(80, 100, CV_8UC3);
+  cv::randu(bgr, 0, 255);
+  for (const std::string ext : {".png", ".jpg", ".tiff", ".bmp", ".ppm", ".webp"}) {
+    const std::string path = dir + "/genuine" + ext;
+    std::vector<uint8_t> bytes;
+    ASSERT_TRUE(cv::imencode(ext, bgr, bytes)) << ext;
+    testing::WriteRaw(path, std::string(bytes.begin(), bytes.end()));
+    const ImageU8 image = ReadRgbImage(path);
+    EXPECT_EQ(image.size, (ImageSize{80, 100})) << ext;
+    ImageReadOptions small;
+    small.max_pixels = 7999;  // one pixel short
+    testing::ExpectErrorContaining([&] { ReadRgbImage(path, small); },
+                                   {path, "declares 100x80", "above the", "--max-image-pixels"});
+    small.max_pixels = 8000;
+    EXPECT_EQ(ReadRgbImage(path, small).size, (ImageSize{80, 100})) << ext;
+  }
+  // A float depth map given as a colour image says which flag it belongs to.
+  const std::string pfm = dir + "/depth.pfm";
+  testing::WriteRaw(pfm, "Pf\n2 1\n-1\n" + std::string(8, '\0'));
+  testing::ExpectErrorContaining([&] { ReadRgbImage(pfm); }, {pfm, "float PFM", "--sparse, not --image"});
+  testing::ExpectErrorContaining([&] { ReadRgbImage(dir); }, {dir, "is a folder, not a file"});
+}
+
+}  // namespace
+}  // namespace spade

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <map>
 #include <sstream>
 #include <utility>
 #include <vector>
@@ -219,9 +220,19 @@ Intrinsics ReadYaml(const std::string& path) {
   return k;
 }
 
+// The left camera of a Middlebury calib.txt, with its image size.
+Intrinsics FromMiddlebury(const std::string& path) {
+  const MiddleburyCalibration m = ReadMiddleburyCalibration(path);
+  Intrinsics k;
+  SetFromMatrix(std::vector<double>(m.cam0.begin(), m.cam0.end()), path + ": `cam0`", &k);
+  k.size = m.size;
+  return k;
+}
+
 Intrinsics ReadText(const std::string& path) {
   const std::string text = ReadFileToString(path);
   SPADE_CHECK(!Trim(text).empty(), path, ": empty file, no intrinsics");
+  if (IsMiddleburyCalibrationText(text)) return FromMiddlebury(path);
   std::istringstream lines(text);
   std::string line;
   std::vector<std::vector<double>> rows;
@@ -273,6 +284,60 @@ std::map<std::string, CalibrationField> ReadCalibrationFields(const std::string&
   SPADE_CHECK(ext == ".yaml" || ext == ".yml" || ext == ".json", path,
               ": unknown calibration file format (expected .yaml, .yml, .json or .xml)");
   return ReadYamlFields(path);
+}
+
+bool IsMiddleburyCalibrationText(const std::string& text) {
+  std::istringstream lines(text);
+  std::string line;
+  while (std::getline(lines, line)) {
+    const size_t eq = line.find('=');
+    if (eq != std::string::npos && Trim(line.substr(0, eq)) == "cam0") return true;
+  }
+  return false;
+}
+
+MiddleburyCalibration ReadMiddleburyCalibration(const std::string& path) {
+  const std::string text = ReadFileToString(path);
+  SPADE_CHECK(!Trim(text).empty(), path, ": empty file, no Middlebury calibration");
+  std::map<std::string, std::string> kv;
+  std::istringstream lines(text);
+  std::string line;
+  while (std::getline(lines, line)) {
+    const size_t eq = line.find('=');
+    if (eq == std::string::npos) continue;
+    kv[Trim(line.substr(0, eq))] = Trim(line.substr(eq + 1));
+  }
+  auto value = [&](const char* key) -> const std::string& {
+    auto it = kv.find(key);
+    SPADE_CHECK(it != kv.end(), path, ": Middlebury calibration without `", key, "`");
+    return it->second;
+  };
+  auto number = [&](const char* key) { return ParseDouble(value(key), path + ": `" + key + "`"); };
+  auto matrix = [&](const char* key) {
+    std::string s = value(key);
+    for (char& ch : s)
+      if (ch == '[' || ch == ']' || ch == ';' || ch == ',') ch = ' ';
+    std::vector<double> v;
+    for (const std::string& field : SplitWhitespace(s)) v.push_back(ParseDouble(field, path + ": `" + key + "`"));
+    SPADE_CHECK(v.size() == 9, path, ": `", key, "` must be a 3x3 matrix, got ", v.size(), " numbers");
+    std::array<double, 9> out{};
+    std::copy(v.begin(), v.end(), out.begin());
+    return out;
+  };
+  auto pixels = [&](const char* key) {
+    const double x = number(key);
+    SPADE_CHECK(x >= 1 && x == std::floor(x) && x <= 1e9, path, ": `", key, "` must be a positive integer, got ",
+                value(key));
+    return static_cast<int>(x);
+  };
+  MiddleburyCalibration m;
+  m.cam0 = matrix("cam0");
+  m.cam1 = matrix("cam1");
+  m.doffs_px = kv.count("doffs") ? number("doffs") : m.cam1[2] - m.cam0[2];
+  m.baseline_mm = number("baseline");
+  m.size.width = pixels("width");
+  m.size.height = pixels("height");
+  return m;
 }
 
 void WriteIntrinsicsYaml(const std::string& path, const Intrinsics& k) {

@@ -118,5 +118,45 @@ TEST(IntrinsicsIo, RejectsBadFilesNamingFileAndField) {
   ExpectError(dir + "/half_size.yaml", "both image width and height");
 }
 
+TEST(IntrinsicsIo, MiddleburyCalibTxtGivesTheLeftCamera) {
+  // The calib.txt `spade stereo --calib` takes (Middlebury 2014 Motorcycle, full size).
+  const std::string dir = testing::TempDir();
+  const std::string calib = "cam0=[3979.911 0 1244.772; 0 3979.911 1019.507; 0 0 1]\n"
+                            "cam1=[3979.911 0 1369.115; 0 3979.911 1019.507; 0 0 1]\n"
+                            "doffs=124.343\nbaseline=193.001\nwidth=2964\nheight=1988\nndisp=270\nisint=0\n"
+                            "vmin=23\nvmax=229\ndyavg=0\ndymax=0\n";
+  WriteRaw(dir + "/calib.txt", calib);
+  const Intrinsics k = ReadIntrinsics(dir + "/calib.txt");
+  EXPECT_DOUBLE_EQ(k.fx, 3979.911);
+  EXPECT_DOUBLE_EQ(k.fy, 3979.911);
+  EXPECT_DOUBLE_EQ(k.cx, 1244.772);
+  EXPECT_DOUBLE_EQ(k.cy, 1019.507);
+  EXPECT_EQ(k.size, (ImageSize{1988, 2964}));
+  EXPECT_TRUE(k.distortion.empty());
+  const MiddleburyCalibration m = ReadMiddleburyCalibration(dir + "/calib.txt");
+  EXPECT_DOUBLE_EQ(m.cam1[2], 1369.115);
+  EXPECT_DOUBLE_EQ(m.doffs_px, 124.343);
+  EXPECT_DOUBLE_EQ(m.baseline_mm, 193.001);
+  // Without `doffs` it is the difference of the principal points.
+  WriteRaw(dir + "/no_doffs.txt", "cam0=[10 0 4; 0 10 3; 0 0 1]\ncam1=[10 0 6.5; 0 10 3; 0 0 1]\nbaseline=50\n"
+                                  "width=8\nheight=6\n");
+  EXPECT_DOUBLE_EQ(ReadMiddleburyCalibration(dir + "/no_doffs.txt").doffs_px, 2.5);
+  EXPECT_FALSE(IsMiddleburyCalibrationText("525.5 0 319.75\n0 524.25 239.5\n0 0 1\n"));
+  EXPECT_TRUE(IsMiddleburyCalibrationText(" cam0 = [1 0 0; 0 1 0; 0 0 1]\n"));
+  // Errors name the file and the key.
+  WriteRaw(dir + "/no_width.txt", "cam0=[10 0 4; 0 10 3; 0 0 1]\ncam1=[10 0 4; 0 10 3; 0 0 1]\nbaseline=50\n"
+                                  "height=6\n");
+  ExpectError(dir + "/no_width.txt", "Middlebury calibration without `width`");
+  WriteRaw(dir + "/short_cam0.txt", "cam0=[10 0 4; 0 10 3]\ncam1=[10 0 4; 0 10 3; 0 0 1]\nbaseline=50\n"
+                                    "width=8\nheight=6\n");
+  ExpectError(dir + "/short_cam0.txt", "`cam0` must be a 3x3 matrix, got 6 numbers");
+  WriteRaw(dir + "/half_width.txt", "cam0=[10 0 4; 0 10 3; 0 0 1]\ncam1=[10 0 4; 0 10 3; 0 0 1]\nbaseline=50\n"
+                                    "width=8.5\nheight=6\n");
+  ExpectError(dir + "/half_width.txt", "`width` must be a positive integer, got 8.5");
+  WriteRaw(dir + "/skew.txt", "cam0=[10 1 4; 0 10 3; 0 0 1]\ncam1=[10 0 4; 0 10 3; 0 0 1]\nbaseline=50\n"
+                              "width=8\nheight=6\n");
+  ExpectError(dir + "/skew.txt", "`cam0`: camera matrix skew");
+}
+
 }  // namespace
 }  // namespace spade

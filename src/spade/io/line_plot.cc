@@ -5,47 +5,14 @@
 
 #include <algorithm>
 #include <cmath>
-#include <sstream>
+#include <string>
+#include <vector>
 
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
 
 namespace spade {
 namespace {
-
-// A "nice" tick step (1, 2 or 5 × 10^k) giving about `target` intervals over `span`.
-double NiceStep(double span, int target) {
-  const double raw = span / target;
-  const double mag = std::pow(10.0, std::floor(std::log10(raw)));
-  const double f = raw / mag;
-  return (f < 1.5 ? 1 : f < 3.5 ? 2 : f < 7.5 ? 5 : 10) * mag;
-}
-
-std::string TickText(double v, double step) {
-  std::ostringstream s;
-  const int digits = std::max(0, static_cast<int>(-std::floor(std::log10(step) + 1e-9)));
-  s.setf(std::ios::fixed);
-  s.precision(digits);
-  s << (std::abs(v) < step * 1e-9 ? 0.0 : v);  // no "-0.0"
-  return s.str();
-}
-
-// Axis range [lo, hi] on multiples of its tick step.
-struct Axis {
-  double lo = 0, hi = 1, step = 1;
-};
-
-Axis NiceAxis(double lo, double hi, bool from_zero) {
-  if (!std::isfinite(lo)) lo = 0, hi = 1;
-  if (from_zero) lo = std::min(lo, 0.0);
-  if (hi <= lo) hi = lo + 1;
-  Axis a;
-  a.step = NiceStep(hi - lo, 5);
-  a.lo = from_zero && lo == 0 ? 0 : std::floor(lo / a.step) * a.step;
-  a.hi = std::ceil(hi / a.step) * a.step;
-  if (a.hi <= a.lo) a.hi = a.lo + a.step;
-  return a;
-}
 
 cv::Scalar Bgr(int rgb) { return cv::Scalar(rgb & 0xff, (rgb >> 8) & 0xff, (rgb >> 16) & 0xff); }
 
@@ -56,6 +23,7 @@ bool LinePlotAvailable() { return true; }
 void DrawLinePlot(const std::string& png_path, const LinePlotData& data) {
   const bool categorical = !data.x_ticks.empty();
   double ylo = INFINITY, yhi = -INFINITY, xlo = INFINITY, xhi = -INFINITY;
+  bool whole_x = true;  // every x is a whole number (steps): no fractional x ticks
   for (const LinePlotSeries& s : data.series) {
     if (categorical) {
       SPADE_CHECK(s.values.size() == data.x_ticks.size(), png_path, ": series '", s.name, "' has ", s.values.size(),
@@ -68,48 +36,74 @@ void DrawLinePlot(const std::string& png_path, const LinePlotData& data) {
       if (!std::isfinite(s.values[i]) || (!categorical && !std::isfinite(s.x[i]))) continue;
       ylo = std::min(ylo, s.values[i]);
       yhi = std::max(yhi, s.values[i]);
-      if (!categorical) xlo = std::min(xlo, s.x[i]), xhi = std::max(xhi, s.x[i]);
+      if (categorical) continue;
+      xlo = std::min(xlo, s.x[i]);
+      xhi = std::max(xhi, s.x[i]);
+      whole_x = whole_x && s.x[i] == std::round(s.x[i]);
     }
   }
-  const Axis y = NiceAxis(ylo, yhi, data.y_from_zero);
-  const Axis x = categorical ? Axis{} : NiceAxis(xlo, xhi, /*from_zero=*/false);
+  const PlotAxis y = ChoosePlotAxis(ylo, yhi, data.y_scale, data.y_from_zero);
+  const PlotAxis x = categorical ? PlotAxis{} : ChoosePlotAxis(xlo, xhi, AxisScale::kLinear, false, whole_x);
 
-  const int width = 900, height = 600, left = 100, right = 200, top = 40, bottom = 90;
-  cv::Mat img(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
-  const cv::Scalar black(0, 0, 0), grey(220, 220, 220);
-  const int x0 = left, x1 = width - right, y0 = height - bottom, y1 = top;
   const int font = cv::FONT_HERSHEY_SIMPLEX;
-  auto put = [&](const std::string& text, cv::Point at, double scale) {
-    cv::putText(img, text, at, font, scale, black, 1, cv::LINE_AA);
-  };
+  const double tick_scale = 0.5;
   auto text_size = [&](const std::string& text, double scale) {
     int base = 0;
     return cv::getTextSize(text, font, scale, 1, &base);
+  };
+  // The left margin holds the widest y tick label and, left of it, the rotated y label.
+  int y_label_w = 0;
+  for (const std::string& l : y.labels) y_label_w = std::max(y_label_w, text_size(l, tick_scale).width);
+  const int left = std::max(100, y_label_w + 16 + 40), right = 200, top = 40, bottom = 90;
+  const int width = 800 + left, height = 600;
+  cv::Mat img(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
+  const cv::Scalar black(0, 0, 0), grey(220, 220, 220), light_grey(240, 240, 240);
+  const int x0 = left, x1 = width - right, y0 = height - bottom, y1 = top;
+  auto put = [&](const std::string& text, cv::Point at, double scale) {
+    cv::putText(img, text, at, font, scale, black, 1, cv::LINE_AA);
   };
   const size_t n_ticks = data.x_ticks.size();
   auto px_category = [&](size_t i) {
     return n_ticks == 1 ? (x0 + x1) / 2 : x0 + 30 + static_cast<int>(i * (x1 - x0 - 60) / (n_ticks - 1));
   };
-  auto px_value = [&](double v) { return x0 + static_cast<int>(std::lround((v - x.lo) / (x.hi - x.lo) * (x1 - x0))); };
-  auto py = [&](double v) { return y0 - static_cast<int>(std::lround((v - y.lo) / (y.hi - y.lo) * (y0 - y1))); };
-  // Grid and y ticks.
-  for (double v = y.lo; v <= y.hi + y.step * 1e-6; v += y.step) {
-    const int yy = py(v);
-    cv::line(img, {x0, yy}, {x1, yy}, grey, 1);
-    cv::line(img, {x0 - 5, yy}, {x0, yy}, black, 1);
-    const std::string t = TickText(v, y.step);
-    const cv::Size sz = text_size(t, 0.45);
-    put(t, {x0 - 10 - sz.width, yy + sz.height / 2}, 0.45);
+  auto px_value = [&](double v) { return x0 + static_cast<int>(std::lround(x.Fraction(v) * (x1 - x0))); };
+  auto py = [&](double v) { return y0 - static_cast<int>(std::lround(y.Fraction(v) * (y0 - y1))); };
+  // A log axis gets unlabelled grid lines at 3, 4, 6, 7, 8, 9 × 10^k between its labelled ticks.
+  if (y.log) {
+    for (double decade = y.lo; decade < y.hi * (1 - 1e-9); decade *= 10)
+      for (int m = 2; m <= 9; ++m) {
+        const double v = decade * m;
+        if (std::find_if(y.ticks.begin(), y.ticks.end(), [&](double t) { return std::fabs(t - v) < v * 1e-9; }) ==
+            y.ticks.end())
+          cv::line(img, {x0, py(v)}, {x1, py(v)}, light_grey, 1);
+      }
   }
-  // X ticks.
+  // Grid and y ticks: marks on both sides of the frame, labels on the left.
+  for (size_t i = 0; i < y.ticks.size(); ++i) {
+    const int yy = py(y.ticks[i]);
+    cv::line(img, {x0, yy}, {x1, yy}, grey, 1);
+    cv::line(img, {x0 - 6, yy}, {x0 + 3, yy}, black, 1);
+    cv::line(img, {x1 - 3, yy}, {x1, yy}, black, 1);
+    const cv::Size sz = text_size(y.labels[i], tick_scale);
+    put(y.labels[i], {x0 - 10 - sz.width, yy + sz.height / 2}, tick_scale);
+  }
+  // X ticks; a label that would touch the previous one is left out (its mark stays).
+  int last_label_right = -1000000;
   auto x_tick = [&](int xx, const std::string& label) {
-    cv::line(img, {xx, y0}, {xx, y0 + 5}, black, 1);
-    put(label, {xx - text_size(label, 0.5).width / 2, y0 + 25}, 0.5);
+    cv::line(img, {xx, y0 - 3}, {xx, y0 + 6}, black, 1);
+    cv::line(img, {xx, y1}, {xx, y1 + 3}, black, 1);
+    const int w = text_size(label, tick_scale).width;
+    if (xx - w / 2 < last_label_right + 8) return;
+    put(label, {xx - w / 2, y0 + 26}, tick_scale);
+    last_label_right = xx - w / 2 + w;
   };
   if (categorical) {
     for (size_t i = 0; i < n_ticks; ++i) x_tick(px_category(i), data.x_ticks[i]);
   } else {
-    for (double v = x.lo; v <= x.hi + x.step * 1e-6; v += x.step) x_tick(px_value(v), TickText(v, x.step));
+    for (size_t i = 0; i < x.ticks.size(); ++i) {
+      cv::line(img, {px_value(x.ticks[i]), y1}, {px_value(x.ticks[i]), y0}, light_grey, 1);
+      x_tick(px_value(x.ticks[i]), x.labels[i]);
+    }
   }
   cv::rectangle(img, {x0, y1}, {x1, y0}, black, 1);
   // Title and axis labels.
@@ -117,15 +111,17 @@ void DrawLinePlot(const std::string& png_path, const LinePlotData& data) {
   put(data.x_label, {(x0 + x1 - text_size(data.x_label, 0.55).width) / 2, height - 30}, 0.55);
   {
     // The y label, drawn horizontally then rotated into place.
+    const std::string y_label = y.log ? data.y_label + " (log scale)" : data.y_label;
     int base = 0;
-    const cv::Size ys = cv::getTextSize(data.y_label, font, 0.55, 1, &base);
+    const cv::Size ys = cv::getTextSize(y_label, font, 0.55, 1, &base);
     cv::Mat label(ys.height + base + 6, ys.width + 6, CV_8UC3, cv::Scalar(255, 255, 255));
-    cv::putText(label, data.y_label, {3, ys.height + 3}, font, 0.55, black, 1, cv::LINE_AA);
+    cv::putText(label, y_label, {3, ys.height + 3}, font, 0.55, black, 1, cv::LINE_AA);
     cv::Mat rotated;
     cv::rotate(label, rotated, cv::ROTATE_90_COUNTERCLOCKWISE);
     const int ry = std::max(0, (y0 + y1 - rotated.rows) / 2);
-    if (rotated.rows + ry <= height && rotated.cols + 10 <= left) {
-      rotated.copyTo(img(cv::Rect(10, ry, rotated.cols, rotated.rows)));
+    const int rx = std::max(0, x0 - 16 - y_label_w - rotated.cols - 8);  // clear of the tick labels
+    if (rotated.rows + ry <= height && rx + rotated.cols <= left) {
+      rotated.copyTo(img(cv::Rect(rx, ry, rotated.cols, rotated.rows)));
     }
   }
   // Series; default colours: matplotlib's tab10 cycle.
@@ -136,8 +132,8 @@ void DrawLinePlot(const std::string& png_path, const LinePlotData& data) {
     auto point = [&](size_t i) {
       return cv::Point(categorical ? px_category(i) : px_value(series.x[i]), py(series.values[i]));
     };
-    auto finite = [&](size_t i) {
-      return std::isfinite(series.values[i]) && (categorical || std::isfinite(series.x[i]));
+    auto finite = [&](size_t i) {  // a value <= 0 has no place on a log axis: a gap, like NaN
+      return std::isfinite(y.Fraction(series.values[i])) && (categorical || std::isfinite(series.x[i]));
     };
     for (size_t i = 0; i < series.values.size(); ++i) {
       if (!finite(i)) continue;

@@ -231,7 +231,7 @@ std::vector<float> NpyArray::ToFloat32() const {
   return out;
 }
 
-NpyArray ReadNpy(const std::string& path) {
+NpyArray ReadNpy(const std::string& path, int64_t max_elements) {
   const std::string what = path + ": ";
   std::ifstream in(path, std::ios::binary);
   SPADE_CHECK(in.good(), what, "cannot open (", std::strerror(errno), ")");
@@ -275,6 +275,8 @@ NpyArray ReadNpy(const std::string& path) {
   SPADE_CHECK(!array.fortran_order, what, "Fortran-order arrays are not supported (save with C order, e.g. ",
               "numpy.ascontiguousarray)");
   const int64_t n = CountElements(array.shape, what);
+  SPADE_CHECK(n <= max_elements, what, "npy shape ", ShapeString(array.shape), " holds ", n,
+              " elements, above the limit of ", max_elements, " (--max-image-pixels)");
   SPADE_CHECK(static_cast<uint64_t>(n) <= std::numeric_limits<uint64_t>::max() / info.size, what,
               "shape is too large");
   const uint64_t expected = static_cast<uint64_t>(n) * info.size;
@@ -292,20 +294,14 @@ NpyArray ReadNpy(const std::string& path) {
   return array;
 }
 
-void WriteNpy(const std::string& path, const NpyArray& array) {
-  const std::string what = path + ": ";
-  const DtypeInfo info = ParseDtype(array.dtype, what + "cannot write npy, ");
-  SPADE_CHECK(!array.fortran_order, what, "cannot write npy, Fortran order is not supported");
-  const int64_t n = CountElements(array.shape, what);
-  SPADE_CHECK(array.data.size() == static_cast<size_t>(n) * info.size, what, "cannot write npy, data has ",
-              array.data.size(), " bytes but shape ", ShapeString(array.shape), " of ", array.dtype, " needs ",
-              static_cast<size_t>(n) * info.size);
-  std::string descr = array.dtype;
-  if (info.size == 1) descr[0] = '|';
+namespace {
+
+// Magic, version, header length and the padded header dict of an npy file (format 1.0, or 2.0 when the header
+// does not fit 65535 bytes; padded so the data starts at a multiple of 64 bytes, like NumPy).
+std::string NpyPreamble(std::string descr, const std::vector<int64_t>& shape, size_t element_size) {
+  if (element_size == 1) descr[0] = '|';
   else if (descr[0] == '=') descr[0] = '<';
-  std::string dict = "{'descr': '" + descr + "', 'fortran_order': False, 'shape': " + ShapeString(array.shape) +
-                     ", }";
-  // Pad with spaces so magic + version + length + header is a multiple of 64, ending in '\n'.
+  std::string dict = "{'descr': '" + descr + "', 'fortran_order': False, 'shape': " + ShapeString(shape) + ", }";
   size_t prefix = kMagicSize + 2 + 2;
   size_t total = prefix + dict.size() + 1;
   int major = 1;
@@ -318,17 +314,43 @@ void WriteNpy(const std::string& path, const NpyArray& array) {
   dict.append(padded - total, ' ');
   dict.push_back('\n');
   const uint32_t header_len = static_cast<uint32_t>(dict.size());
-
-  std::string bytes;
-  bytes.reserve(padded + array.data.size());
-  bytes.append(kMagic, kMagicSize);
+  std::string bytes(kMagic, kMagicSize);
   bytes.push_back(static_cast<char>(major));
   bytes.push_back(0);
   const int len_bytes = major == 1 ? 2 : 4;
   for (int b = 0; b < len_bytes; ++b) bytes.push_back(static_cast<char>((header_len >> (8 * b)) & 0xffu));
-  bytes += dict;
-  bytes += array.data;
-  WriteBytesAtomically(path, bytes);
+  return bytes + dict;
+}
+
+// Writes preamble + data straight to the temporary file: no concatenated copy of a frame-size array.
+void WriteNpyBytes(const std::string& path, const std::string& preamble, const char* data, size_t size) {
+  WriteFileAtomically(path, [&](const std::string& temp) {
+    std::ofstream out(temp, std::ios::binary | std::ios::trunc);
+    out.write(preamble.data(), static_cast<std::streamsize>(preamble.size()));
+    if (size > 0) out.write(data, static_cast<std::streamsize>(size));
+    out.close();
+    SPADE_CHECK(out.good(), path, ": cannot write npy (", std::strerror(errno), ")");
+  });
+}
+
+}  // namespace
+
+void WriteNpy(const std::string& path, const NpyArray& array) {
+  const std::string what = path + ": ";
+  const DtypeInfo info = ParseDtype(array.dtype, what + "cannot write npy, ");
+  SPADE_CHECK(!array.fortran_order, what, "cannot write npy, Fortran order is not supported");
+  const int64_t n = CountElements(array.shape, what);
+  SPADE_CHECK(array.data.size() == static_cast<size_t>(n) * info.size, what, "cannot write npy, data has ",
+              array.data.size(), " bytes but shape ", ShapeString(array.shape), " of ", array.dtype, " needs ",
+              static_cast<size_t>(n) * info.size);
+  WriteNpyBytes(path, NpyPreamble(array.dtype, array.shape, info.size), array.data.data(), array.data.size());
+}
+
+void WriteNpyFloat32(const std::string& path, const std::vector<int64_t>& shape, const float* values) {
+  const int64_t n = CountElements(shape, path + ": ");
+  SPADE_CHECK(n == 0 || values != nullptr, path, ": cannot write npy, null values for ", n, " elements");
+  WriteNpyBytes(path, NpyPreamble("<f4", shape, sizeof(float)), reinterpret_cast<const char*>(values),
+                static_cast<size_t>(n) * sizeof(float));
 }
 
 NpyArray MakeNpyFloat32(std::vector<int64_t> shape, const float* values) {

@@ -9,6 +9,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -33,13 +34,15 @@ struct NpyArray {
 // Reads an .npy file. Throws spade::Error naming the file when it cannot be opened, is empty, is not an npy
 // file (bad magic), has an unsupported version, an unbounded (> 1 MiB) or malformed header, a big-endian or
 // unsupported dtype, Fortran order, or when the data is truncated or longer than the shape says ("expected N
-// bytes, got M").
-NpyArray ReadNpy(const std::string& path);
+// bytes, got M"), or when the shape holds more than max_elements elements (checked before any allocation).
+NpyArray ReadNpy(const std::string& path, int64_t max_elements = std::numeric_limits<int64_t>::max());
 
 // Writes an .npy file atomically (format 1.0, or 2.0 when the header does not fit 65535 bytes; header padded to
 // a multiple of 64 bytes like NumPy). Throws when the array is inconsistent (data size vs shape, dtype,
 // fortran_order) or the file cannot be written.
 void WriteNpy(const std::string& path, const NpyArray& array);
+// Writes a "<f4" array of the given shape from NumElements(shape) floats, streamed from `values` (no copy).
+void WriteNpyFloat32(const std::string& path, const std::vector<int64_t>& shape, const float* values);
 
 // Builds a "<f4" array of the given shape from NumElements(shape) floats.
 NpyArray MakeNpyFloat32(std::vector<int64_t> shape, const float* values);

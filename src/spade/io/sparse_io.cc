@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <iomanip>
 #include <sstream>
 
 #include "spade/util/atomic_file.h"
@@ -17,6 +18,24 @@ namespace {
 
 bool IsDepthImageExtension(const std::string& ext) {
   return ext == ".png" || ext == ".tif" || ext == ".tiff" || ext == ".npy" || ext == ".pfm" || ext == ".exr";
+}
+
+bool IsIntegerEncoding(DepthEncoding e) {
+  return e == DepthEncoding::kMillimetresU16 || e == DepthEncoding::kKittiU16 || e == DepthEncoding::kMetresU16;
+}
+
+// The usual camera frames (height x width) SuggestSparseFrame chooses from.
+constexpr ImageSize kUsualFrames[] = {{120, 160},  {240, 320},  {480, 640},   {600, 800},   {720, 1280},
+                                      {768, 1024}, {960, 1280}, {1080, 1920}, {1200, 1600}, {1536, 2048}};
+// SparseFrameWarning: the "all points in the top-left corner" test needs this many points, and the corner is
+// this fraction of the frame's height and width.
+constexpr long long kMinPointsForCornerTest = 20;
+constexpr double kCornerFraction = 0.5;
+
+std::string Number(double v) {
+  std::ostringstream s;
+  s << std::setprecision(4) << v;
+  return s.str();
 }
 
 // strtod on the whole (trimmed) field; accepts nan/inf so they are counted as non-finite, not unparsable.
@@ -48,10 +67,12 @@ SparsePoints ReadSparseImage(const std::string& path, const SparseReadOptions& o
   local.non_positive = depth_report.negative;
   if (rejections != nullptr) *rejections = local;
   if (report != nullptr) {
+    *report = SparseReadReport();
     report->format = "depth image (" + depth_report.format + ")";
     report->rows = depth_report.valid + depth_report.non_finite + depth_report.negative;
-    report->unparsable = 0;
     report->kept = static_cast<long long>(points.size());
+    report->frame = depth.size;
+    report->encoding = options.image.encoding;
   }
   return points;
 }
@@ -79,6 +100,10 @@ SparsePoints ReadSparsePoints(const std::string& path, ImageSize frame, const Sp
   SparsePoints raw;
   raw.frame = frame;
   SparseReadReport local;
+  local.text = true;
+  local.frame = frame;
+  local.encoding = options.image.encoding;
+  const float depth_factor = static_cast<float>(MetresPerUnit(options.image.encoding)) * options.depth_scale;
   bool first = true, comma = false, header = false;
   size_t row_col = 0, col_col = 1, depth_col = 2, needed = 3;
   std::istringstream lines(text);
@@ -121,7 +146,12 @@ SparsePoints ReadSparsePoints(const std::string& path, ImageSize frame, const Sp
       ++local.unparsable;
       continue;
     }
-    p.depth_m *= options.depth_scale;
+    p.depth_m *= depth_factor;
+    if (std::isfinite(p.u) && std::isfinite(p.v)) {
+      ++local.finite_coordinates;
+      local.max_v = std::max(local.max_v, p.v);
+      local.max_u = std::max(local.max_u, p.u);
+    }
     raw.points.push_back(p);
   }
   local.format = std::string(comma ? "csv" : "whitespace text") + (header ? " with header" : " without header");
@@ -131,9 +161,135 @@ SparsePoints ReadSparsePoints(const std::string& path, ImageSize frame, const Sp
   local.kept = static_cast<long long>(points.size());
   if (rejections != nullptr) *rejections = rejected;
   if (report != nullptr) *report = local;
-  SPADE_CHECK(!points.points.empty(), path, ": no valid sparse point (", local.rows, " data rows, ", local.unparsable,
-              " unparsable; ", rejected.Summary(frame), ")");
+  if (points.points.empty()) {
+    const std::string advice = SparseFrameWarning(local, rejected);
+    SPADE_THROW(path, ": no valid sparse point (", local.rows, " data rows, ", local.unparsable, " unparsable; ",
+                rejected.Summary(frame), ")", advice.empty() ? "" : ": ", advice);
+  }
   return points;
+}
+
+std::string SparseReadSummary(const SparseReadReport& report, const SparseRejections& rejections) {
+  std::string dropped = rejections.Summary(report.frame);  // "3 dropped: 1 NaN/inf, 2 duplicates" or "none dropped"
+  if (report.unparsable > 0) {
+    const size_t colon = dropped.find(':');
+    dropped = StrCat(rejections.Total() + report.unparsable, " dropped:",
+                     colon == std::string::npos ? std::string() : dropped.substr(colon + 1) + ",", " ",
+                     report.unparsable, " unparsable");
+  }
+  return StrCat(report.rows, report.text ? " rows read, " : " non-empty pixels read, ", report.kept, " kept (",
+                dropped, ")");
+}
+
+bool IsSparseDepthImagePath(const std::string& path) { return IsDepthImageExtension(FileExtension(path)); }
+
+ImageSize SuggestSparseFrame(float max_v, float max_u, ImageSize image, ImageSize within) {
+  const auto fits = [&](ImageSize f) {
+    return !f.Empty() && max_v < f.height && max_u < f.width &&
+           (within.Empty() || (f != within && f.height <= within.height && f.width <= within.width));
+  };
+  ImageSize best;
+  for (const ImageSize& f : kUsualFrames) {
+    if (fits(f) && (best.Empty() || f.NumPixels() < best.NumPixels())) best = f;
+  }
+  if (fits(image) && (best.Empty() || image.NumPixels() <= best.NumPixels())) best = image;
+  if (!best.Empty()) return best;
+  const auto round_up = [](float extent) {
+    const int n = static_cast<int>(std::floor(std::max(extent, 0.0f))) + 1;  // pixels needed
+    return (n + 15) / 16 * 16;
+  };
+  return ImageSize{round_up(max_v), round_up(max_u)};
+}
+
+std::string SparseFrameWarning(const SparseReadReport& report, const SparseRejections& rejections, ImageSize image) {
+  if (!report.text || report.finite_coordinates == 0 || report.frame.Empty()) return "";
+  const std::string frame = report.frame.ToString();
+  const std::string extent = StrCat("rows reach ", Number(report.max_v), ", columns ", Number(report.max_u));
+  if (2 * rejections.outside_frame > report.finite_coordinates) {
+    return StrCat(rejections.outside_frame, " of ", report.finite_coordinates, " points lie outside the ", frame,
+                  " frame they were read in (", extent, "): their coordinates refer to a larger frame; give it, ",
+                  "e.g. --sparse-frame ", SuggestSparseFrame(report.max_v, report.max_u, image).ToString());
+  }
+  if (report.finite_coordinates >= kMinPointsForCornerTest && report.max_v < kCornerFraction * report.frame.height &&
+      report.max_u < kCornerFraction * report.frame.width) {
+    const auto percent = [](double part, int whole) { return Number(std::round(100.0 * (part + 1) / whole)); };
+    return StrCat("all ", report.finite_coordinates, " points lie in the top-left ", percent(report.max_v, report.frame.height),
+                  "% x ", percent(report.max_u, report.frame.width), "% of the ", frame, " frame they were read in (",
+                  extent, "): their coordinates probably refer to a smaller frame; give it, e.g. --sparse-frame ",
+                  SuggestSparseFrame(report.max_v, report.max_u, image, report.frame).ToString());
+  }
+  return "";
+}
+
+namespace {
+
+// What a depth beyond one end of the valid range most likely means, given how the file was read.
+std::string UnitHint(const SparseReadReport& report, bool above) {
+  const DepthEncoding e = report.encoding;
+  if (report.text) {
+    switch (e) {
+      case DepthEncoding::kMillimetresU16:
+        return above ? "the depths must be millimetres with --sparse-encoding mm"
+                     : "metres already? drop --sparse-encoding mm";
+      case DepthEncoding::kKittiU16:
+        return above ? "millimetres? use --sparse-encoding mm" : "metres already? drop --sparse-encoding kitti";
+      default:
+        return above ? "millimetres? give metres or --sparse-encoding mm" : "the depths must be metres";
+    }
+  }
+  if (!IsIntegerEncoding(e)) return above ? "millimetres? the file must hold metres" : "the file must hold metres";
+  switch (e) {
+    case DepthEncoding::kMillimetresU16:
+      return above ? "check the file's unit (--sparse-encoding mm, kitti or m16)"
+                   : "metres x 256 or whole metres? try --sparse-encoding kitti or m16";
+    case DepthEncoding::kKittiU16:
+      return above ? "millimetres? use --sparse-encoding mm" : "whole metres? try --sparse-encoding m16";
+    default:
+      return above ? "millimetres or metres x 256? use --sparse-encoding mm or kitti"
+                   : "check the file's unit (--sparse-encoding mm, kitti or m16)";
+  }
+}
+
+}  // namespace
+
+SparseRangeCheck CheckSparseDepthRange(const SparsePoints& points, const SparseReadReport& report, double min_m,
+                                       double max_m) {
+  SparseRangeCheck c;
+  std::vector<float> depths;
+  depths.reserve(points.size());
+  for (const SparsePoint& p : points.points) {
+    depths.push_back(p.depth_m);
+    if (p.depth_m <= min_m) {
+      ++c.below;
+    } else if (p.depth_m >= max_m) {
+      ++c.above;
+    } else {
+      ++c.inside;
+    }
+  }
+  c.points = static_cast<long long>(depths.size());
+  if (c.points == 0 || 2 * c.inside > c.points) return c;
+  std::nth_element(depths.begin(), depths.begin() + depths.size() / 2, depths.end());
+  const std::string median = "median " + Number(depths[depths.size() / 2]) + " m";
+  const std::string range = "(" + Number(min_m) + ", " + Number(max_m) + ") m";
+  const std::string above = "at or above " + Number(max_m) + " m", below = "at or below " + Number(min_m) + " m";
+  if (c.above == c.points) {
+    c.message = StrCat("all ", c.points, " depths are ", above, " (", median, "): ", UnitHint(report, true));
+  } else if (c.below == c.points) {
+    c.message = StrCat("all ", c.points, " depths are ", below, " (", median, "): ", UnitHint(report, false));
+  } else if (c.inside == 0) {
+    c.message = StrCat("none of the ", c.points, " depths is inside ", range, " (", c.above, " ", above, ", ",
+                       c.below, " ", below, "; ", median, ")");
+  } else if (c.below == 0 || c.above == 0) {
+    const bool high = c.above > 0;
+    c.message = StrCat(high ? c.above : c.below, " of ", c.points, " depths are ", high ? above : below, " (",
+                       median, "): ", UnitHint(report, high), "; only the ", c.inside, " inside ", range,
+                       " are used");
+  } else {
+    c.message = StrCat(c.above, " of ", c.points, " depths are ", above, " and ", c.below, " ", below, " (", median,
+                       "); only the ", c.inside, " inside ", range, " are used");
+  }
+  return c;
 }
 
 void WriteSparsePointsCsv(const std::string& path, const SparsePoints& points) {

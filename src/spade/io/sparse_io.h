@@ -21,8 +21,11 @@
 namespace spade {
 
 struct SparseReadOptions {
-  DepthReadOptions image;  // unit convention for sparse depth images (16-bit PNGs need mm or kitti)
-  float depth_scale = 1.0f;  // multiplies depths read from text files (e.g. 0.001 for millimetres)
+  // Unit convention (the command line's --sparse-encoding). Sparse depth images: as ReadDepth (16-bit files need
+  // mm, kitti or m16; float files hold metres and take auto or m). Text files: auto, m and m16 read metres, mm
+  // millimetres, kitti metres x 256.
+  DepthReadOptions image;
+  float depth_scale = 1.0f;  // multiplies depths read from text files (after the encoding)
 
   // Throws naming the bad field.
   void Check() const;
@@ -34,7 +37,44 @@ struct SparseReadReport {
   long long rows = 0;        // data lines (text) or non-empty pixels (image) before cleaning
   long long unparsable = 0;  // text lines that are not three numbers (counted, dropped)
   long long kept = 0;        // points returned
+  bool text = false;         // a text file: coordinates in the caller's frame (false: a depth image's own frame)
+  ImageSize frame;           // the frame the coordinates were checked against
+  DepthEncoding encoding = DepthEncoding::kAuto;  // the unit convention the depths were read with
+  // Text files: the rows with finite coordinates (inside the frame or not), their count and the largest row (v)
+  // and column (u), pixels; -1 when there is none (and for depth images).
+  long long finite_coordinates = 0;
+  float max_v = -1, max_u = -1;
 };
+
+// "458 rows read, 398 kept (60 dropped: 60 duplicates)"; for a depth image "... non-empty pixels read ...".
+std::string SparseReadSummary(const SparseReadReport& report, const SparseRejections& rejections);
+
+// Whether ReadSparsePoints reads `path` as a sparse depth image (by extension) rather than as text.
+bool IsSparseDepthImagePath(const std::string& path);
+
+// The frame sparse coordinates with largest row max_v and column max_u most likely refer to: the smallest (by
+// area) of `image` (when not empty) and the usual camera frames (120x160, 240x320, 480x640, 600x800, 720x1280,
+// 768x1024, 960x1280, 1080x1920, 1200x1600, 1536x2048) that holds them and, when `within` is not empty, lies
+// within it and differs from it; else their extent rounded up to a multiple of 16.
+ImageSize SuggestSparseFrame(float max_v, float max_u, ImageSize image = {}, ImageSize within = {});
+
+// A warning, or "", when text coordinates do not look like pixels of report.frame: most points fall outside it,
+// or (with at least 20 points) all lie inside its top-left quarter, as FLSea's 240x320 CSVs read against their
+// 608x968 images. Names the frame that would fit (SuggestSparseFrame; `image` is the RGB image's size). Depth
+// images never warn: their points are in their own frame.
+std::string SparseFrameWarning(const SparseReadReport& report, const SparseRejections& rejections,
+                               ImageSize image = {});
+
+// The read points against the valid depth range (min_m < d < max_m, metres: the alignment's range).
+struct SparseRangeCheck {
+  long long points = 0, inside = 0, below = 0, above = 0;  // below: d <= min_m, above: d >= max_m
+  // "" when most points are inside; otherwise what was seen and the likely unit mistake, e.g. "all 458 depths
+  // are at or above 12 m (median 3520 m): millimetres? give metres or --sparse-encoding mm".
+  std::string message;
+  bool NoneInside() const { return points > 0 && inside == 0; }
+};
+SparseRangeCheck CheckSparseDepthRange(const SparsePoints& points, const SparseReadReport& report, double min_m,
+                                       double max_m);
 
 // Reads sparse points; bad rows (NaN/inf, depth <= 0, outside the frame, exact duplicates) are dropped with
 // CleanSparsePoints and counted in *rejections; unparsable text lines are counted in report->unparsable.

@@ -165,5 +165,121 @@ TEST(SparseIo, RejectsBadFilesNamingFileAndProblem) {
   ExpectReadError(dir + "/ok.csv", {}, "need the pixel frame");
 }
 
+TEST(SparseIo, EncodingConvertsTextDepthsAndTheSummaryCountsEveryRow) {
+  const std::string dir = testing::TempDir();
+  WriteRaw(dir + "/mm.csv", "row,column,depth\n1,1,2500\n1,1,2500\n2,2,-3\nx,1,1\n");
+  SparseReadOptions mm;
+  mm.image.encoding = DepthEncoding::kMillimetresU16;
+  SparseRejections rejections;
+  SparseReadReport report;
+  const SparsePoints p = ReadSparsePoints(dir + "/mm.csv", kFrame, mm, &rejections, &report);
+  ASSERT_EQ(p.size(), 1u);
+  EXPECT_FLOAT_EQ(p.points[0].depth_m, 2.5f);
+  EXPECT_EQ(SparseReadSummary(report, rejections),
+            "4 rows read, 1 kept (3 dropped: 1 with depth <= 0, 1 duplicates, 1 unparsable)");
+  SparseReadOptions kitti;
+  kitti.image.encoding = DepthEncoding::kKittiU16;
+  EXPECT_FLOAT_EQ(ReadSparsePoints(dir + "/mm.csv", kFrame, kitti).points[0].depth_m, 2500.0f / 256.0f);
+  WriteRaw(dir + "/clean.csv", "row,column,depth\n1,1,2\n");
+  ReadSparsePoints(dir + "/clean.csv", kFrame, {}, &rejections, &report);
+  EXPECT_EQ(SparseReadSummary(report, rejections), "1 rows read, 1 kept (none dropped)");
+  EXPECT_TRUE(IsSparseDepthImagePath("a/b.PNG"));
+  EXPECT_FALSE(IsSparseDepthImagePath("a/b.csv"));
+}
+
+TEST(SparseIo, SuggestedFrameIsTheSmallestUsualFrameOrTheImageHoldingThePoints) {
+  EXPECT_EQ(SuggestSparseFrame(237.9f, 313.5f, {608, 968}), (ImageSize{240, 320}));
+  EXPECT_EQ(SuggestSparseFrame(250.0f, 313.5f, {608, 968}), (ImageSize{480, 640}));
+  EXPECT_EQ(SuggestSparseFrame(600.0f, 960.0f, {608, 968}), (ImageSize{608, 968}));
+  EXPECT_EQ(SuggestSparseFrame(3000.0f, 4999.5f), (ImageSize{3008, 5008}));  // beyond the usual: rounded up to 16
+  // A smaller frame than the one the points were read in: neither that frame nor a larger one.
+  EXPECT_EQ(SuggestSparseFrame(19.5f, 29.5f, {48, 64}, {48, 64}), (ImageSize{32, 32}));
+  EXPECT_EQ(SuggestSparseFrame(100.0f, 150.0f, {608, 968}, {608, 968}), (ImageSize{120, 160}));
+}
+
+// FLSea-like points: 40 rows on the diagonal of a rows x columns frame, the last at (rows, columns).
+std::string SpreadPointsCsv(float rows, float columns) {
+  std::string csv = "row,column,depth\n";
+  for (int i = 1; i <= 40; ++i) csv += StrCat(rows * i / 40.0f, ",", columns * i / 40.0f, ",2\n");
+  return csv;
+}
+
+TEST(SparseIo, FrameWarningNamesTheFrameThatFitsThePoints) {
+  const std::string path = testing::TempDir() + "/points.csv";
+  WriteRaw(path, SpreadPointsCsv(239.5f, 319.5f));
+  SparseRejections rejections;
+  SparseReadReport report;
+  // Read against the image's 608x968: all in the top-left corner.
+  ReadSparsePoints(path, {608, 968}, {}, &rejections, &report);
+  std::string w = SparseFrameWarning(report, rejections, {608, 968});
+  EXPECT_NE(w.find("all 40 points lie in the top-left 40% x 33% of the 608x968 frame"), std::string::npos) << w;
+  EXPECT_NE(w.find("e.g. --sparse-frame 240x320"), std::string::npos) << w;
+  // Read against their own frame: nothing to say.
+  ReadSparsePoints(path, kFrame, {}, &rejections, &report);
+  EXPECT_EQ(SparseFrameWarning(report, rejections, {608, 968}), "");
+  // A frame too small for most of them.
+  ReadSparsePoints(path, {60, 80}, {}, &rejections, &report);
+  w = SparseFrameWarning(report, rejections, {608, 968});
+  EXPECT_NE(w.find("30 of 40 points lie outside the 60x80 frame"), std::string::npos) << w;
+  EXPECT_NE(w.find("e.g. --sparse-frame 240x320"), std::string::npos) << w;
+  // When none fits, the read fails with the same advice.
+  testing::ExpectErrorContaining([&] { ReadSparsePoints(path, {1, 1}); },
+                                 {path, "no valid sparse point", "--sparse-frame 240x320"});
+  // Too few points to judge a corner; depth images are in their own frame.
+  WriteRaw(path, "row,column,depth\n1,1,2\n5,5,3\n");
+  ReadSparsePoints(path, {608, 968}, {}, &rejections, &report);
+  EXPECT_EQ(SparseFrameWarning(report, rejections, {608, 968}), "");
+  const std::string npy = testing::TempDir() + "/corner.npy";
+  std::vector<float> values(100 * 100, 0.0f);
+  for (int i = 0; i < 30; ++i) values[i] = 2.0f;  // first row only
+  WriteNpy(npy, MakeNpyFloat32({100, 100}, values));
+  ReadSparsePoints(npy, {}, {}, &rejections, &report);
+  EXPECT_EQ(SparseFrameWarning(report, rejections, {608, 968}), "");
+}
+
+TEST(SparseIo, RangeCheckSaysWhatItSawAndTheLikelyUnit) {
+  SparsePoints p;
+  p.frame = kFrame;
+  const auto with_depths = [&](std::vector<float> depths) {
+    p.points.clear();
+    for (float d : depths) p.points.push_back({1, 1, d});
+  };
+  SparseReadReport text;
+  text.text = true;
+  with_depths({1240, 2500, 7810});  // a CSV in millimetres read as metres
+  SparseRangeCheck c = CheckSparseDepthRange(p, text, 0.1, 12);
+  EXPECT_TRUE(c.NoneInside());
+  EXPECT_EQ(c.above, 3);
+  EXPECT_EQ(c.message, "all 3 depths are at or above 12 m (median 2500 m): millimetres? give metres or "
+                       "--sparse-encoding mm");
+  with_depths({0.002f, 0.003f});
+  c = CheckSparseDepthRange(p, text, 0.1, 12);
+  EXPECT_TRUE(c.NoneInside());
+  EXPECT_NE(c.message.find("all 2 depths are at or below 0.1 m"), std::string::npos) << c.message;
+  with_depths({0.05f, 20.0f});
+  c = CheckSparseDepthRange(p, text, 0.1, 12);
+  EXPECT_TRUE(c.NoneInside());
+  EXPECT_NE(c.message.find("none of the 2 depths is inside (0.1, 12) m (1 at or above 12 m, 1 at or below 0.1 m"),
+            std::string::npos)
+      << c.message;
+  with_depths({2, 3000, 4000});  // most out of range: a warning, not a failure
+  c = CheckSparseDepthRange(p, text, 0.1, 12);
+  EXPECT_FALSE(c.NoneInside());
+  EXPECT_NE(c.message.find("2 of 3 depths are at or above 12 m"), std::string::npos) << c.message;
+  EXPECT_NE(c.message.find("only the 1 inside (0.1, 12) m are used"), std::string::npos) << c.message;
+  with_depths({2, 3, 4000});  // a minority: nothing to say
+  EXPECT_EQ(CheckSparseDepthRange(p, text, 0.1, 12).message, "");
+  // A 16-bit image read as whole metres holding metres x 256.
+  SparseReadReport image;
+  image.encoding = DepthEncoding::kMetresU16;
+  with_depths({512, 1024});
+  c = CheckSparseDepthRange(p, image, 0.1, 12);
+  EXPECT_NE(c.message.find("--sparse-encoding mm or kitti"), std::string::npos) << c.message;
+  image.encoding = DepthEncoding::kMillimetresU16;
+  with_depths({0.002f, 0.004f});
+  EXPECT_NE(CheckSparseDepthRange(p, image, 0.1, 12).message.find("try --sparse-encoding kitti or m16"),
+            std::string::npos);
+}
+
 }  // namespace
 }  // namespace spade

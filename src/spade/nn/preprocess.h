@@ -17,5 +17,8 @@ at::Tensor PreprocessImage(const ImageU8& image, const PreprocessOptions& option
 // Bilinear resize with align_corners = true of a [B, C, H, W] or [B, H, W] tensor to `size` (how network
 // outputs are brought back to the image resolution).
 at::Tensor ResizeAlignCorners(const at::Tensor& map, ImageSize size);
+// The same for one [1, 1, h, w] (or [1, h, w]) float map, written into `out` (size.NumPixels() floats, row-major):
+// the frame-size result is made once, in the caller's buffer, with no intermediate tensor.
+void ResizeAlignCornersInto(const at::Tensor& map, ImageSize size, float* out);
 
 }  // namespace spade

@@ -112,6 +112,39 @@ StateDict Select(const StateDict& dict, const std::vector<std::string>& prefixes
   return out;
 }
 
+std::string ListString(const std::vector<int64_t>& v) {
+  std::string s = "[";
+  for (size_t i = 0; i < v.size(); ++i) s += (i ? "," : "") + std::to_string(v[i]);
+  return s + "]";
+}
+
+// The refinement architecture a checkpoint's shapes tell (keys under `prefix`), compared with the model's:
+// "trained with refinement.dims [16,16,32,32]" when they differ, "" when they agree or the keys that tell it are
+// absent (LoadStrict then names what is wrong). Stage widths come from the decoder's projections
+// scratch.layerN_rn.weight [decoder_features·2^(N-1), dims[N-1], 3, 3], the embedding width from
+// encoder.conv1_ga.0.weight [embed_channels, 1, 3, 3].
+std::string ArchitectureDifference(const StateDict& dict, const std::string& prefix, const RefinementOptions& model) {
+  std::vector<int64_t> dims;
+  int64_t decoder_features = 0;
+  for (int64_t i = 0; i < model.NumStages(); ++i) {
+    const at::Tensor* w = dict.Find(prefix + "scratch.layer" + std::to_string(i + 1) + "_rn.weight");
+    if (w == nullptr || w->dim() != 4) return "";
+    dims.push_back(w->size(1));
+    if (i == 0) decoder_features = w->size(0);
+  }
+  std::vector<std::string> differences;
+  if (dims != model.dims) differences.push_back("refinement.dims " + ListString(dims));
+  if (decoder_features != model.decoder_features)
+    differences.push_back(StrCat("refinement.decoder_features ", decoder_features));
+  if (const at::Tensor* e = dict.Find(prefix + "encoder.conv1_ga.0.weight"))
+    if (e->dim() == 4 && e->size(0) != model.embed_channels)
+      differences.push_back(StrCat("refinement.embed_channels ", e->size(0)));
+  if (differences.empty()) return "";
+  std::string s = "trained with ";
+  for (size_t i = 0; i < differences.size(); ++i) s += (i ? ", " : "") + differences[i];
+  return s;
+}
+
 }  // namespace
 
 SpadeWeightsReport LoadSpadeWeights(SpadeModelImpl& model, const SpadeWeightsOptions& options) {
@@ -129,6 +162,19 @@ SpadeWeightsReport LoadSpadeWeights(SpadeModelImpl& model, const SpadeWeightsOpt
     SPADE_CHECK(has_refinement, options.weights_path,
                 ": holds Depth Anything V2 only (no `scale_map_learner.*` refinement keys), not SPADE weights; "
                 "pass it as --backbone, and omit --weights for the weight-free stage 2");
+    // Weights of a reduced architecture (a `refinement:` section in the training config) would otherwise be
+    // reported as hundreds of shape mismatches.
+    const RefinementOptions& arch = model.refinement()->options();
+    const std::string difference = ArchitectureDifference(dict, "scale_map_learner.", arch);
+    if (!difference.empty()) {
+      const RefinementOptions defaults;
+      const bool is_default = arch.dims == defaults.dims && arch.decoder_features == defaults.decoder_features &&
+                              arch.embed_channels == defaults.embed_channels;
+      SPADE_THROW(options.weights_path, ": ", difference, "; ",
+                  is_default ? "infer needs the default architecture (refinement.dims " + ListString(arch.dims) +
+                                   "): train without the reduced `refinement` settings"
+                             : "this model has refinement.dims " + ListString(arch.dims));
+    }
     LoadOptions refinement_load;
     refinement_load.strip_prefix = "scale_map_learner.";
     refinement_load.source = options.weights_path + " (as the SPADE refinement network)";

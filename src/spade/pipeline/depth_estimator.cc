@@ -196,7 +196,9 @@ std::vector<DepthEstimate> DepthEstimator::EstimateBatch(const std::vector<Image
     const auto k = static_cast<int64_t>(i);
     const ImageSize out_size =
         frames.empty() || frames[i].output_size.Empty() ? rgb[i].size : frames[i].output_size;
-    estimates[i].depth = TensorToDepthMap(ResizeAlignCorners(depth_m.slice(0, k, k + 1), out_size));
+    std::vector<float> metres(static_cast<size_t>(out_size.NumPixels()));
+    ResizeAlignCornersInto(depth_m.slice(0, k, k + 1), out_size, metres.data());
+    estimates[i].depth = DepthMap::FromMetres(out_size, std::move(metres));
     estimates[i].network_inverse = TensorToInverseDepth(inverse.slice(0, k, k + 1), /*metric=*/true);
     estimates[i].relative = TensorToInverseDepth(relative.slice(0, k, k + 1), /*metric=*/false);
     estimates[i].alignment = out.alignment[i];

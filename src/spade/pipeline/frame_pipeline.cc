@@ -1,5 +1,8 @@
 #include "spade/pipeline/frame_pipeline.h"
 
+#include <cstdio>
+
+#include "spade/geometry/alignment_options.h"
 #include "spade/io/colorize.h"
 #include "spade/io/depth_io.h"
 #include "spade/io/image_io.h"
@@ -17,45 +20,88 @@ void FrameJob::Check() const {
   SPADE_CHECK(ply_out.empty() || !intrinsics_path.empty(), "--ply needs --intrinsics (fx, fy, cx, cy)");
   SPADE_CHECK(network_out.empty() || FileExtension(network_out) == ".npy", network_out,
               ": the network-size output is written as .npy");
+  SPADE_CHECK(sparse_frame.Empty() || !IsSparseDepthImagePath(sparse_path), sparse_path,
+              ": a sparse depth image holds its points in its own frame; --sparse-frame ", sparse_frame.ToString(),
+              " applies to text point files only: drop it");
+  CheckOptions();
+}
+
+void FrameJob::CheckOptions() const {
   SPADE_CHECK(png_encoding == DepthEncoding::kMillimetresU16 || png_encoding == DepthEncoding::kKittiU16,
               "FrameJob.png_encoding must be mm or kitti");
+  SPADE_CHECK((color_min_m == 0 && color_max_m == 0) || color_max_m > color_min_m, "colour range: --color-max (",
+              color_max_m, " m) must exceed --color-min (", color_min_m, " m)");
   sparse_read.Check();
 }
 
+std::string DepthOutputContents(const std::string& path, DepthEncoding png_encoding) {
+  if (FileExtension(path) != ".png") return "float32, metres";
+  return png_encoding == DepthEncoding::kKittiU16 ? "uint16, metres x 256 (KITTI)" : "uint16, millimetres";
+}
+
+FrameInputs ReadFrameInputs(const FrameJob& job) {
+  job.Check();
+  FrameInputs in;
+
+  // The image and the sparse points (in the frame they are expressed in).
+  in.rgb = ReadRgbImage(job.image_path, job.image_read);
+  const ImageSize frame = job.sparse_frame.Empty() ? in.rgb.size : job.sparse_frame;
+  in.sparse = ReadSparsePoints(job.sparse_path, frame, job.sparse_read, &in.sparse_rejections, &in.sparse_report);
+  if (!job.ply_out.empty()) in.intrinsics = ReadIntrinsics(job.intrinsics_path);
+
+  // Sanity of the points: their frame and their unit (the alignment's valid range, SPEC §3).
+  if (const std::string w = SparseFrameWarning(in.sparse_report, in.sparse_rejections, in.rgb.size); !w.empty()) {
+    in.warnings.push_back({"sparse-frame", job.sparse_path + ": " + w});
+  }
+  const GlobalAlignmentOptions valid_range;
+  const SparseRangeCheck range =
+      CheckSparseDepthRange(in.sparse, in.sparse_report, valid_range.min_depth_m, valid_range.max_depth_m);
+  SPADE_CHECK(!range.NoneInside(), job.sparse_path, ": no sparse depth inside the valid range (",
+              valid_range.min_depth_m, ", ", valid_range.max_depth_m, ") m: ", range.message);
+  if (!range.message.empty()) in.warnings.push_back({"sparse-range", job.sparse_path + ": " + range.message});
+  return in;
+}
+
 FrameResult ProcessFrame(const FrameJob& job, DepthEstimator& estimator) {
+  return ProcessFrame(job, estimator, ReadFrameInputs(job));
+}
+
+FrameResult ProcessFrame(const FrameJob& job, DepthEstimator& estimator, FrameInputs inputs) {
   job.Check();
   FrameResult result;
+  result.sparse_report = inputs.sparse_report;
+  result.sparse_rejections = inputs.sparse_rejections;
+  result.warnings = std::move(inputs.warnings);
+  const ImageU8& rgb = inputs.rgb;
 
-  // 1. Read the image and the sparse points (in the frame they are expressed in).
-  const ImageU8 rgb = ReadRgbImage(job.image_path);
-  const ImageSize frame = job.sparse_frame.Empty() ? rgb.size : job.sparse_frame;
-  const SparsePoints sparse =
-      ReadSparsePoints(job.sparse_path, frame, job.sparse_read, &result.sparse_rejections, &result.sparse_report);
-  const Intrinsics intrinsics = job.ply_out.empty() ? Intrinsics() : ReadIntrinsics(job.intrinsics_path);
-
-  // 2. Metric depth.
-  result.estimate = estimator.Estimate(rgb, sparse);
+  // Metric depth.
+  result.estimate = estimator.Estimate(rgb, inputs.sparse);
   const DepthEstimate& estimate = result.estimate;
 
-  // 3. Write the outputs.
+  // The outputs.
   WriteDepth(job.depth_out, estimate.depth,
              FileExtension(job.depth_out) == ".png" ? job.png_encoding : DepthEncoding::kAuto);
-  result.written.push_back(job.depth_out);
+  result.written.push_back({job.depth_out, DepthOutputContents(job.depth_out, job.png_encoding) + ", " +
+                                               estimate.depth.size.ToString()});
   if (!job.network_out.empty()) {
     WriteDepth(job.network_out, InverseToDepth(estimate.network_inverse));
-    result.written.push_back(job.network_out);
+    result.written.push_back({job.network_out, "float32, metres, network size " +
+                                                   estimate.network_inverse.size.ToString()});
   }
   if (!job.color_out.empty()) {
     ColorizeOptions color;
     color.colour_bar = true;
     color.min_value = static_cast<float>(job.color_min_m);
     color.max_value = static_cast<float>(job.color_max_m);
-    WriteRgbImage(job.color_out, ColorizeDepth(estimate.depth, color));
-    result.written.push_back(job.color_out);
+    ColorRange used;
+    WriteRgbImage(job.color_out, ColorizeDepth(estimate.depth, color, &used));
+    char contents[96];
+    std::snprintf(contents, sizeof(contents), "colour view, %.3g to %.3g m", used.low, used.high);
+    result.written.push_back({job.color_out, contents});
   }
   if (!job.ply_out.empty()) {
-    WritePointCloudPly(job.ply_out, estimate.depth, intrinsics, &rgb);
-    result.written.push_back(job.ply_out);
+    WritePointCloudPly(job.ply_out, estimate.depth, inputs.intrinsics, &rgb);
+    result.written.push_back({job.ply_out, "point cloud, metres, camera frame"});
   }
   return result;
 }

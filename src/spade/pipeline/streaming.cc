@@ -6,6 +6,7 @@
 #include <utility>
 
 #include "spade/util/check.h"
+#include "spade/util/error_message.h"
 
 namespace spade {
 namespace {
@@ -132,7 +133,7 @@ void Pipeline::StereoWorker() {
     try {
       slot->sparse = stereo_(slot->image, slot->right);
     } catch (const std::exception& e) {
-      slot->error = std::string("stereo: ") + e.what();
+      slot->error = "stereo: " + OneLineErrorMessage(e, "the stereo stage");
     }
     const auto end = Clock::now();
     slot->right = ImageU8();  // not needed any more
@@ -171,7 +172,7 @@ void Pipeline::NetworkWorker() {
         r.estimate = estimate_(slot->image, slot->sparse);
         r.ok = true;
       } catch (const std::exception& e) {
-        r.error = std::string("network: ") + e.what();
+        r.error = "network: " + OneLineErrorMessage(e, "the network stage");
       }
     }
     const auto done = Clock::now();

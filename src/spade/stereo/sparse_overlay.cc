@@ -37,6 +37,8 @@ ImageU8 DrawSparseOverlay(const ImageU8& image, const SparsePoints& points, cons
     if (!(range.high > range.low)) range.high = range.low + 1e-3f;
   }
   for (const SparsePoint& p : pts.points) {
+    range.below_low += p.depth_m < range.low;
+    range.above_high += p.depth_m > range.high;
     std::uint8_t rgb[3];
     ColormapRgb(options.colormap, (range.high - p.depth_m) / (range.high - range.low), rgb);
     // Corner-origin (u, v) to OpenCV's pixel-centre drawing coordinates.
@@ -45,7 +47,17 @@ ImageU8 DrawSparseOverlay(const ImageU8& image, const SparsePoints& points, cons
     cv::circle(canvas, c, options.radius_px, cv::Scalar(rgb[0], rgb[1], rgb[2]), cv::FILLED, cv::LINE_AA);
   }
   if (used) *used = range;
-  return stereo_internal::FromMat(canvas);
+  const ImageU8 overlay = stereo_internal::FromMat(canvas);
+  if (!options.legend || !(range.high > range.low)) return overlay;  // no points and no fixed range: no scale
+  ColourBarOptions bar;
+  bar.colormap = options.colormap;
+  bar.warm_value = range.low;  // near = warm, at the top, as in the depth pictures
+  bar.cold_value = range.high;
+  // Dots beyond the range take the end colours (they are clamped), so those ends read "< low" / "> high".
+  bar.warm_end = range.below_low > 0 ? ColourBarEnd::kSaturated : ColourBarEnd::kClosed;
+  bar.cold_end = range.above_high > 0 ? ColourBarEnd::kSaturated : ColourBarEnd::kClosed;
+  bar.caption = "depth (m)";
+  return AppendColourBar(overlay, bar);
 }
 
 }  // namespace spade

@@ -6,7 +6,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <fstream>
 #include <map>
 #include <sstream>
 
@@ -129,41 +128,11 @@ StereoCalibration ReadCalibrationFile(const std::string& path, const StereoCalib
   return c;
 }
 
-// Middlebury 2014 calib.txt: key=value lines; matrices as [a b c; d e f; g h i].
+// Middlebury 2014 calib.txt (io/intrinsics_io.h's parser): a rectified pair, baseline in mm.
 StereoCalibration ReadMiddlebury(const std::string& path) {
-  std::ifstream in(path);
-  SPADE_CHECK(in.good(), path, ": cannot open the calibration file");
-  std::map<std::string, std::string> kv;
-  std::string line;
-  while (std::getline(in, line)) {
-    const size_t eq = line.find('=');
-    if (eq == std::string::npos) continue;
-    kv[Trim(line.substr(0, eq))] = Trim(line.substr(eq + 1));
-  }
-  auto number = [&](const char* key) {
-    auto it = kv.find(key);
-    SPADE_CHECK(it != kv.end(), path, ": Middlebury calibration without `", key, "`");
-    return ParseDouble(it->second, path + ": `" + key + "`");
-  };
-  auto matrix = [&](const char* key) {
-    auto it = kv.find(key);
-    SPADE_CHECK(it != kv.end(), path, ": Middlebury calibration without `", key, "`");
-    std::string s = it->second;
-    for (char& ch : s)
-      if (ch == '[' || ch == ']' || ch == ';' || ch == ',') ch = ' ';
-    std::istringstream ss(s);
-    std::vector<double> v;
-    double x;
-    while (ss >> x) v.push_back(x);
-    SPADE_CHECK(v.size() == 9, path, ": `", key, "` must be a 3x3 matrix, got ", v.size(), " numbers");
-    return v;
-  };
-  const std::vector<double> cam0 = matrix("cam0");
-  const std::vector<double> cam1 = matrix("cam1");
-  const ImageSize size{static_cast<int>(number("height")), static_cast<int>(number("width"))};
-  const double doffs = kv.count("doffs") ? number("doffs") : cam1[2] - cam0[2];
-  StereoCalibration c = StereoCalibration::FromRectified(size, cam0[0], number("baseline") * 1e-3, cam0[2], cam0[5],
-                                                         doffs);
+  const MiddleburyCalibration m = ReadMiddleburyCalibration(path);
+  StereoCalibration c = StereoCalibration::FromRectified(m.size, m.cam0[0], m.baseline_mm * 1e-3, m.cam0[2],
+                                                         m.cam0[5], m.doffs_px);
   try {
     c.Check();
   } catch (const Error& e) {

@@ -5,8 +5,10 @@
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <set>
 #include <sstream>
 #include <utility>
@@ -67,6 +69,28 @@ bool RefineDisparity(const cv::Mat& left_f, const cv::Mat& right_f, cv::Point2f 
   return true;
 }
 
+// A working size below this many pixels (128x128) leaves too little of the image for SIFT to match.
+constexpr long long kMinWorkingPixels = 128 * 128;
+
+// "6.0 MP".
+std::string Megapixels(long long pixels) {
+  char s[32];
+  std::snprintf(s, sizeof s, "%.1f MP", static_cast<double>(pixels) * 1e-6);
+  return s;
+}
+
+// Largest size with the aspect of `size` and at most max_pixels pixels.
+ImageSize WorkingSize(ImageSize size, long long max_pixels) {
+  const double s = std::sqrt(static_cast<double>(max_pixels) / static_cast<double>(size.NumPixels()));
+  ImageSize out{std::max(1, static_cast<int>(std::floor(size.height * s))),
+                std::max(1, static_cast<int>(std::floor(size.width * s)))};
+  while (out.NumPixels() > max_pixels) --(out.width >= out.height ? out.width : out.height);  // rounding slack
+  return out;
+}
+
+// A rounded depth for messages: 1985.4.
+double Rounded(double z) { return std::round(z * 10) / 10; }
+
 }  // namespace
 
 void SiftOptions::Check() const {
@@ -100,6 +124,9 @@ void StereoSparseOptions::Check() const {
   SPADE_CHECK(!std::isnan(max_depth_m) && max_depth_m > min_depth_m,
               "stereo options: max_depth_m must be > min_depth_m (", min_depth_m, " m), got ", max_depth_m);
   SPADE_CHECK(min_matches >= 0, "stereo options: min_matches must be >= 0, got ", min_matches);
+  SPADE_CHECK(max_working_pixels == 0 || max_working_pixels >= kMinWorkingPixels,
+              "stereo options: max_working_pixels must be 0 (no limit) or >= ", kMinWorkingPixels, " pixels, got ",
+              max_working_pixels);
 }
 
 std::string StereoFilterCounts::Summary() const {
@@ -193,8 +220,11 @@ StereoSparseResult StereoFromFeatures(const cv::Mat& grey_l, const cv::Mat& grey
   }
 
   std::vector<Candidate> kept;
-  for (const Candidate& c : cand)
+  long long negative = 0;  // d < 0: the right image's point is right of the left one's
+  for (const Candidate& c : cand) {
     if (c.disparity > options.min_disparity_px) kept.push_back(c);
+    if (c.disparity < 0) ++negative;
+  }
   n.positive_disparity = static_cast<long long>(kept.size());
 
   if (options.ransac && kept.size() >= 5) {
@@ -220,10 +250,12 @@ StereoSparseResult StereoFromFeatures(const cv::Mat& grey_l, const cv::Mat& grey
   result.points.frame = cal.size;
   const double fb = cal.focal_px * cal.baseline_m;
   if (left_index) left_index->clear();
+  std::vector<double> depths;  // of every RANSAC survivor in front of the rig, for the hints below
   for (const Candidate& c : kept) {
     const double denom = c.disparity + cal.doffs_px;
     if (!(denom > 0)) continue;
     const double z = fb / denom;
+    depths.push_back(z);
     if (!(z >= options.min_depth_m && z <= options.max_depth_m)) continue;
     result.points.points.push_back({c.left.x + 0.5f, c.left.y + 0.5f, static_cast<float>(z)});
     result.disparity_px.push_back(c.disparity);
@@ -236,6 +268,28 @@ StereoSparseResult StereoFromFeatures(const cv::Mat& grey_l, const cv::Mat& grey
     result.too_few_matches = true;
     result.message = "only " + std::to_string(n.depth_range) + " matches (< " + std::to_string(options.min_matches) +
                      "): frame skipped";
+    // The likely causes the counts show. Swapped images: the matches exist but lie the wrong way round.
+    if (negative >= std::max(options.min_matches, 1) && negative > n.positive_disparity) {
+      result.message += StrCat("; ", negative == n.epipolar ? "all " : "", negative,
+                               negative == n.epipolar ? "" : StrCat(" of the ", n.epipolar), " epipolar matches ",
+                               "have a negative disparity (x_left < x_right): the left and right images are ",
+                               "probably swapped");
+    }
+    // Depths beyond the range: a baseline in millimetres makes them 1000 times too deep.
+    const long long far = std::count_if(depths.begin(), depths.end(),
+                                        [&](double z) { return z > options.max_depth_m; });
+    if (far >= std::max(options.min_matches, 1) && far > n.depth_range) {
+      std::nth_element(depths.begin(), depths.begin() + depths.size() / 2, depths.end());
+      const double median = depths[depths.size() / 2];
+      result.message += StrCat("; ", far, " of ", depths.size(), " matches are deeper than max_depth_m (",
+                               options.max_depth_m, " m; median ", Rounded(median), " m)");
+      if (median * 1e-3 >= options.min_depth_m && median * 1e-3 <= options.max_depth_m) {
+        result.message += StrCat(": is the baseline (", cal.baseline_m, " m) in millimetres? Give it in metres (",
+                                 cal.baseline_m * 1e-3, ")");
+      } else {
+        result.message += ": check the focal length and baseline, or raise max_depth_m";
+      }
+    }
     result.points.points.clear();
     result.disparity_px.clear();
     if (left_index) left_index->clear();
@@ -258,11 +312,45 @@ StereoSparseResult ComputeStereoSparse(const ImageU8& left, const ImageU8& right
   const Clock::time_point t_start = Clock::now();
   cv::Mat grey_l, grey_r;
   RectifyGrey(rig, ToGrey(left), ToGrey(right), &grey_l, &grey_r);
+  // Above the working size: detect and match on a downscaled copy of the rectified pair with the rig scaled
+  // alike, then map the points back (below).
+  StereoCalibration work_cal = cal;
+  StereoSparseOptions work_options = options;
+  std::string notice;
+  double sx = 1, sy = 1;
+  if (options.max_working_pixels > 0 && cal.size.NumPixels() > options.max_working_pixels) {
+    const ImageSize work = WorkingSize(cal.size, options.max_working_pixels);
+    cv::Mat small_l, small_r;
+    cv::resize(grey_l, small_l, cv::Size(work.width, work.height), 0, 0, cv::INTER_AREA);
+    cv::resize(grey_r, small_r, cv::Size(work.width, work.height), 0, 0, cv::INTER_AREA);
+    grey_l = small_l;
+    grey_r = small_r;
+    work_cal = cal.ScaledTo(work);
+    sx = static_cast<double>(work.width) / cal.size.width;
+    sy = static_cast<double>(work.height) / cal.size.height;
+    work_options.min_disparity_px = options.min_disparity_px * sx;
+    notice = StrCat("stereo: the pair is ", cal.size.ToString(), " (", Megapixels(cal.size.NumPixels()),
+                    "), above the working size ", Megapixels(options.max_working_pixels),
+                    " (max_working_pixels): detecting on a ", work.ToString(), " copy (scale ", sx,
+                    "); points and disparities are given in the ", cal.size.ToString(), " input frame");
+  }
   const double rectify_ms = MsSince(t_start);
   const Clock::time_point t = Clock::now();
   const SiftFeatures fl = DetectSift(grey_l, SiftParamsFrom(options.sift));
   const double detect_left_ms = MsSince(t);
-  StereoSparseResult result = StereoFromFeatures(grey_l, grey_r, fl, cal, options, nullptr);
+  StereoSparseResult result = StereoFromFeatures(grey_l, grey_r, fl, work_cal, work_options, nullptr);
+  if (!notice.empty()) {
+    // Corner-origin coordinates scale linearly (u_work = u·sx); disparities scale with the width, so
+    // f·B/(d + doffs) with the input rig gives the depth computed on the working copy.
+    for (SparsePoint& p : result.points.points) {
+      p.u = static_cast<float>(p.u / sx);
+      p.v = static_cast<float>(p.v / sy);
+    }
+    for (float& d : result.disparity_px) d = static_cast<float>(d / sx);
+    result.points.frame = cal.size;
+    result.notice = notice;
+    result.working_scale = sx;
+  }
   result.timings.rectify_ms = rectify_ms;
   result.timings.detect_ms += detect_left_ms;
   result.timings.total_ms = MsSince(t_start);

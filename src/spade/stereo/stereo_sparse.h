@@ -47,6 +47,15 @@ struct StereoSparseOptions {
   double min_depth_m = 0.1;   // Z range kept, metres
   double max_depth_m = 12.0;
   int min_matches = 10;       // fewer surviving points: the frame is reported as too few and returns none
+  // Working-size limit (pixels of one image; 0 = none). A rectified pair above it is detected and matched on a
+  // copy downscaled (area interpolation, aspect kept) to at most this many pixels, with the rig scaled alike
+  // (StereoCalibration::ScaledTo); points and disparities are mapped back to the input frame (u / sx, v / sy,
+  // d / sx), so Z = f·B/(d + doffs) holds there with the input calibration. SIFT's cost and memory grow with the
+  // pixels (tens of seconds and gigabytes at 50 MP), and its precision is not the limit at this size. On the
+  // downscaled copy epipolar_px, ransac_threshold_px and the sub-pixel patch are in its pixels; min_disparity_px
+  // stays in input pixels. ComputeStereoSparse applies it (the feature tracker works at the input size).
+  // 6 MP keeps a full-size Middlebury 2014 pair (2964x1988) at its own resolution.
+  long long max_working_pixels = 6'000'000;
   // Throws naming the bad field.
   void Check() const;
 };
@@ -67,7 +76,7 @@ struct StereoFilterCounts {
 };
 
 struct StereoTimings {  // wall-clock milliseconds
-  double rectify_ms = 0;
+  double rectify_ms = 0;  // rectification, and the downscale to the working size when above it
   double detect_ms = 0;   // SIFT, both images
   double match_ms = 0;    // descriptor matching, ratio test, cross-check
   double filter_ms = 0;   // epipolar, disparity, sub-pixel, RANSAC, depth
@@ -80,12 +89,21 @@ struct StereoSparseResult {
   StereoFilterCounts counts;
   StereoTimings timings;
   bool too_few_matches = false;      // counts.depth_range < min_matches
-  std::string message;               // "" or "only 7 matches (< 10): frame skipped"
+  // "" or "only 7 matches (< 10): frame skipped", with a hint when the counts show the likely cause: every
+  // match had a negative disparity (the images are swapped), or the depths lie beyond max_depth_m and would fit
+  // with the baseline divided by 1000 (a baseline given in millimetres).
+  std::string message;
+  // "" or, when the pair was above max_working_pixels, what was done ("stereo: the pair is 2000x3000 (6.0 MP),
+  // above the working size 4.0 MP (max_working_pixels): detecting on a 1633x2449 copy ...") for the caller to log.
+  std::string notice;
+  double working_scale = 1;          // working width / input width (1 = detected at the input size)
 };
 
 // Sparse stereo depth of one pair. Both images must have the calibration's size (1 or 3 channels, RGB);
-// they are rectified first when the calibration is raw. Throws spade::Error on bad options or images of the
-// wrong or different sizes; too few matches is not an error (see StereoSparseResult::too_few_matches).
+// they are rectified first when the calibration is raw, then downscaled when above options.max_working_pixels
+// (the result's points stay in the input's left rectified frame; result.notice says so). Throws spade::Error on
+// bad options or images of the wrong or different sizes; too few matches is not an error (see
+// StereoSparseResult::too_few_matches).
 StereoSparseResult ComputeStereoSparse(const ImageU8& left, const ImageU8& right, const StereoRectifier& rig,
                                        const StereoSparseOptions& options = {});
 // Convenience: builds the rectifier for this one pair (prefer the overload above for sequences).

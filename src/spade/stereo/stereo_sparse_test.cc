@@ -13,6 +13,7 @@
 #include "spade/io/npy.h"
 #include "spade/io/npz.h"
 #include "spade/stereo/middlebury.h"
+#include "spade/stereo/opencv_internal.h"
 #include "spade/stereo/sparse_overlay.h"
 #include "spade/stereo/test_helpers.h"
 #include "spade/testing/testing.h"
@@ -252,6 +253,126 @@ TEST(StereoSparse, BadOptionsNameTheField) {
   o = {};
   o.epipolar_px = -1;
   EXPECT_THROW(o.Check(), Error);
+}
+
+// An RGB image resized to `size` (bicubic): a pair "taken at a higher resolution".
+ImageU8 Resized(const ImageU8& image, ImageSize size) {
+  cv::Mat out;
+  cv::resize(stereo_internal::MatView(image), out, cv::Size(size.width, size.height), 0, 0, cv::INTER_CUBIC);
+  return stereo_internal::FromMat(out);
+}
+
+TEST(StereoSparse, LargePairIsDetectedAtTheWorkingSizeAndMappedBack) {
+  // The slanted plane (640x480, exact depth) upscaled 2.5x to 1600x1200 (1.9 MP), with a working size of
+  // 640x480: detection runs on (nearly) the original pair, the points come back in the 1600x1200 frame.
+  const SyntheticPair p = MakeSlantedPair(21.3, 0.0125, 3.0);
+  const double scale = 2.5;
+  const ImageSize big{1200, 1600};
+  const StereoCalibration big_cal = p.calibration.ScaledTo(big);
+  StereoSparseOptions o;
+  o.max_working_pixels = 640 * 480;
+  const StereoSparseResult small = ComputeStereoSparse(p.left, p.right, p.calibration, o);
+  const StereoSparseResult large = ComputeStereoSparse(Resized(p.left, big), Resized(p.right, big), big_cal, o);
+  ASSERT_FALSE(small.too_few_matches) << small.message;
+  ASSERT_FALSE(large.too_few_matches) << large.message;
+  EXPECT_TRUE(small.notice.empty()) << small.notice;
+  EXPECT_DOUBLE_EQ(small.working_scale, 1);
+  EXPECT_DOUBLE_EQ(large.working_scale, 1 / scale);
+  for (const char* part : {"1200x1600", "1.9 MP", "max_working_pixels", "480x640 copy", "input frame"})
+    EXPECT_NE(large.notice.find(part), std::string::npos) << part << " not in: " << large.notice;
+  std::printf("%s\nlarge pair: %s; small pair: %s\n", large.notice.c_str(), large.counts.Summary().c_str(),
+              small.counts.Summary().c_str());
+
+  // Points in the input frame, with the input rig's depth law: Z = f·B/(d + doffs) in 1600x1200 pixels.
+  ASSERT_EQ(large.points.frame, big);
+  ASSERT_EQ(large.disparity_px.size(), large.points.size());
+  std::vector<double> rel_gt, rel_law;
+  for (size_t i = 0; i < large.points.size(); ++i) {
+    const SparsePoint& q = large.points.points[i];
+    EXPECT_TRUE(q.u >= 0 && q.u < big.width && q.v >= 0 && q.v < big.height) << q.u << ", " << q.v;
+    const double z_gt = p.Depth(static_cast<float>(q.u / scale));  // the plane at this column of the original
+    rel_gt.push_back(std::abs(q.depth_m - z_gt) / z_gt);
+    const double z_law = big_cal.focal_px * big_cal.baseline_m / (large.disparity_px[i] + big_cal.doffs_px);
+    rel_law.push_back(std::abs(q.depth_m - z_law) / z_law);
+  }
+  const ErrorStats gt = Stats(rel_gt), law = Stats(rel_law), base = Stats(RelativeErrors(small, p));
+  std::printf("large pair: %lld points, median rel err %.5f, within 5%% %.4f; unscaled run: %lld points, median "
+              "%.5f, within 5%% %.4f\n",
+              gt.n, gt.median, gt.within5, base.n, base.median, base.within5);
+  EXPECT_LT(law.p95, 1e-5);  // the disparities are in input pixels
+  EXPECT_GE(gt.n, base.n / 2);
+  EXPECT_LT(gt.median, 2 * base.median + 0.002);
+  EXPECT_GT(gt.within5, 0.95);
+
+  // The same keypoints as the unscaled run, at the same place: nearest point of the unscaled run (scaled up)
+  // and its depth.
+  std::vector<double> distance, depth_diff;
+  for (const SparsePoint& q : large.points.points) {
+    double best = 1e9, dz = 0;
+    for (const SparsePoint& r : small.points.points) {
+      const double dd = std::hypot(q.u - r.u * scale, q.v - r.v * scale);
+      if (dd < best) best = dd, dz = std::abs(q.depth_m - r.depth_m) / r.depth_m;
+    }
+    distance.push_back(best / scale);  // in original pixels
+    if (best / scale < 1) depth_diff.push_back(dz);
+  }
+  const ErrorStats dist = Stats(distance), dz = Stats(depth_diff);
+  std::printf("nearest unscaled point: median %.3f px (original pixels), %lld within 1 px, their depths differ by "
+              "median %.5f\n",
+              dist.median, dz.n, dz.median);
+  EXPECT_LT(dist.median, 0.25);
+  EXPECT_GE(dz.n, gt.n * 3 / 4);
+  EXPECT_LT(dz.median, 0.01);
+
+  // The limit off: the full-size pair runs as it is.
+  o.max_working_pixels = 0;
+  o.min_matches = 1;
+  const StereoSparseResult full = ComputeStereoSparse(Resized(p.left, big), Resized(p.right, big), big_cal, o);
+  EXPECT_TRUE(full.notice.empty());
+  EXPECT_EQ(full.points.frame, big);
+  o.max_working_pixels = 100;
+  EXPECT_THROW(o.Check(), Error);
+}
+
+TEST(StereoSparse, SwappedPairSaysSo) {
+  const SyntheticPair p = MakeSlantedPair(21.3, 0.0125, 3.0);
+  const StereoSparseResult r = ComputeStereoSparse(p.right, p.left, p.calibration);
+  std::printf("swapped: %s; %s\n", r.counts.Summary().c_str(), r.message.c_str());
+  ASSERT_TRUE(r.too_few_matches);
+  EXPECT_GT(r.counts.epipolar, 100);
+  EXPECT_NE(r.message.find(StrCat("only ", r.counts.depth_range, " matches (< 10): frame skipped; ")),
+            std::string::npos) << r.message;
+  EXPECT_NE(r.message.find("epipolar matches have a negative disparity (x_left < x_right): the left and right "
+                           "images are probably swapped"),
+            std::string::npos) << r.message;
+  EXPECT_EQ(r.message.find("millimetres"), std::string::npos) << r.message;
+  // The right way round: no hint.
+  StereoSparseOptions o;
+  o.min_matches = 100000;
+  const StereoSparseResult ok = ComputeStereoSparse(p.left, p.right, p.calibration, o);
+  ASSERT_TRUE(ok.too_few_matches);
+  EXPECT_EQ(ok.message, StrCat("only ", ok.counts.depth_range, " matches (< 100000): frame skipped")) << ok.message;
+}
+
+TEST(StereoSparse, BaselineInMillimetresSaysSo) {
+  SyntheticPair p = MakeSlantedPair(21.3, 0.0125, 3.0);  // about 2 m deep with B = 0.12 m
+  p.calibration.baseline_m = 120;                          // 120 mm given as metres: about 2000 m
+  const StereoSparseResult r = ComputeStereoSparse(p.left, p.right, p.calibration);
+  std::printf("baseline in mm: %s; %s\n", r.counts.Summary().c_str(), r.message.c_str());
+  ASSERT_TRUE(r.too_few_matches);
+  EXPECT_NE(r.message.find(StrCat("; ", r.counts.ransac, " of ", r.counts.ransac,
+                                  " matches are deeper than max_depth_m (12 m; median ")),
+            std::string::npos) << r.message;
+  EXPECT_NE(r.message.find(" m): is the baseline (120 m) in millimetres? Give it in metres (0.12)"),
+            std::string::npos) << r.message;
+  EXPECT_EQ(r.message.find("swapped"), std::string::npos) << r.message;
+  // Too deep, but not by a factor of 1000: the generic hint.
+  p.calibration.baseline_m = 1.2;  // about 20 m
+  const StereoSparseResult r2 = ComputeStereoSparse(p.left, p.right, p.calibration);
+  ASSERT_TRUE(r2.too_few_matches);
+  EXPECT_NE(r2.message.find("check the focal length and baseline, or raise max_depth_m"), std::string::npos)
+      << r2.message;
+  EXPECT_EQ(r2.message.find("millimetres"), std::string::npos) << r2.message;
 }
 
 }  // namespace

@@ -2,10 +2,12 @@
 
 #include "spade/util/check.h"
 
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <atomic>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -77,6 +79,40 @@ CommandResult RunCommand(const std::string& command_line) {
   while ((n = std::fread(buffer, 1, sizeof(buffer), pipe)) > 0) r.output.append(buffer, n);
   const int status = ::pclose(pipe);
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  return r;
+}
+
+LimitedCommandResult RunCommandLimited(const std::string& command_line, unsigned long long address_space_bytes) {
+  LimitedCommandResult r;
+  int fds[2];
+  if (::pipe(fds) != 0) return r;
+  const auto start = std::chrono::steady_clock::now();
+  const std::string command = "exec " + command_line;
+  const pid_t pid = ::fork();
+  if (pid < 0) return r;
+  if (pid == 0) {  // the child: limit, redirect stdout and stderr into the pipe, run
+    if (address_space_bytes > 0) {
+      const rlimit limit{address_space_bytes, address_space_bytes};
+      ::setrlimit(RLIMIT_AS, &limit);
+    }
+    ::dup2(fds[1], 1);
+    ::dup2(fds[1], 2);
+    ::close(fds[0]);
+    ::close(fds[1]);
+    ::execl("/bin/sh", "sh", "-c", command.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  ::close(fds[1]);
+  char buffer[4096];
+  ssize_t n;
+  while ((n = ::read(fds[0], buffer, sizeof buffer)) > 0) r.result.output.append(buffer, static_cast<size_t>(n));
+  ::close(fds[0]);
+  int status = 0;
+  rusage usage{};
+  ::wait4(pid, &status, 0, &usage);
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  r.peak_rss_kb = usage.ru_maxrss;
+  r.result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
   return r;
 }
 

@@ -26,6 +26,17 @@ struct CommandResult {
 // Runs a shell command line and collects its output (for tests of the `spade` program).
 CommandResult RunCommand(const std::string& command_line);
 
+// A command run under an address-space limit, with its cost.
+struct LimitedCommandResult {
+  CommandResult result;
+  double seconds = 0;         // wall clock
+  long long peak_rss_kb = 0;  // the command's peak resident memory (getrusage ru_maxrss), KiB
+};
+// Runs `exec <command_line>` through /bin/sh with RLIMIT_AS = address_space_bytes (like `ulimit -v`; 0 = no
+// limit), so that an allocation sized by a hostile header fails inside the command instead of exhausting the
+// machine, and measures wall time and peak RSS.
+LimitedCommandResult RunCommandLimited(const std::string& command_line, unsigned long long address_space_bytes);
+
 // Writes bytes to path as they are (tests make broken files on purpose, so not through the atomic writer).
 void WriteRaw(const std::string& path, const std::string& bytes);
 

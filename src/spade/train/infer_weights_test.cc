@@ -7,10 +7,13 @@
 
 #include "spade/checkpoint/hashinit.h"
 #include "spade/checkpoint/torch_checkpoint.h"
+#include "spade/nn/spade_model.h"
 #include "spade/pipeline/depth_estimator.h"
 #include "spade/testing/testing.h"
 #include "spade/train/dataset.h"
+#include "spade/train/test_config.h"
 #include "spade/train/trainer.h"
+#include "spade/util/check.h"
 
 namespace spade {
 namespace {
@@ -65,6 +68,29 @@ TEST(TrainedWeights, LoadInTheInferencePipeline) {
   }
   // The refinement network changes the weight-free estimate: its weights are used.
   EXPECT_GT(diff / n, 1e-3) << "mean |refined - GA + JBF| = " << diff / n << " m";
+}
+
+// Weights of a reduced refinement architecture (the tiny test config's) are refused with what they were trained
+// with, not with a list of hundreds of shape mismatches.
+TEST(TrainedWeights, AReducedArchitectureSaysSo) {
+  const std::string dir = testing::TempDir();
+  const std::string weights = dir + "/weights_final.pt";
+  {
+    Trainer trainer(testing::TinyTrainOptions(dir + "/run"));
+    trainer.SaveWeights(weights);
+  }
+  SpadeModel model;  // the default architecture, as infer builds it
+  try {
+    LoadSpadeWeights(*model, {weights, ""});
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    const std::string message = e.what();
+    EXPECT_EQ(message, weights + ": trained with refinement.dims [16,16,32,32], refinement.decoder_features 8, "
+                                 "refinement.embed_channels 4; infer needs the default architecture "
+                                 "(refinement.dims [96,128,256,512]): train without the reduced `refinement` "
+                                 "settings");
+    EXPECT_EQ(message.find("shape mismatch"), std::string::npos) << message;
+  }
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "spade/testing/testing.h"
+#include "spade/util/check.h"
 
 namespace spade {
 namespace {
@@ -37,6 +38,28 @@ TEST(TrainOptions, NonUtf8ValuesGiveAnErrorAndSerialise) {
   const TrainOptions o = ParseTrainOptions("backbone: hashinit\nout_dir: runs/\xe8x\n", true, "path.yaml");
   EXPECT_EQ(o.out_dir, "runs/\xe8x");
   EXPECT_NE(TrainOptionsToJson(o).find("runs/"), std::string::npos);  // no throw; the byte is replaced
+}
+
+// Unknown keys name the nearest known key of their level, when one is near.
+TEST(TrainOptions, UnknownKeySuggestsTheNearestKnownKey) {
+  auto error = [](const std::string& yaml) {
+    try {
+      ParseTrainOptions(yaml, true, "t.yaml");
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_EQ(error("backbone: hashinit\nepoch: 3\n"), "t.yaml: unknown key 'epoch' (did you mean 'epochs'?)");
+  EXPECT_EQ(error("backbone: hashinit\nBatch_Size: 3\n"),
+            "t.yaml: unknown key 'Batch_Size' (did you mean 'batch_size'?)");
+  EXPECT_EQ(error("backbone: hashinit\ntrain_data: {typ: synthetic}\n"),
+            "t.yaml: unknown key 'train_data.typ' (did you mean 'train_data.type'?)");
+  EXPECT_EQ(error("backbone: hashinit\nrefinement: {dim: [16, 16, 32, 32]}\n"),
+            "t.yaml: unknown key 'refinement.dim' (did you mean 'refinement.dims'?)");
+  // Nothing near: no suggestion.
+  EXPECT_EQ(error("backbone: hashinit\nlearning_rate: 0.1\n"), "t.yaml: unknown key 'learning_rate'");
+  EXPECT_EQ(error("backbone: hashinit\nxyz: 1\n"), "t.yaml: unknown key 'xyz'");
 }
 
 }  // namespace

@@ -109,6 +109,13 @@ struct Trainer::Impl {
   void Message(const std::string& m) const {
     if (callbacks.on_message) callbacks.on_message(m);
   }
+  void Warning(const std::string& m) const {
+    if (callbacks.on_warning) {
+      callbacks.on_warning(m);
+    } else {
+      Message(m);
+    }
+  }
 
   // Relative depth [B, 1, H, W] and the four rn maps for a batch. With the cache, each sample's outputs are
   // computed alone (batch of 1) the first time it is seen: what a sample gets must not depend on the batch it
@@ -181,7 +188,8 @@ Trainer::Trainer(const TrainOptions& options, TrainCallbacks callbacks, std::sha
   m.model = SpadeModel(mo);  // backbone frozen (no grad) by SpadeModel
   m.refinement = m.model->refinement();
   if (options.backbone == "random-init") {
-    m.Message("backbone: random-init (for smoke tests only; the relative depth is meaningless)");
+    m.Warning("backbone: random-init (LibTorch's default initialisation, for smoke tests only: the relative depth "
+              "is meaningless)");
   } else if (options.backbone == "hashinit") {
     LoadOptions load;
     std::string keys = options.backbone_keys;
@@ -192,7 +200,8 @@ Trainer::Trainer(const TrainOptions& options, TrainCallbacks callbacks, std::sha
     }
     load.source = keys;
     LoadStrict(*m.model->backbone(), MakeHashinitStateDict(ReadKeyTable(keys)), load);
-    m.Message(StrCat("backbone: hashinit weights from ", keys, " (synthetic, for tests only)"));
+    m.Warning(StrCat("backbone: hashinit weights from ", keys,
+                     " (synthetic, for smoke tests only: the relative depth is meaningless)"));
   } else {
     SpadeWeightsOptions w;
     w.backbone_path = options.backbone;

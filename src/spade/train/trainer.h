@@ -74,7 +74,9 @@ struct TrainCallbacks {
   std::function<void(const std::string& path)> on_checkpoint;
   // After backward, before clipping: e.g. all-reduce of every gradient for data-parallel training.
   std::function<void(std::vector<at::Tensor>& parameters)> after_backward;
-  std::function<void(const std::string& message)> on_message;  // what was loaded / resumed, warnings
+  std::function<void(const std::string& message)> on_message;  // what was loaded / resumed
+  // What makes the run a smoke test only (a random-init or hashinit backbone), said once; unset: on_message.
+  std::function<void(const std::string& message)> on_warning;
 };
 
 struct TrainResult {

@@ -3,7 +3,10 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <fstream>
+#include <string>
+#include <vector>
 
 #include "spade/checkpoint/torch_checkpoint.h"
 #include "spade/testing/testing.h"
@@ -189,6 +192,27 @@ TEST(TrainOptions, LearningRateSchedules) {
   EXPECT_NEAR(LearningRateAt(o, 299, 100, 1000), 2e-4, 1e-12);
   EXPECT_NEAR(LearningRateAt(o, 999, 100, 1000), 2e-4 / 25 / 1e4, 1e-15);
   EXPECT_LT(LearningRateAt(o, 600, 100, 1000), LearningRateAt(o, 400, 100, 1000));
+}
+
+// A random-init backbone is said once, as a warning (it was printed twice, by the trainer and `spade train`).
+TEST(Trainer, SmokeTestBackboneIsWarnedOnce) {
+  const std::string dir = testing::TempDir();
+  std::vector<std::string> warnings, messages;
+  TrainCallbacks cb;
+  cb.on_warning = [&](const std::string& m) { warnings.push_back(m); };
+  cb.on_message = [&](const std::string& m) { messages.push_back(m); };
+  { Trainer trainer(Tiny(dir + "/a", 1, 1), cb); }
+  ASSERT_EQ(warnings.size(), 1u);
+  EXPECT_EQ(warnings[0], "backbone: random-init (LibTorch's default initialisation, for smoke tests only: the "
+                         "relative depth is meaningless)");
+  for (const std::string& m : messages) EXPECT_EQ(m.find("random-init"), std::string::npos) << m;
+  // Without a warning callback it goes to on_message, once.
+  messages.clear();
+  cb.on_warning = nullptr;
+  { Trainer trainer(Tiny(dir + "/b", 1, 1), cb); }
+  EXPECT_EQ(std::count_if(messages.begin(), messages.end(),
+                          [](const std::string& m) { return m.find("random-init") != std::string::npos; }),
+            1);
 }
 
 }  // namespace

@@ -2,6 +2,8 @@
 
 #include <exception>
 
+#include "spade/util/error_message.h"
+
 namespace spade {
 
 bool RunBatchItem(const std::string& item, const std::function<void()>& body,
@@ -10,8 +12,7 @@ bool RunBatchItem(const std::string& item, const std::function<void()>& body,
     body();
     return true;
   } catch (const std::exception& e) {
-    const char* what = e.what();
-    report(item + ": " + (what != nullptr && *what ? what : "unknown error"));
+    report(item + ": " + OneLineErrorMessage(e, item));
     return false;
   }
 }

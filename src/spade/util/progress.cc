@@ -42,12 +42,19 @@ void ProgressBar::Advance(long long n) {
   Draw(false);
 }
 
+void ProgressBar::AdvanceFailed(long long n) {
+  failed_ += n;
+  Advance(n);
+}
+
 void ProgressBar::SetSuffix(const std::string& suffix) { suffix_ = suffix; }
 
 std::string ProgressBar::Render() const {
   const double elapsed =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
-  const double rate = elapsed > 0 ? done_ / elapsed : 0.0;
+  const long long succeeded = done_ - failed_;
+  const double rate = elapsed > 0 ? succeeded / elapsed : 0.0;  // of the items that succeeded
+  const double item_rate = elapsed > 0 ? done_ / elapsed : 0.0;  // all items, for the ETA
   std::ostringstream line;
   line << label_ << " ";
   if (total_ > 0) {
@@ -63,11 +70,15 @@ std::string ProgressBar::Render() const {
   } else {
     line << done_;
   }
-  char r[64];
-  std::snprintf(r, sizeof(r), " %.2f %s/s", rate, unit_.c_str());
-  line << r << " elapsed " << FormatDuration(elapsed);
+  if (failed_ > 0) line << " (" << failed_ << " failed)";
+  if (succeeded > 0 || failed_ == 0) {
+    char r[64];
+    std::snprintf(r, sizeof(r), " %.2f %s/s", rate, unit_.c_str());
+    line << r;
+  }
+  line << " elapsed " << FormatDuration(elapsed);
   if (total_ > 0) {
-    const double eta = rate > 0 ? (total_ - done_) / rate : NAN;
+    const double eta = item_rate > 0 ? (total_ - done_) / item_rate : NAN;
     line << " ETA " << FormatDuration(eta);
   }
   if (!suffix_.empty()) line << " " << suffix_;

@@ -15,6 +15,9 @@ class ProgressBar {
   ~ProgressBar();
 
   void Advance(long long n = 1);
+  // n items done that failed: they count towards the total and the ETA, not towards the rate (items/s of the
+  // items that succeeded; not shown while none has), and the line says how many failed.
+  void AdvanceFailed(long long n = 1);
   // Extra text shown after the bar (for example "loss 0.123").
   void SetSuffix(const std::string& suffix);
   void Finish();
@@ -34,7 +37,8 @@ class ProgressBar {
   std::FILE* stream_;
   bool terminal_;
   bool finished_ = false;
-  long long done_ = 0;
+  long long done_ = 0;    // items done, failed ones included
+  long long failed_ = 0;  // of done_, the failed ones
   long long drawn_done_ = -1;  // done_ at the last plain-text line (no repeat at Finish)
   std::string suffix_;
   std::chrono::steady_clock::time_point start_;

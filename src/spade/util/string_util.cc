@@ -5,7 +5,9 @@
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "spade/util/check.h"
@@ -102,13 +104,34 @@ std::pair<int, int> ParseHeightWidth(const std::string& text, const std::string&
   return {static_cast<int>(h), static_cast<int>(w)};
 }
 
-std::string ReadFileToString(const std::string& path) {
+std::string ReadFilePrefix(const std::string& path, size_t max_bytes) {
+  std::error_code ec;
+  SPADE_CHECK(!std::filesystem::is_directory(path, ec), path, ": is a folder, not a file");
   std::ifstream in(path, std::ios::binary);
   SPADE_CHECK(in.good(), path, ": cannot open (", std::strerror(errno), ")");
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  SPADE_CHECK(!in.bad(), path, ": read error");
-  return buffer.str();
+  // Sized from the file, so the read is one allocation and no stream-buffer doubling.
+  in.seekg(0, std::ios::end);
+  const std::streamoff size = in.tellg();
+  in.seekg(0, std::ios::beg);
+  if (size < 0) {  // not seekable (a pipe): read as a stream
+    in.clear();
+    std::string bytes;
+    char chunk[65536];
+    while (bytes.size() < max_bytes && in.read(chunk, sizeof chunk).gcount() > 0) {
+      bytes.append(chunk, static_cast<size_t>(in.gcount()));
+    }
+    SPADE_CHECK(!in.bad(), path, ": read error");
+    if (bytes.size() > max_bytes) bytes.resize(max_bytes);
+    return bytes;
+  }
+  std::string bytes(std::min(static_cast<size_t>(size), max_bytes), '\0');
+  in.read(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  SPADE_CHECK(!in.bad() && static_cast<size_t>(in.gcount()) == bytes.size(), path, ": read error");
+  return bytes;
+}
+
+std::string ReadFileToString(const std::string& path) {
+  return ReadFilePrefix(path, std::numeric_limits<size_t>::max());
 }
 
 int JsonNestingDepth(std::string_view text) {

@@ -24,8 +24,11 @@ long long ParseInt(const std::string& text, const std::string& what);
 // "336x448" (height x width) → {336, 448}; throws naming `what` when malformed or non-positive.
 std::pair<int, int> ParseHeightWidth(const std::string& text, const std::string& what);
 
-// Reads a whole file as bytes; throws "<path>: cannot open (<reason>)" when unreadable.
+// Reads a whole file as bytes; throws "<path>: cannot open (<reason>)" when unreadable and "<path>: is a
+// folder, not a file" for a directory.
 std::string ReadFileToString(const std::string& path);
+// The first (at most) max_bytes bytes of a file, for headers; same errors as ReadFileToString.
+std::string ReadFilePrefix(const std::string& path, size_t max_bytes);
 
 // Deepest {…} / […] nesting of JSON (or YAML flow) text, double-quoted strings skipped: checked before parsing
 // untrusted text, since nlohmann::json and yaml-cpp recurse once per level.

@@ -106,6 +106,19 @@ TEST(Progress, RendersCountRateAndEta) {
   EXPECT_NE(line.find("ETA"), std::string::npos) << line;
 }
 
+TEST(Progress, FailedItemsCountTowardsTheTotalButNotTheRate) {
+  ProgressBar bar("infer", 10, "frame", nullptr);
+  bar.AdvanceFailed(3);
+  std::string line = bar.Render();
+  EXPECT_NE(line.find("3/10"), std::string::npos) << line;
+  EXPECT_NE(line.find("(3 failed)"), std::string::npos) << line;
+  EXPECT_EQ(line.find("frame/s"), std::string::npos) << "no rate while only failures are done: " << line;
+  bar.Advance(2);
+  line = bar.Render();
+  EXPECT_NE(line.find("5/10"), std::string::npos) << line;
+  EXPECT_NE(line.find("frame/s"), std::string::npos) << line;
+}
+
 long MinorPageFaults() {
   rusage usage{};
   getrusage(RUSAGE_SELF, &usage);

@@ -1,0 +1,65 @@
+// PreprocessImage (straight from 8-bit pixels to the network-size tensor) against the tensor version it replaced
+// (x/255 and normalisation on a full-resolution float copy, then at::upsample_*), on random images that are
+// shrunk, enlarged and kept, in both modes. The FLSea / DA V2 fixture parity is in dav2_test.cc.
+#include "spade/nn/preprocess.h"
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <random>
+
+#include "spade/geometry/tensor_convert.h"
+
+namespace spade {
+namespace {
+
+at::Tensor Normalise(const at::Tensor& x01, const ImageNormalization& n) {
+  const auto opts = torch::TensorOptions().dtype(x01.scalar_type());
+  const auto mean = torch::tensor({n.mean[0], n.mean[1], n.mean[2]}, torch::kFloat64).to(opts).view({1, 3, 1, 1});
+  const auto std = torch::tensor({n.std[0], n.std[1], n.std[2]}, torch::kFloat64).to(opts).view({1, 3, 1, 1});
+  return (x01 - mean) / std;
+}
+
+// The official order (SPEC §1): float64 x/255, bicubic, normalise, float32; the fixed order: float32 x/255,
+// normalise, bilinear.
+at::Tensor Reference(const ImageU8& image, const PreprocessOptions& options) {
+  const ImageSize size = NetworkInputSize(image.size, options);
+  const auto u8 = ImageToTensor(image);
+  if (options.mode == PreprocessMode::kOfficial) {
+    auto x = u8.to(torch::kFloat64) / 255.0;
+    if (size != image.size) x = at::upsample_bicubic2d(x, {size.height, size.width}, false);
+    return Normalise(x, options.normalization).to(torch::kFloat32);
+  }
+  auto x = Normalise(u8.to(torch::kFloat32) / 255.0f, options.normalization);
+  if (size != image.size) x = at::upsample_bilinear2d(x, {size.height, size.width}, false);
+  return x;
+}
+
+ImageU8 RandomImage(ImageSize size, unsigned seed) {
+  std::mt19937 rng(seed);
+  ImageU8 image(size, 3);
+  for (auto& v : image.data) v = static_cast<uint8_t>(rng() & 0xff);
+  return image;
+}
+
+TEST(Preprocess, MatchesTheTensorVersionInBothModes) {
+  for (const PreprocessMode mode : {PreprocessMode::kOfficial, PreprocessMode::kFixed}) {
+    PreprocessOptions options;
+    options.mode = mode;
+    const ImageSize net = NetworkInputSize({608, 968}, options);
+    // Shrink (the FLSea size and a 4000x3000-like aspect), enlarge, and the network size itself.
+    for (const ImageSize size : {ImageSize{608, 968}, ImageSize{301, 403}, ImageSize{97, 131}, net}) {
+      const ImageU8 image = RandomImage(size, static_cast<unsigned>(size.width * 7 + size.height));
+      const auto got = PreprocessImage(image, options);
+      const auto want = Reference(image, options);
+      ASSERT_EQ(got.sizes(), want.sizes()) << size.ToString();
+      ASSERT_EQ(got.scalar_type(), torch::kFloat32);
+      // Values up to ~2.6: a float32 ulp is 2.4e-7; the sums may round differently (FMA) by about one ulp.
+      const double err = (got - want).abs().max().item<double>();
+      EXPECT_LT(err, 1e-6) << (mode == PreprocessMode::kOfficial ? "official " : "fixed ") << size.ToString();
+    }
+  }
+}
+
+}  // namespace
+}  // namespace spade
