@@ -30,6 +30,8 @@ constexpr ImageSize kUsualFrames[] = {{120, 160},  {240, 320},  {480, 640},   {6
 // SparseFrameWarning: the "all points in the top-left corner" test needs this many points, and the corner is
 // this fraction of the frame's height and width.
 constexpr long long kMinPointsForCornerTest = 20;
+// No frame is suggested for coordinates beyond this many pixels (not a camera frame; garbage or another unit).
+constexpr int kLargestSuggestedSide = 1 << 16;
 constexpr double kCornerFraction = 0.5;
 
 std::string Number(double v) {
@@ -195,7 +197,9 @@ ImageSize SuggestSparseFrame(float max_v, float max_u, ImageSize image, ImageSiz
   if (fits(image) && (best.Empty() || image.NumPixels() <= best.NumPixels())) best = image;
   if (!best.Empty()) return best;
   const auto round_up = [](float extent) {
-    const int n = static_cast<int>(std::floor(std::max(extent, 0.0f))) + 1;  // pixels needed
+    // Clamped first: a garbage coordinate (1e12) must not overflow the int conversion.
+    const float clamped = std::min(std::max(extent, 0.0f), static_cast<float>(kLargestSuggestedSide));
+    const int n = static_cast<int>(std::floor(clamped)) + 1;  // pixels needed
     return (n + 15) / 16 * 16;
   };
   return ImageSize{round_up(max_v), round_up(max_u)};
@@ -206,6 +210,11 @@ std::string SparseFrameWarning(const SparseReadReport& report, const SparseRejec
   const std::string frame = report.frame.ToString();
   const std::string extent = StrCat("rows reach ", Number(report.max_v), ", columns ", Number(report.max_u));
   if (2 * rejections.outside_frame > report.finite_coordinates) {
+    if (std::max(report.max_v, report.max_u) > kLargestSuggestedSide) {
+      return StrCat(rejections.outside_frame, " of ", report.finite_coordinates, " points lie outside the ", frame,
+                    " frame they were read in (", extent, "), far beyond any camera frame: are the columns row, ",
+                    "column, depth in pixels?");
+    }
     return StrCat(rejections.outside_frame, " of ", report.finite_coordinates, " points lie outside the ", frame,
                   " frame they were read in (", extent, "): their coordinates refer to a larger frame; give it, ",
                   "e.g. --sparse-frame ", SuggestSparseFrame(report.max_v, report.max_u, image).ToString());
