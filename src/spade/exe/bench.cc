@@ -71,6 +71,9 @@ int RunBench(int argc, char** argv) {
   app.add_option("--focal", focal, "rectified focal length at the given images' size, pixels");
   app.add_option("--baseline", baseline, "stereo baseline, metres");
   app.add_flag("--no-stereo", no_stereo, "skip the stereo stage (synthetic sparse points)");
+  std::string stereo_detector = "sift";
+  app.add_option("--stereo-detector", stereo_detector, "stereo stage features: sift, orb, akaze or brisk")
+      ->capture_default_str();
   app.add_flag("--no-compare", no_compare, "skip the float32 agreement run");
   app.add_option("--json", json_out, "also write the report as JSON (written atomically)");
   ImageReadOptions image_read;
@@ -117,7 +120,12 @@ int RunBench(int argc, char** argv) {
       input.right = ResizeImage(r, frame_size);
       input.description = (motorcycle ? std::string("Middlebury Motorcycle (skimage)") : lp + " + " + rp) +
                           " resized to " + frame_size.ToString();
-      stereo = [rig](const ImageU8& a, const ImageU8& b) { return ComputeStereoSparse(a, b, *rig).points; };
+      StereoSparseOptions so;
+      so.detector = ParseStereoDetector(stereo_detector);
+      so.subpixel = so.detector != StereoDetector::kSift;  // binary detectors' integer keypoints need it
+      input.description += StrCat("; stereo: ", StereoDetectorName(so.detector), " + ", StereoMatcherName(so.matcher),
+                                  " matcher", so.subpixel ? " + sub-pixel" : "");
+      stereo = [rig, so](const ImageU8& a, const ImageU8& b) { return ComputeStereoSparse(a, b, *rig, so).points; };
     }
   }
 #else

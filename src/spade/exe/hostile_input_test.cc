@@ -302,7 +302,7 @@ TEST(HostileInput, LyingZeroAndAbsurdHeadersAreRefused) {
                 {"negative.npy"}, o);
 }
 
-TEST(HostileInput, StereoAndRelativeRefuseBombsToo) {
+TEST(HostileInput, StereoSparseAndRelativeRefuseBombsToo) {
   SPADE_REQUIRE_SHARED();
   const Files& f = GetFiles();
   const std::string o = OutDir();
@@ -310,6 +310,10 @@ TEST(HostileInput, StereoAndRelativeRefuseBombsToo) {
   ExpectRefusal("stereo PNG bomb pair",
                 "stereo --left '" + png + "' --right '" + png + "' --calib '" + f.calib + "' --out '" + o + "/p.csv'",
                 {png, "declares 20000x20000"}, o);
+  ExpectRefusal("sparse --from dvl PFM bomb",
+                "sparse --from dvl --depth '" + Write("dvl_bomb.pfm", "Pf\n50000 50000\n-1\n" + std::string(64, 0)) +
+                    "' --intrinsics '" + f.calib + "' --out '" + o + "/dvl.csv'",
+                {"dvl_bomb.pfm", "declares 50000x50000"}, o);
   ExpectRefusal("relative PNG bomb",
                 "relative --image '" + png + "' --backbone '" + f.backbone + "' --out '" + o + "/r.npy'",
                 {png, "declares 20000x20000"}, o);

@@ -9,6 +9,7 @@ int RunInfer(int argc, char** argv);
 int RunRelative(int argc, char** argv);
 int RunInspectCheckpoint(int argc, char** argv);
 int RunStereo(int argc, char** argv);
+int RunSparse(int argc, char** argv);
 int RunTrain(int argc, char** argv);
 int RunDemo(int argc, char** argv);
 int RunModels(int argc, char** argv);

@@ -45,8 +45,9 @@ void PrintResult(const std::string& name, const StereoSparseResult& r) {
 
 int RunStereo(int argc, char** argv) {
   CLI::App app{
-      "Sparse metric depth points from a stereo pair: SIFT on both (rectified) images, ratio test, cross-check,\n"
-      "|dy| <= --epipolar-px, disparity > 0, optional RANSAC (essential matrix) and sub-pixel refinement;\n"
+      "Sparse metric depth points from a stereo pair: SIFT (or --detector) on both (rectified) images, row-band\n"
+      "matching (ratio test, cross-check, |dy| <= --epipolar-px, disparity within the --min/--max-depth range),\n"
+      "d > 0, optional RANSAC (essential matrix) and sub-pixel refinement;\n"
       "depth = f*B/(d + doffs) in metres. Points are in the LEFT RECTIFIED image's frame (row,column,depth CSV,\n"
       "corner-origin pixels: column = x_opencv + 0.5). A pair with fewer than --min-matches points is skipped."};
   std::string left, right, calib, out, overlay, left_dir, right_dir, out_dir, overlay_dir;
@@ -79,6 +80,19 @@ int RunStereo(int argc, char** argv) {
   app.add_option("--ransac-px", o.ransac_threshold_px, "RANSAC inlier threshold, pixels")->capture_default_str();
   app.add_flag("--subpixel", o.subpixel, "sub-pixel disparity (ZNCC + parabola along the row)");
   app.add_option("--features", o.sift.max_features, "SIFT features per image (0 = all)")->capture_default_str();
+  std::string detector = StereoDetectorName(o.detector), matcher = StereoMatcherName(o.matcher);
+  app.add_option("--detector", detector, "features: sift, orb, akaze or brisk (docs/stereo.md)")
+      ->capture_default_str();
+  app.add_option("--binary-features", o.binary_max_features, "ORB/AKAZE/BRISK features per image (0 = all but ORB)")
+      ->capture_default_str();
+  app.add_option("--matcher", matcher,
+                 "band: each left feature against the right features of its rows, best within the disparity range "
+                 "of --min-depth/--max-depth; global: whole-image brute force")
+      ->capture_default_str();
+  app.add_option("--band-ratio", o.band_ratio, "ratio test of the band matcher")->capture_default_str();
+  app.add_option("--grid-px", o.grid_cell_px, "grid bucketing: cell size, pixels (0 = off)")->capture_default_str();
+  app.add_option("--grid-max", o.grid_max_per_cell, "grid bucketing: points kept per cell, best matches first")
+      ->capture_default_str();
   app.add_option("--contrast", o.sift.contrast_threshold, "SIFT contrast threshold")->capture_default_str();
   app.add_option("--min-matches", o.min_matches, "fewer points: the pair is reported as too few and skipped")
       ->capture_default_str();
@@ -89,6 +103,8 @@ int RunStereo(int argc, char** argv) {
   ImageReadOptions image_read;
   AddMaxImagePixelsOption(app, &image_read.max_pixels);
   SPADE_PARSE_COMMAND_LINE(app, argc, argv);
+  o.detector = ParseStereoDetector(detector);
+  o.matcher = ParseStereoMatcher(matcher);
 
   const bool folder = !left_dir.empty() || !right_dir.empty();
   if (folder) {

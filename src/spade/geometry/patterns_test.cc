@@ -131,15 +131,16 @@ TEST(Laser, SpotsTenCentimetresApartWithinRange) {
   const PatternResult l = LaserPattern(Flat({608, 968}, 2.0f), k, {});
   ASSERT_TRUE(l.kept) << l.reason;
   ASSERT_EQ(l.points.size(), 2u);
-  // Lateral positions X = (c − cx)·D/fx differ by the 0.10 m baseline, to within a pixel's worth (D/fx).
-  const double x1 = (l.points.points[0].u - 0.5 - k.cx) * 2.0 / k.fx;
-  const double x2 = (l.points.points[1].u - 0.5 - k.cx) * 2.0 / k.fx;
-  EXPECT_NEAR(x2 - x1, 0.10, 2 * 2.0 / k.fx);
-  EXPECT_FLOAT_EQ(l.points.points[0].v, 304.5f);
+  // The exact hits of the beams X = ±0.05 m on the 2 m plane: u = cx ± fx·0.05/2 + 0.5, v = cy + 0.5, depth 2 m.
+  EXPECT_NEAR(l.points.points[0].u, k.cx - 20 + 0.5, 1e-3);
+  EXPECT_NEAR(l.points.points[1].u, k.cx + 20 + 0.5, 1e-3);
+  EXPECT_NEAR(l.points.points[0].v, 304.0f, 1e-4);
+  EXPECT_NEAR(l.points.points[0].depth_m, 2.0f, 1e-5);
+  EXPECT_NEAR(l.points.points[1].depth_m, 2.0f, 1e-5);
   // Beyond 3 m: skipped.
   const PatternResult far = LaserPattern(Flat({608, 968}, 4.0f), k, {});
   EXPECT_FALSE(far.kept);
-  EXPECT_NE(far.reason.find("beyond"), std::string::npos);
+  EXPECT_NE(far.reason.find("within 3 m"), std::string::npos) << far.reason;
   // No GT where a beam hits: skipped.
   DepthMap holed = Flat({608, 968}, 2.0f);
   for (int c = 0; c < 484; ++c) holed.valid[static_cast<size_t>(304) * 968 + c] = 0;
@@ -147,8 +148,126 @@ TEST(Laser, SpotsTenCentimetresApartWithinRange) {
   // Spots expressed in the 336x448 frame for the laser alignment.
   const LaserSpots s = LaserSpotsIn(l.points, {336, 448});
   EXPECT_NEAR(s.u1, l.points.points[0].u * 448.0 / 968.0, 1e-4);
-  EXPECT_NEAR(s.v2, 304.5 * 336.0 / 608.0, 1e-4);
+  EXPECT_NEAR(s.v2, 304.0 * 336.0 / 608.0, 1e-3);
   EXPECT_THROW(GeneratePattern(SparsePattern::kLaser, holed, "f", {}, nullptr), Error);
+}
+
+// ---- Emulated range sensors.
+
+constexpr double kPi = 3.14159265358979323846;
+
+Intrinsics Camera() {
+  Intrinsics k;
+  k.fx = 500;
+  k.fy = 480;
+  k.cx = 319.5;
+  k.cy = 239.5;
+  k.size = {480, 640};
+  return k;
+}
+
+// The plane n·X = c seen by the camera: depth at pixel (r, col) is c / (n · K⁻¹ [col, r, 1]).
+DepthMap PlaneDepth(const Intrinsics& k, std::array<double, 3> n, double c) {
+  DepthMap d(k.size);
+  for (int r = 0; r < k.size.height; ++r)
+    for (int col = 0; col < k.size.width; ++col) {
+      const double x = (col - k.cx) / k.fx, y = (r - k.cy) / k.fy;
+      d.Set(r, col, static_cast<float>(c / (n[0] * x + n[1] * y + n[2])));
+    }
+  return d;
+}
+
+TEST(SensorEmulation, DvlOnAFrontoParallelPlane) {
+  const Intrinsics k = Camera();
+  const DepthMap scene = PlaneDepth(k, {0, 0, 1}, 2.0);
+  const DvlOptions dvl;  // 30° Janus, beams on the diagonals
+  const SensorEmulationResult r = EmulateSensor(DvlBeams(dvl), RigidTransform{}, scene, k);
+  ASSERT_EQ(r.points.size(), 4u) << r.Summary();
+  EXPECT_EQ(r.missed, 0);
+  const double t = 30 * kPi / 180;
+  for (size_t i = 0; i < 4; ++i) {
+    const double phi = (45 + 90.0 * r.hits[i].beam) * kPi / 180;
+    const double x = 2 * std::tan(t) * std::cos(phi), y = 2 * std::tan(t) * std::sin(phi);
+    EXPECT_NEAR(r.hits[i].range_m, 2 / std::cos(t), 1e-6);
+    EXPECT_NEAR(r.points.points[i].depth_m, 2.0, 1e-6);
+    EXPECT_NEAR(r.points.points[i].u, k.fx * x / 2 + k.cx + 0.5, 1e-3);
+    EXPECT_NEAR(r.points.points[i].v, k.fy * y / 2 + k.cy + 0.5, 1e-3);
+  }
+}
+
+TEST(SensorEmulation, LaserScalerOnATiltedPlaneWithAnOffsetSensor) {
+  const Intrinsics k = Camera();
+  const double len = std::sqrt(0.2 * 0.2 + 0.1 * 0.1 + 1.0);
+  const std::array<double, 3> n{0.2 / len, -0.1 / len, 1 / len};
+  const double c = 1.5;
+  const DepthMap scene = PlaneDepth(k, n, c);
+  // Sensor 5 cm right of, 3 cm below and 10 cm behind the camera, rotated 3° about y.
+  const RigidTransform pose = RigidTransform::FromRotationVector({0, 3 * kPi / 180, 0}, {0.05, 0.03, -0.10});
+  const std::vector<Beam> beams = LaserScalerBeams();  // 10 cm apart, trusted to 3 m
+  const SensorEmulationResult r = EmulateSensor(beams, pose, scene, k);
+  ASSERT_EQ(r.points.size(), 2u) << r.Summary();
+  for (size_t i = 0; i < 2; ++i) {
+    const Beam& b = beams[r.hits[i].beam];
+    const std::array<double, 3> o = pose.Apply(b.origin_m), d = pose.ApplyRotation(b.direction);
+    // Exact ray–plane intersection.
+    const double s = (c - (n[0] * o[0] + n[1] * o[1] + n[2] * o[2])) / (n[0] * d[0] + n[1] * d[1] + n[2] * d[2]);
+    const double z = o[2] + s * d[2];
+    EXPECT_NEAR(r.hits[i].range_m, s, 1e-4 * s);
+    EXPECT_NEAR(r.points.points[i].depth_m, z, 1e-4 * z);  // bilinear depth between pixel centres of a slanted plane
+    EXPECT_NEAR(r.points.points[i].u, k.fx * (o[0] + s * d[0]) / z + k.cx + 0.5, 1e-2);
+    EXPECT_NEAR(r.points.points[i].v, k.fy * (o[1] + s * d[1]) / z + k.cy + 0.5, 1e-2);
+  }
+  // Both spots are a baseline apart in 3D (parallel beams).
+  const auto& a = r.hits[0].point_camera_m;
+  const auto& b = r.hits[1].point_camera_m;
+  const std::array<double, 3> axis = pose.ApplyRotation({1, 0, 0});
+  const double along = (b[0] - a[0]) * axis[0] + (b[1] - a[1]) * axis[1] + (b[2] - a[2]) * axis[2];
+  EXPECT_NEAR(along, 0.10, 1e-4);  // the range difference is along the beams, perpendicular to the axis
+}
+
+TEST(SensorEmulation, SonarFanOnAPlaneAndMisses) {
+  const Intrinsics k = Camera();
+  const DepthMap scene = PlaneDepth(k, {0, 0, 1}, 3.0);
+  SonarOptions sonar;
+  sonar.beams = 31;
+  sonar.fan_angle_deg = 60;  // inside the 65° horizontal field of view
+  const SensorEmulationResult r = EmulateSensor(SonarBeams(sonar), RigidTransform{}, scene, k);
+  ASSERT_EQ(r.points.size(), 31u) << r.Summary();
+  for (size_t i = 0; i < r.points.size(); ++i) {
+    const double a = 60 * kPi / 180 * (static_cast<double>(i) / 30 - 0.5);
+    EXPECT_NEAR(r.points.points[i].v, k.cy + 0.5, 1e-6);  // the fan plane contains the optical axis
+    EXPECT_NEAR(r.points.points[i].u, k.fx * std::tan(a) + k.cx + 0.5, 1e-3);
+    EXPECT_NEAR(r.points.points[i].depth_m, 3.0, 1e-6);
+  }
+  // A wider fan: the outer beams leave the image; a short range: nothing is reached.
+  sonar.fan_angle_deg = 120;
+  const SensorEmulationResult wide = EmulateSensor(SonarBeams(sonar), RigidTransform{}, scene, k);
+  EXPECT_GT(wide.missed, 0);
+  EXPECT_EQ(static_cast<long long>(wide.points.size()) + wide.missed, 31);
+  sonar.max_range_m = 2.5;
+  EXPECT_EQ(EmulateSensor(SonarBeams(sonar), RigidTransform{}, scene, k).points.size(), 0u);
+  // A hole in the depth map (invalid pixels) is passed through: no hit there.
+  DepthMap holed = scene;
+  std::fill(holed.valid.begin(), holed.valid.end(), 0);
+  EXPECT_EQ(EmulateSensor(DvlBeams({}), RigidTransform{}, holed, k).missed, 4);
+}
+
+TEST(SensorEmulation, BadInput) {
+  const Intrinsics k = Camera();
+  const DepthMap scene = PlaneDepth(k, {0, 0, 1}, 2.0);
+  RigidTransform bad;
+  bad.rotation[0] = 2;
+  EXPECT_THROW(EmulateSensor(DvlBeams({}), bad, scene, k), Error);
+  EXPECT_THROW(EmulateSensor(DvlBeams({}), RigidTransform{}, DepthMap(ImageSize{10, 10}), k), Error);
+  std::vector<Beam> zero(1);
+  zero[0].direction = {0, 0, 0};
+  EXPECT_THROW(EmulateSensor(zero, RigidTransform{}, scene, k), Error);
+  DvlOptions dvl;
+  dvl.beam_angle_deg = 95;
+  EXPECT_THROW(DvlBeams(dvl), Error);
+  SonarOptions sonar;
+  sonar.beams = 0;
+  EXPECT_THROW(SonarBeams(sonar), Error);
 }
 
 }  // namespace

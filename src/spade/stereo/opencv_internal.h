@@ -30,9 +30,9 @@ ImageU8 FromMat(const cv::Mat& mat);
 void RectifyGrey(const StereoRectifier& rectifier, const cv::Mat& left, const cv::Mat& right, cv::Mat* left_out,
                  cv::Mat* right_out);
 
-struct SiftFeatures {
+struct SiftFeatures {  // of any detector (StereoDetector)
   std::vector<cv::KeyPoint> keypoints;
-  cv::Mat descriptors;  // CV_32F, one row per keypoint
+  cv::Mat descriptors;  // one row per keypoint: CV_32F (SIFT, L2 distance) or CV_8U (binary, Hamming distance)
 };
 
 struct SiftParams {
@@ -44,6 +44,16 @@ struct SiftParams {
 };
 SiftParams SiftParamsFrom(const SiftOptions& options);
 SiftFeatures DetectSift(const cv::Mat& grey, const SiftParams& params);
+// The features of options.detector (SIFT with options.sift, or ORB / AKAZE / BRISK, binary_max_features).
+SiftFeatures DetectFeatures(const cv::Mat& grey, const StereoSparseOptions& options);
+
+// Row-band matching of a rectified pair (the rules in stereo_sparse.h): left feature i is compared with the right
+// features at |y_r − y_l| <= epipolar_px, ratio test there, the best must have d_lo <= x_l − x_r <= d_hi, then
+// the cross-check. Returns (left, right) index pairs with the descriptor distance; *after_ratio counts the left
+// features whose best candidate passed the disparity band and the ratio test.
+std::vector<cv::DMatch> MatchRowBand(const SiftFeatures& left, const SiftFeatures& right, double epipolar_px,
+                                     double d_lo, double d_hi, double ratio, bool cross_check,
+                                     long long* after_ratio);
 
 // Nearest-neighbour matching with Lowe's ratio test (best < ratio · second best, L2 descriptor distance) and an
 // optional cross-check (the best match of the query's partner in the other direction is the query).
@@ -51,7 +61,8 @@ SiftFeatures DetectSift(const cv::Mat& grey, const SiftParams& params);
 std::vector<cv::DMatch> MatchRatioCrossCheck(const SiftFeatures& query, const SiftFeatures& train, double ratio,
                                              bool cross_check, long long* after_ratio);
 
-// The stereo step after the left image's SIFT: detects the right image, matches and filters (stereo_sparse.h).
+// The stereo step after the left image's features: detects the right image (options.detector, which must be the
+// detector of fl), matches and filters (stereo_sparse.h).
 // grey_l / grey_r are the rectified grey images, fl the features of grey_l, cal the rectified rig. When
 // left_index is given, it receives the left keypoint index of each returned point. Timings cover this part.
 StereoSparseResult StereoFromFeatures(const cv::Mat& grey_l, const cv::Mat& grey_r, const SiftFeatures& fl,

@@ -2,6 +2,7 @@
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
+#include <opencv2/core/hal/hal.hpp>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -9,6 +10,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <limits>
+#include <map>
+#include <memory>
 #include <set>
 #include <sstream>
 #include <utility>
@@ -103,9 +107,43 @@ void SiftOptions::Check() const {
   SPADE_CHECK(std::isfinite(sigma) && sigma > 0, "sift options: sigma must be > 0 pixels, got ", sigma);
 }
 
+const char* StereoDetectorName(StereoDetector detector) {
+  switch (detector) {
+    case StereoDetector::kSift: return "sift";
+    case StereoDetector::kOrb: return "orb";
+    case StereoDetector::kAkaze: return "akaze";
+    case StereoDetector::kBrisk: return "brisk";
+  }
+  return "?";
+}
+
+StereoDetector ParseStereoDetector(const std::string& name) {
+  for (StereoDetector d : {StereoDetector::kSift, StereoDetector::kOrb, StereoDetector::kAkaze, StereoDetector::kBrisk})
+    if (name == StereoDetectorName(d)) return d;
+  ThrowError(StrCat("stereo: unknown detector '", name, "' (sift, orb, akaze or brisk)"));
+}
+
+const char* StereoMatcherName(StereoMatcher matcher) {
+  return matcher == StereoMatcher::kBand ? "band" : "global";
+}
+
+StereoMatcher ParseStereoMatcher(const std::string& name) {
+  for (StereoMatcher m : {StereoMatcher::kBand, StereoMatcher::kGlobal})
+    if (name == StereoMatcherName(m)) return m;
+  ThrowError(StrCat("stereo: unknown matcher '", name, "' (band or global)"));
+}
+
 void StereoSparseOptions::Check() const {
   sift.Check();
+  SPADE_CHECK(binary_max_features >= 0, "stereo options: binary_max_features must be >= 0 (0 = all), got ",
+              binary_max_features);
+  SPADE_CHECK(detector != StereoDetector::kOrb || binary_max_features > 0,
+              "stereo options: binary_max_features must be > 0 for ORB, got ", binary_max_features);
+  SPADE_CHECK(grid_cell_px >= 0, "stereo options: grid_cell_px must be >= 0 (0 = off), got ", grid_cell_px);
+  SPADE_CHECK(grid_max_per_cell >= 1, "stereo options: grid_max_per_cell must be >= 1, got ", grid_max_per_cell);
   SPADE_CHECK(std::isfinite(ratio) && ratio > 0 && ratio <= 1, "stereo options: ratio must be in (0, 1], got ", ratio);
+  SPADE_CHECK(std::isfinite(band_ratio) && band_ratio > 0 && band_ratio <= 1,
+              "stereo options: band_ratio must be in (0, 1], got ", band_ratio);
   SPADE_CHECK(std::isfinite(epipolar_px) && epipolar_px >= 0, "stereo options: epipolar_px must be >= 0, got ",
               epipolar_px);
   SPADE_CHECK(std::isfinite(min_disparity_px), "stereo options: min_disparity_px is not finite");
@@ -134,6 +172,7 @@ std::string StereoFilterCounts::Summary() const {
   s << "kp " << keypoints_left << "/" << keypoints_right << ", ratio " << ratio_test << ", cross " << cross_check
     << ", epipolar " << epipolar << ", d>0 " << positive_disparity << ", ransac " << ransac << ", depth "
     << depth_range;
+  if (grid != depth_range) s << ", grid " << grid;
   if (subpixel_refined > 0) s << " (" << subpixel_refined << " sub-pixel)";
   return s.str();
 }
@@ -171,25 +210,152 @@ std::vector<cv::DMatch> MatchRatioCrossCheck(const SiftFeatures& query, const Si
   return out;
 }
 
+SiftFeatures DetectFeatures(const cv::Mat& grey, const StereoSparseOptions& o) {
+  if (o.detector == StereoDetector::kSift) return DetectSift(grey, SiftParamsFrom(o.sift));
+  cv::Ptr<cv::Feature2D> detector;
+  switch (o.detector) {
+    case StereoDetector::kOrb: detector = cv::ORB::create(o.binary_max_features); break;
+    case StereoDetector::kAkaze: detector = cv::AKAZE::create(); break;
+    case StereoDetector::kBrisk: detector = cv::BRISK::create(); break;
+    case StereoDetector::kSift: break;
+  }
+  SiftFeatures f;
+  detector->detect(grey, f.keypoints);
+  if (o.detector != StereoDetector::kOrb && o.binary_max_features > 0)
+    cv::KeyPointsFilter::retainBest(f.keypoints, o.binary_max_features);
+  detector->compute(grey, f.keypoints, f.descriptors);
+  return f;
+}
+
+namespace {
+
+// Features bucketed by image row (floor(y)), each row sorted by x: the band queries below.
+class RowIndex {
+ public:
+  explicit RowIndex(const std::vector<cv::KeyPoint>& kp) : kp_(kp) {
+    int rows = 0;
+    for (const cv::KeyPoint& k : kp) rows = std::max(rows, static_cast<int>(std::floor(k.pt.y)) + 1);
+    rows_.resize(static_cast<size_t>(rows));
+    for (int i = 0; i < static_cast<int>(kp.size()); ++i) {
+      const int r = static_cast<int>(std::floor(kp[i].pt.y));
+      if (r >= 0) rows_[static_cast<size_t>(r)].push_back(i);
+    }
+    for (std::vector<int>& row : rows_)
+      std::sort(row.begin(), row.end(), [&](int a, int b) { return kp_[a].pt.x < kp_[b].pt.x; });
+  }
+  // Calls f(index) for each feature with |y_f − y| <= dy and x_lo <= x_f <= x_hi.
+  template <typename F>
+  void ForEach(float y, double dy, double x_lo, double x_hi, F&& f) const {
+    const int r0 = std::max(0, static_cast<int>(std::floor(y - dy)));
+    const int r1 = std::min(static_cast<int>(rows_.size()) - 1, static_cast<int>(std::floor(y + dy)));
+    for (int r = r0; r <= r1; ++r) {
+      const std::vector<int>& row = rows_[static_cast<size_t>(r)];
+      auto it = std::lower_bound(row.begin(), row.end(), x_lo,
+                                 [&](int i, double x) { return kp_[i].pt.x < x; });
+      for (; it != row.end() && kp_[*it].pt.x <= x_hi; ++it)
+        if (std::abs(kp_[*it].pt.y - y) <= dy) f(*it);
+    }
+  }
+
+ private:
+  const std::vector<cv::KeyPoint>& kp_;
+  std::vector<std::vector<int>> rows_;
+};
+
+// Descriptor distance of row a of da and row b of db: L2 (CV_32F) or Hamming (CV_8U).
+float DescriptorDistance(const cv::Mat& da, int a, const cv::Mat& db, int b) {
+  if (da.type() == CV_8U) return static_cast<float>(cv::hal::normHamming(da.ptr<uchar>(a), db.ptr<uchar>(b), da.cols));
+  return std::sqrt(cv::hal::normL2Sqr_(da.ptr<float>(a), db.ptr<float>(b), da.cols));
+}
+
+bool SamePosition(const cv::KeyPoint& a, const cv::KeyPoint& b) {
+  return std::abs(a.pt.x - b.pt.x) <= 0.5f && std::abs(a.pt.y - b.pt.y) <= 0.5f;
+}
+
+struct BandBest {
+  int index = -1;
+  float best = std::numeric_limits<float>::infinity();
+  float second = std::numeric_limits<float>::infinity();  // among candidates at another position than the best
+};
+
+// Best and second-best feature of `train` in the band of feature q of `query`: x_t ∈ [x_q + dx_lo, x_q + dx_hi].
+BandBest SearchBand(const SiftFeatures& query, int q, const SiftFeatures& train, const RowIndex& rows, double dy,
+                    double dx_lo, double dx_hi, std::vector<std::pair<float, int>>* scratch) {
+  const cv::Point2f p = query.keypoints[static_cast<size_t>(q)].pt;
+  scratch->clear();
+  rows.ForEach(p.y, dy, p.x + dx_lo, p.x + dx_hi, [&](int t) {
+    scratch->emplace_back(DescriptorDistance(query.descriptors, q, train.descriptors, t), t);
+  });
+  BandBest b;
+  for (const auto& [d, t] : *scratch)
+    if (d < b.best) b.best = d, b.index = t;
+  if (b.index < 0) return b;
+  const cv::KeyPoint& kb = train.keypoints[static_cast<size_t>(b.index)];
+  for (const auto& [d, t] : *scratch)
+    if (d < b.second && !SamePosition(train.keypoints[static_cast<size_t>(t)], kb)) b.second = d;
+  return b;
+}
+
+}  // namespace
+
+std::vector<cv::DMatch> MatchRowBand(const SiftFeatures& left, const SiftFeatures& right, double epipolar_px,
+                                     double d_lo, double d_hi, double ratio, bool cross_check,
+                                     long long* after_ratio) {
+  std::vector<cv::DMatch> out;
+  *after_ratio = 0;
+  if (left.keypoints.empty() || right.keypoints.empty()) return out;
+  const RowIndex right_rows(right.keypoints);
+  std::unique_ptr<RowIndex> left_rows;
+  if (cross_check) left_rows = std::make_unique<RowIndex>(left.keypoints);
+  std::vector<int> back(right.keypoints.size(), -2);  // right feature's best left feature in its band (-2: not yet)
+  std::vector<std::pair<float, int>> scratch;
+  // Candidates: every feature of the rows (any disparity); the best must lie in [d_lo, d_hi].
+  const double all = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < static_cast<int>(left.keypoints.size()); ++i) {
+    const BandBest b = SearchBand(left, i, right, right_rows, epipolar_px, -all, all, &scratch);
+    if (b.index < 0) continue;
+    const double d = left.keypoints[static_cast<size_t>(i)].pt.x - right.keypoints[static_cast<size_t>(b.index)].pt.x;
+    if (!(d >= d_lo && d <= d_hi)) continue;
+    if (!std::isfinite(b.second) || !(b.best < ratio * b.second)) continue;  // no second position: fails
+    ++*after_ratio;
+    if (cross_check) {
+      int& j = back[static_cast<size_t>(b.index)];
+      if (j == -2) j = SearchBand(right, b.index, left, *left_rows, epipolar_px, -all, all, &scratch).index;
+      if (j < 0 || !SamePosition(left.keypoints[static_cast<size_t>(j)], left.keypoints[static_cast<size_t>(i)]))
+        continue;
+    }
+    out.emplace_back(i, b.index, b.best);
+  }
+  return out;
+}
+
 }  // namespace stereo_internal
 
 namespace stereo_internal {
 
-StereoSparseResult StereoFromFeatures(const cv::Mat& grey_l, const cv::Mat& grey_r, const SiftFeatures& fl,
-                                      const StereoCalibration& cal, const StereoSparseOptions& options,
-                                      std::vector<int>* left_index) {
-  const Clock::time_point t_start = Clock::now();
-  StereoSparseResult result;
+namespace {
+
+// Matching and the filters up to the depth range and the grid, before the min_matches decision.
+struct Stage {
+  StereoSparseResult result;  // points (not withheld), disparities, counts, match / filter timings
+  std::vector<int> index;     // left keypoint of each point
+  long long negative = 0;     // epipolar matches with d < 0: the right image's point is right of the left one's
+  std::vector<double> depths;  // of every RANSAC survivor in front of the rig, for the hints
+};
+
+Stage MatchAndFilter(const cv::Mat& grey_l, const cv::Mat& grey_r, const SiftFeatures& fl, const SiftFeatures& fr,
+                     const StereoCalibration& cal, const StereoSparseOptions& options, bool band, double d_lo,
+                     double d_hi) {
+  Stage stage;
+  StereoSparseResult& result = stage.result;
   StereoFilterCounts& n = result.counts;
-  Clock::time_point t = Clock::now();
-  const SiftFeatures fr = DetectSift(grey_r, SiftParamsFrom(options.sift));
   n.keypoints_left = static_cast<long long>(fl.keypoints.size());
   n.keypoints_right = static_cast<long long>(fr.keypoints.size());
-  result.timings.detect_ms = MsSince(t);
-
-  t = Clock::now();
-  const std::vector<cv::DMatch> matches = MatchRatioCrossCheck(fl, fr, options.ratio, options.cross_check,
-                                                               &n.ratio_test);
+  Clock::time_point t = Clock::now();
+  const std::vector<cv::DMatch> matches =
+      band ? MatchRowBand(fl, fr, options.epipolar_px, d_lo, d_hi, options.band_ratio, options.cross_check,
+                           &n.ratio_test)
+           : MatchRatioCrossCheck(fl, fr, options.ratio, options.cross_check, &n.ratio_test);
   n.cross_check = static_cast<long long>(matches.size());
   result.timings.match_ms = MsSince(t);
 
@@ -198,7 +364,8 @@ StereoSparseResult StereoFromFeatures(const cv::Mat& grey_l, const cv::Mat& grey
     cv::Point2f left;
     float disparity;
     float y_right;
-    int index;  // left keypoint
+    float distance;  // descriptor distance of the match
+    int index;       // left keypoint
   };
   std::vector<Candidate> cand;
   // SIFT repeats a keypoint once per dominant orientation; keep one match per left position.
@@ -207,7 +374,7 @@ StereoSparseResult StereoFromFeatures(const cv::Mat& grey_l, const cv::Mat& grey
     const cv::Point2f pl = fl.keypoints[m.queryIdx].pt, pr = fr.keypoints[m.trainIdx].pt;
     if (!(std::abs(pl.y - pr.y) <= options.epipolar_px)) continue;
     if (!seen.insert({pl.x, pl.y}).second) continue;
-    cand.push_back({pl, pl.x - pr.x, pr.y, m.queryIdx});
+    cand.push_back({pl, pl.x - pr.x, pr.y, m.distance, m.queryIdx});
   }
   n.epipolar = static_cast<long long>(cand.size());
 
@@ -220,10 +387,9 @@ StereoSparseResult StereoFromFeatures(const cv::Mat& grey_l, const cv::Mat& grey
   }
 
   std::vector<Candidate> kept;
-  long long negative = 0;  // d < 0: the right image's point is right of the left one's
   for (const Candidate& c : cand) {
     if (c.disparity > options.min_disparity_px) kept.push_back(c);
-    if (c.disparity < 0) ++negative;
+    if (c.disparity < 0) ++stage.negative;
   }
   n.positive_disparity = static_cast<long long>(kept.size());
 
@@ -247,38 +413,96 @@ StereoSparseResult StereoFromFeatures(const cv::Mat& grey_l, const cv::Mat& grey
   }
   n.ransac = static_cast<long long>(kept.size());
 
-  result.points.frame = cal.size;
   const double fb = cal.focal_px * cal.baseline_m;
-  if (left_index) left_index->clear();
-  std::vector<double> depths;  // of every RANSAC survivor in front of the rig, for the hints below
+  std::vector<std::pair<Candidate, float>> in_range;  // with the depth
   for (const Candidate& c : kept) {
     const double denom = c.disparity + cal.doffs_px;
     if (!(denom > 0)) continue;
     const double z = fb / denom;
-    depths.push_back(z);
+    stage.depths.push_back(z);
     if (!(z >= options.min_depth_m && z <= options.max_depth_m)) continue;
-    result.points.points.push_back({c.left.x + 0.5f, c.left.y + 0.5f, static_cast<float>(z)});
-    result.disparity_px.push_back(c.disparity);
-    if (left_index) left_index->push_back(c.index);
+    in_range.emplace_back(c, static_cast<float>(z));
   }
-  n.depth_range = static_cast<long long>(result.points.size());
-  result.timings.filter_ms = MsSince(t);
+  n.depth_range = static_cast<long long>(in_range.size());
 
-  if (n.depth_range < options.min_matches) {
+  if (options.grid_cell_px > 0) {
+    // At most grid_max_per_cell per cell, the lowest descriptor distances first (stable: ties keep image order).
+    std::stable_sort(in_range.begin(), in_range.end(),
+                     [](const auto& a, const auto& b) { return a.first.distance < b.first.distance; });
+    const int cell = options.grid_cell_px;
+    const long long cols = (cal.size.width + cell - 1) / cell;
+    std::map<long long, int> used;
+    std::vector<std::pair<Candidate, float>> spread;
+    for (const auto& cz : in_range) {
+      const long long key = static_cast<long long>(cz.first.left.y + 0.5f) / cell * cols +
+                            static_cast<long long>(cz.first.left.x + 0.5f) / cell;
+      if (++used[key] <= options.grid_max_per_cell) spread.push_back(cz);
+    }
+    in_range.swap(spread);
+  }
+  n.grid = static_cast<long long>(in_range.size());
+
+  result.points.frame = cal.size;
+  for (const auto& [c, z] : in_range) {
+    result.points.points.push_back({c.left.x + 0.5f, c.left.y + 0.5f, z});
+    result.disparity_px.push_back(c.disparity);
+    stage.index.push_back(c.index);
+  }
+  result.timings.filter_ms = MsSince(t);
+  return stage;
+}
+
+}  // namespace
+
+StereoSparseResult StereoFromFeatures(const cv::Mat& grey_l, const cv::Mat& grey_r, const SiftFeatures& fl,
+                                      const StereoCalibration& cal, const StereoSparseOptions& options,
+                                      std::vector<int>* left_index) {
+  const Clock::time_point t_start = Clock::now();
+  Clock::time_point t = Clock::now();
+  const SiftFeatures fr = DetectFeatures(grey_r, options);
+  const double detect_ms = MsSince(t);
+
+  // The disparity band of the depth range, with a margin for the sub-pixel refinement (stereo_sparse.h).
+  const bool band = options.matcher == StereoMatcher::kBand;
+  const double fb = cal.focal_px * cal.baseline_m, width = cal.size.width;
+  const double margin = 1 + (options.subpixel ? options.subpixel_search_px : 0);
+  const double d_lo = std::max(options.min_disparity_px, fb / options.max_depth_m - cal.doffs_px) - margin;
+  const double d_hi = options.min_depth_m > 0 ? std::min(width, fb / options.min_depth_m - cal.doffs_px) + margin
+                                              : width;
+  Stage stage = MatchAndFilter(grey_l, grey_r, fl, fr, cal, options, band, d_lo, d_hi);
+  StereoSparseResult result = std::move(stage.result);
+  result.timings.detect_ms = detect_ms;
+  const StereoFilterCounts& n = result.counts;
+  if (left_index) *left_index = std::move(stage.index);
+
+  if (n.grid < options.min_matches) {
     result.too_few_matches = true;
-    result.message = "only " + std::to_string(n.depth_range) + " matches (< " + std::to_string(options.min_matches) +
+    result.message = "only " + std::to_string(n.grid) + " matches (< " + std::to_string(options.min_matches) +
                      "): frame skipped";
+    // The hints need the matches outside the band: search every disparity of the row band once more.
+    Stage diagnosis;
+    if (band) {
+      StereoSparseOptions o = options;
+      o.subpixel = false;
+      o.ransac = false;
+      o.grid_cell_px = 0;
+      diagnosis = MatchAndFilter(grey_l, grey_r, fl, fr, cal, o, true, -width, width);
+    }
+    const Stage& d = band ? diagnosis : stage;
+    const StereoFilterCounts& dn = band ? diagnosis.result.counts : n;
+    const long long negative = d.negative;
+    std::vector<double> depths = d.depths;
     // The likely causes the counts show. Swapped images: the matches exist but lie the wrong way round.
-    if (negative >= std::max(options.min_matches, 1) && negative > n.positive_disparity) {
-      result.message += StrCat("; ", negative == n.epipolar ? "all " : "", negative,
-                               negative == n.epipolar ? "" : StrCat(" of the ", n.epipolar), " epipolar matches ",
+    if (negative >= std::max(options.min_matches, 1) && negative > dn.positive_disparity) {
+      result.message += StrCat("; ", negative == dn.epipolar ? "all " : "", negative,
+                               negative == dn.epipolar ? "" : StrCat(" of the ", dn.epipolar), " epipolar matches ",
                                "have a negative disparity (x_left < x_right): the left and right images are ",
                                "probably swapped");
     }
     // Depths beyond the range: a baseline in millimetres makes them 1000 times too deep.
     const long long far = std::count_if(depths.begin(), depths.end(),
                                         [&](double z) { return z > options.max_depth_m; });
-    if (far >= std::max(options.min_matches, 1) && far > n.depth_range) {
+    if (far >= std::max(options.min_matches, 1) && far > n.grid) {
       std::nth_element(depths.begin(), depths.begin() + depths.size() / 2, depths.end());
       const double median = depths[depths.size() / 2];
       result.message += StrCat("; ", far, " of ", depths.size(), " matches are deeper than max_depth_m (",
@@ -336,7 +560,7 @@ StereoSparseResult ComputeStereoSparse(const ImageU8& left, const ImageU8& right
   }
   const double rectify_ms = MsSince(t_start);
   const Clock::time_point t = Clock::now();
-  const SiftFeatures fl = DetectSift(grey_l, SiftParamsFrom(options.sift));
+  const SiftFeatures fl = DetectFeatures(grey_l, options);
   const double detect_left_ms = MsSince(t);
   StereoSparseResult result = StereoFromFeatures(grey_l, grey_r, fl, work_cal, work_options, nullptr);
   if (!notice.empty()) {

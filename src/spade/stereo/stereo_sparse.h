@@ -1,9 +1,25 @@
-// Single-shot sparse stereo depth (SPEC §8): SIFT on both rectified images, nearest-neighbour matching with
+// Single-shot sparse stereo depth (SPEC §8): features (SIFT by default) on both rectified images, matched with
 // Lowe's ratio test and a cross-check, the epipolar constraint |y_left − y_right| <= tol, disparity > 0,
 // optional sub-pixel refinement and RANSAC, then
 //   Z = f·B / (d + doffs),   d = x_left − x_right (px)
 // kept when min_depth_m <= Z <= max_depth_m. A frame with fewer than min_matches points is reported as too few
 // (a co-author's Jetson pipeline skips such frames) and returns no points.
+//
+// Row-band matching (the default, StereoMatcher::kBand; docs/stereo.md): on a rectified pair a correspondence lies
+// on the same row (± epipolar_px) and within the disparity range the depth range implies,
+//   d_lo = max(min_disparity_px, f·B/max_depth_m − doffs) − m,   d_hi = min(W, f·B/min_depth_m − doffs) + m
+// (W the image width; m = 1 px, plus subpixel_search_px when the sub-pixel refinement is on, so refined
+// disparities are judged by the exact filters afterwards). Rules, with the features bucketed by row:
+//  * candidates of a left feature: every right feature with |y_r − y_l| <= epipolar_px (any x);
+//  * ratio test: best descriptor distance < band_ratio · second best, the second best taken among candidates at
+//    another position than the best (SIFT repeats a keypoint once per orientation: not an ambiguity); a feature
+//    without a second candidate position fails;
+//  * disparity band: the best candidate must have d = x_l − x_r in [d_lo, d_hi]. (Measured: comparing only the
+//    candidates inside the disparity range lets a feature whose true partner lies outside it, e.g. a swapped
+//    pair, pass the ratio test against wrong ones);
+//  * cross-check: the right feature's best candidate among the left features of its rows is at the query's
+//    position.
+// StereoMatcher::kGlobal is the former whole-image brute-force matcher (ratio, then the epipolar filter).
 //
 // Output frame: the left rectified image (stereo_calibration.h). A left keypoint at OpenCV position (x, y)
 // (pixel centres at integers) becomes the sparse point u = x + 0.5, v = y + 0.5 (core/sparse_points.h).
@@ -28,10 +44,36 @@ struct SiftOptions {
   void Check() const;
 };
 
+// Feature detector and descriptor (OpenCV features2d). SIFT: float descriptors, L2 distance; the others binary,
+// Hamming distance.
+enum class StereoDetector { kSift, kOrb, kAkaze, kBrisk };
+// "sift", "orb", "akaze", "brisk".
+const char* StereoDetectorName(StereoDetector detector);
+// Inverse of StereoDetectorName; throws spade::Error naming the accepted values.
+StereoDetector ParseStereoDetector(const std::string& name);
+
+// How left and right features are paired (see the top of this file).
+enum class StereoMatcher { kBand, kGlobal };
+const char* StereoMatcherName(StereoMatcher matcher);  // "band", "global"
+StereoMatcher ParseStereoMatcher(const std::string& name);
+
 struct StereoSparseOptions {
-  SiftOptions sift;
-  double ratio = 0.75;         // Lowe's ratio test: best L2 distance < ratio · second best
+  StereoDetector detector = StereoDetector::kSift;
+  // Every SIFT feature (max_features 0): the band matcher's cost grows with the features of a few rows, not with
+  // the product of both images' counts, so the cap is no longer needed for speed.
+  SiftOptions sift{/*max_features=*/0};
+  // ORB / AKAZE / BRISK: keep the strongest N keypoints per image (ORB's nfeatures; 0 = all for AKAZE / BRISK).
+  int binary_max_features = 5000;
+  StereoMatcher matcher = StereoMatcher::kBand;
+  double ratio = 0.75;         // Lowe's ratio test (global matcher): best descriptor distance < ratio · second best
+  // The band matcher's ratio: its second best comes from the feature's rows only, a far smaller set than the whole
+  // image, so the test is stricter (on Motorcycle 0.6 keeps the global matcher's p95 depth error, 0.75 doubles it).
+  double band_ratio = 0.6;
   bool cross_check = true;     // keep a match only when it is also the right keypoint's best match
+  // Grid bucketing (spread): the points are binned in grid_cell_px × grid_cell_px cells of the left image and at
+  // most grid_max_per_cell are kept per cell, the lowest descriptor distances first (0 = off).
+  int grid_cell_px = 0;
+  int grid_max_per_cell = 4;
   double epipolar_px = 1.0;    // |y_left − y_right| <= this, pixels (rectified rows)
   double min_disparity_px = 0;  // keep d = x_left − x_right > this, pixels (SPEC: d > 0)
   // Sub-pixel disparity: ZNCC of a (2·subpixel_radius+1)² patch along the row for integer shifts around the
@@ -69,15 +111,16 @@ struct StereoFilterCounts {
   long long epipolar = 0;            // ... and |Δy| <= epipolar_px (one match per left keypoint position)
   long long positive_disparity = 0;  // ... and d > min_disparity_px (after sub-pixel refinement when on)
   long long ransac = 0;              // ... and RANSAC inliers (equal to positive_disparity when off)
-  long long depth_range = 0;         // ... and min_depth_m <= Z <= max_depth_m: the points returned
+  long long depth_range = 0;         // ... and min_depth_m <= Z <= max_depth_m
+  long long grid = 0;                // ... and the grid bucketing: the points returned (= depth_range when off)
   long long subpixel_refined = 0;    // of the epipolar survivors, disparities moved by the refinement
-  // "kp 1874/1902, ratio 612, cross 580, epipolar 551, d>0 551, ransac 551, depth 540"
+  // "kp 1874/1902, ratio 612, cross 580, epipolar 551, d>0 551, ransac 551, depth 540" (", grid 320" when on)
   std::string Summary() const;
 };
 
 struct StereoTimings {  // wall-clock milliseconds
   double rectify_ms = 0;  // rectification, and the downscale to the working size when above it
-  double detect_ms = 0;   // SIFT, both images
+  double detect_ms = 0;   // feature detection and description, both images
   double match_ms = 0;    // descriptor matching, ratio test, cross-check
   double filter_ms = 0;   // epipolar, disparity, sub-pixel, RANSAC, depth
   double total_ms = 0;
@@ -88,10 +131,11 @@ struct StereoSparseResult {
   std::vector<float> disparity_px;   // d of each point (before adding doffs)
   StereoFilterCounts counts;
   StereoTimings timings;
-  bool too_few_matches = false;      // counts.depth_range < min_matches
+  bool too_few_matches = false;      // counts.grid < min_matches
   // "" or "only 7 matches (< 10): frame skipped", with a hint when the counts show the likely cause: every
   // match had a negative disparity (the images are swapped), or the depths lie beyond max_depth_m and would fit
-  // with the baseline divided by 1000 (a baseline given in millimetres).
+  // with the baseline divided by 1000 (a baseline given in millimetres). With the band matcher these hints come
+  // from a second search over every disparity of the row band (|d| <= image width), run only for such a frame.
   std::string message;
   // "" or, when the pair was above max_working_pixels, what was done ("stereo: the pair is 2000x3000 (6.0 MP),
   // above the working size 4.0 MP (max_working_pixels): detecting on a 1633x2449 copy ...") for the caller to log.

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -104,7 +105,8 @@ TEST(StereoSparse, SyntheticSlantedPlaneSubpixel) {
   EXPECT_GE(c.epipolar, c.positive_disparity);
   EXPECT_GE(c.positive_disparity, c.ransac);
   EXPECT_GE(c.ransac, c.depth_range);
-  EXPECT_EQ(c.depth_range, static_cast<long long>(r.points.size()));
+  EXPECT_EQ(c.depth_range, c.grid);
+  EXPECT_EQ(c.grid, static_cast<long long>(r.points.size()));
 }
 
 TEST(StereoSparse, SyntheticWithoutSubpixelAndWithRansac) {
@@ -121,6 +123,147 @@ TEST(StereoSparse, SyntheticWithoutSubpixelAndWithRansac) {
   EXPECT_LT(s.median, 0.01);
   EXPECT_GT(s.within5, 0.95);
   EXPECT_GE(r.counts.ransac, r.counts.positive_disparity * 8 / 10);
+}
+
+// A fronto-parallel textured plane at exactly disparity d (x_right = x_left − d) and a vertical offset dy.
+SyntheticPair MakeShiftedPair(double d, double dy) {
+  const int h = 480, w = 640, margin = 48;
+  const cv::Mat tex = stereo_testing::RandomTexture(h + 2 * margin, w + 2 * margin, 11);
+  SyntheticPair p;
+  p.a = d;
+  p.left = stereo_testing::ToRgb(stereo_testing::WarpAffine(tex, {w, h}, 1, 0, margin, 0, 1, margin));
+  p.right = stereo_testing::ToRgb(stereo_testing::WarpAffine(tex, {w, h}, 1, 0, margin + d, 0, 1, margin + dy));
+  p.calibration = StereoCalibration::FromRectified({h, w}, 500.0, 0.12, -1, -1, 0.0);  // f·B = 60 px·m
+  return p;
+}
+
+TEST(StereoSparse, BandMatcherRulesOnAnExactDisparity) {
+  const SyntheticPair p = MakeShiftedPair(30.0, 0.0);  // Z = 60 / 30 = 2 m everywhere
+  StereoSparseOptions o;
+  ASSERT_EQ(o.matcher, StereoMatcher::kBand);  // the default
+  const StereoSparseResult r = ComputeStereoSparse(p.left, p.right, p.calibration, o);
+  ASSERT_FALSE(r.too_few_matches) << r.message;
+  std::printf("shifted pair, band: %s\n", r.counts.Summary().c_str());
+  EXPECT_GE(r.points.size(), 500u);
+  std::vector<double> err;
+  for (float d : r.disparity_px) err.push_back(std::abs(d - 30.0));
+  const ErrorStats e = Stats(err);
+  EXPECT_LT(e.median, 0.25);  // SIFT positions in both views
+  EXPECT_LT(e.p95, 1.0);
+  // The band of the depth range: 1.5..1.9 m is d in [31.6, 40] px (+1 px margin): the plane at 30 px is outside.
+  o.min_depth_m = 1.5;
+  o.max_depth_m = 1.9;
+  o.min_matches = 0;
+  const StereoSparseResult outside = ComputeStereoSparse(p.left, p.right, p.calibration, o);
+  EXPECT_EQ(outside.counts.ratio_test, 0) << outside.counts.Summary();
+  // A band just containing it keeps the points: 1.95..2.1 m is d in [28.6, 30.8] px (+1 px).
+  o.min_depth_m = 1.95;
+  o.max_depth_m = 2.1;
+  const StereoSparseResult inside = ComputeStereoSparse(p.left, p.right, p.calibration, o);
+  EXPECT_GE(inside.counts.grid, r.counts.grid * 9 / 10) << inside.counts.Summary();
+  // Rows: a right image 3 px lower has no partner within epipolar_px = 1, and all of them within 4 px.
+  const SyntheticPair low = MakeShiftedPair(30.0, 3.0);
+  o = {};
+  o.min_matches = 0;
+  const StereoSparseResult off_row = ComputeStereoSparse(low.left, low.right, low.calibration, o);
+  EXPECT_LT(off_row.counts.epipolar, 10) << off_row.counts.Summary();
+  o.epipolar_px = 4;
+  const StereoSparseResult wide = ComputeStereoSparse(low.left, low.right, low.calibration, o);
+  EXPECT_GE(wide.counts.grid, r.counts.grid * 8 / 10) << wide.counts.Summary();
+  // Against the former whole-image matcher with the same features: at least as many points.
+  o = {};
+  o.matcher = StereoMatcher::kGlobal;
+  const StereoSparseResult global = ComputeStereoSparse(p.left, p.right, p.calibration, o);
+  std::printf("shifted pair, global: %s\n", global.counts.Summary().c_str());
+  EXPECT_GE(r.counts.grid, global.counts.grid);
+}
+
+TEST(StereoSparse, MatchRowBandRules) {
+  // Hand-made features: 1-D descriptors (L2 distance = |a − b|) at chosen positions.
+  using stereo_internal::SiftFeatures;
+  auto make = [](std::vector<std::pair<cv::Point2f, float>> f) {
+    SiftFeatures s;
+    s.descriptors = cv::Mat(static_cast<int>(f.size()), 1, CV_32F);
+    for (size_t i = 0; i < f.size(); ++i) {
+      s.keypoints.emplace_back(f[i].first, 4.f);
+      s.descriptors.at<float>(static_cast<int>(i)) = f[i].second;
+    }
+    return s;
+  };
+  // Left 0 at row 10: right 0 (d = 20, distance 1) beats right 1 (another position, distance 10): ratio 0.1.
+  // Right 2 is at row 13: outside epipolar_px = 1, though its descriptor is exact.
+  const SiftFeatures left = make({{{100, 10}, 0.f}, {{200, 50}, 5.f}, {{300, 80}, 0.f}});
+  const SiftFeatures right = make({{{80, 10}, 1.f},
+                                   {{60, 10.5f}, 10.f},
+                                   {{100, 13}, 0.f},
+                                   // left 1: best at d = 50 (outside [0, 40]) although a candidate lies inside
+                                   {{150, 50}, 5.f},
+                                   {{190, 50}, 5.5f},
+                                   // left 2: the same position twice (two orientations) and nothing else: fails
+                                   {{290, 80}, 0.1f},
+                                   {{290, 80}, 0.2f}});
+  long long after_ratio = 0;
+  std::vector<cv::DMatch> m = stereo_internal::MatchRowBand(left, right, 1.0, 0.0, 40.0, 0.6, true, &after_ratio);
+  ASSERT_EQ(m.size(), 1u);
+  EXPECT_EQ(m[0].queryIdx, 0);
+  EXPECT_EQ(m[0].trainIdx, 0);
+  EXPECT_FLOAT_EQ(m[0].distance, 1.f);
+  EXPECT_EQ(after_ratio, 1);
+  // A wider band admits left 1's best (d = 50).
+  m = stereo_internal::MatchRowBand(left, right, 1.0, 0.0, 60.0, 0.6, true, &after_ratio);
+  ASSERT_EQ(m.size(), 2u);
+  EXPECT_EQ(m[1].queryIdx, 1);
+  EXPECT_EQ(m[1].trainIdx, 3);
+  // Cross-check: a second left feature closer to right 0 takes it over.
+  const SiftFeatures left2 = make({{{100, 10}, 0.f}, {{90, 10}, 1.f}});
+  m = stereo_internal::MatchRowBand(left2, right, 1.0, 0.0, 40.0, 0.6, true, &after_ratio);
+  for (const cv::DMatch& x : m) EXPECT_NE(x.queryIdx, 0);
+  m = stereo_internal::MatchRowBand(left2, right, 1.0, 0.0, 40.0, 0.6, false, &after_ratio);
+  EXPECT_TRUE(std::any_of(m.begin(), m.end(), [](const cv::DMatch& x) { return x.queryIdx == 0; }));
+}
+
+TEST(StereoSparse, GridBucketingCapsEachCell) {
+  const SyntheticPair p = MakeShiftedPair(30.0, 0.0);
+  StereoSparseOptions o;
+  const StereoSparseResult all = ComputeStereoSparse(p.left, p.right, p.calibration, o);
+  o.grid_cell_px = 80;
+  o.grid_max_per_cell = 3;
+  const StereoSparseResult r = ComputeStereoSparse(p.left, p.right, p.calibration, o);
+  ASSERT_FALSE(r.too_few_matches) << r.message;
+  std::printf("grid 80 px x 3: %s\n", r.counts.Summary().c_str());
+  EXPECT_EQ(r.counts.depth_range, all.counts.depth_range);
+  EXPECT_EQ(r.counts.grid, static_cast<long long>(r.points.size()));
+  EXPECT_LE(r.counts.grid, 8 * 6 * 3);  // 640x480 in 80 px cells
+  EXPECT_GE(r.counts.grid, 8 * 6 * 3 * 9 / 10);  // a textured plane fills (nearly) every cell
+  std::map<int, int> per_cell;
+  for (const SparsePoint& q : r.points.points) ++per_cell[static_cast<int>(q.v) / 80 * 8 + static_cast<int>(q.u) / 80];
+  for (const auto& [cell, count] : per_cell) EXPECT_LE(count, 3) << "cell " << cell;
+  EXPECT_NE(r.counts.Summary().find(StrCat(", grid ", r.counts.grid)), std::string::npos) << r.counts.Summary();
+  o.grid_max_per_cell = 0;
+  EXPECT_THROW(o.Check(), Error);
+}
+
+TEST(StereoSparse, DetectorsParseAndMatch) {
+  for (const char* name : {"sift", "orb", "akaze", "brisk"})
+    EXPECT_STREQ(StereoDetectorName(ParseStereoDetector(name)), name);
+  EXPECT_THROW(ParseStereoDetector("surf"), Error);
+  EXPECT_EQ(ParseStereoMatcher("global"), StereoMatcher::kGlobal);
+  EXPECT_THROW(ParseStereoMatcher("bands"), Error);
+  const SyntheticPair p = MakeShiftedPair(30.0, 0.0);
+  for (StereoDetector d : {StereoDetector::kOrb, StereoDetector::kAkaze, StereoDetector::kBrisk}) {
+    StereoSparseOptions o;
+    o.detector = d;
+    o.subpixel = true;
+    const StereoSparseResult r = ComputeStereoSparse(p.left, p.right, p.calibration, o);
+    ASSERT_FALSE(r.too_few_matches) << StereoDetectorName(d) << ": " << r.message;
+    std::vector<double> err;
+    for (float x : r.disparity_px) err.push_back(std::abs(x - 30.0));
+    const ErrorStats e = Stats(err);
+    std::printf("%s, sub-pixel: %s; median |d - 30| %.3f px\n", StereoDetectorName(d), r.counts.Summary().c_str(),
+                e.median);
+    EXPECT_GE(r.points.size(), 200u) << StereoDetectorName(d);
+    EXPECT_LT(e.median, 0.25) << StereoDetectorName(d);
+  }
 }
 
 TEST(StereoSparse, DepthRangeFilters) {
@@ -147,8 +290,11 @@ TEST(StereoSparse, MiddleburyMotorcycleAgainstGroundTruth) {
   // Calibration of the 4x down-sampled images (skimage.data.stereo_motorcycle docstring).
   const double f = 994.978, doffs = 31.086, baseline = 0.193001;
   const StereoCalibration cal = StereoCalibration::FromRectified(left.size, f, baseline, 311.193, 254.877, doffs);
-  for (bool subpixel : {false, true}) {
+  long long band_points = 0, global_points = 0;
+  for (const auto& [matcher, subpixel] : {std::pair{StereoMatcher::kBand, false}, std::pair{StereoMatcher::kBand, true},
+                                          std::pair{StereoMatcher::kGlobal, false}}) {
     StereoSparseOptions o;
+    o.matcher = matcher;
     o.subpixel = subpixel;
     o.sift.max_features = 0;
     const StereoSparseResult r = ComputeStereoSparse(left, right, cal, o);
@@ -165,18 +311,22 @@ TEST(StereoSparse, MiddleburyMotorcycleAgainstGroundTruth) {
       rel.push_back(std::abs(q.depth_m - z_gt) / z_gt);
     }
     const ErrorStats s = Stats(rel);
-    std::printf("Motorcycle, sub-pixel %s: %s; %.1f ms; %lld points with GT (%lld without): median rel err %.4f, "
+    (matcher == StereoMatcher::kBand ? band_points : global_points) = s.n;
+    std::printf("Motorcycle, %s, sub-pixel %s: %s; %.1f ms; %lld points with GT (%lld without): median rel err %.4f, "
                 "p95 %.4f, within 5%% %.4f\n",
-                subpixel ? "on" : "off", r.counts.Summary().c_str(), r.timings.total_ms, s.n, no_gt, s.median, s.p95,
+                StereoMatcherName(matcher), subpixel ? "on" : "off", r.counts.Summary().c_str(), r.timings.total_ms, s.n,
+                no_gt, s.median, s.p95,
                 s.within5);
     EXPECT_GE(s.n, 300);
-    // Measured (OpenCV 4.6): median 0.0024, p95 0.023, within 5 % 0.97 either way. A 0.25 px disparity error at
+    // Measured (OpenCV 4.6): median 0.0025, p95 0.023-0.029, within 5 % 0.97 for each run. A 0.25 px disparity error at
     // d + doffs ~ 60 px is 0.4 %; SIFT leaves a few percent of mismatches on repeated structure and occlusion
     // borders, so the tail bounds leave room for another OpenCV's keypoints.
     EXPECT_LT(s.median, 0.005);
     EXPECT_GT(s.within5, 0.93);
     EXPECT_LT(s.p95, 0.05);
   }
+  // Measured: band 907 points with GT, global 769 (all SIFT features).
+  EXPECT_GT(band_points, global_points * 11 / 10);
 }
 
 TEST(StereoSparse, DifferentImageSizesThrow) {
@@ -339,7 +489,8 @@ TEST(StereoSparse, SwappedPairSaysSo) {
   const StereoSparseResult r = ComputeStereoSparse(p.right, p.left, p.calibration);
   std::printf("swapped: %s; %s\n", r.counts.Summary().c_str(), r.message.c_str());
   ASSERT_TRUE(r.too_few_matches);
-  EXPECT_GT(r.counts.epipolar, 100);
+  // The band matcher finds (almost) nothing at positive disparities; the hint comes from the diagnostic search.
+  EXPECT_LT(r.counts.grid, 10);
   EXPECT_NE(r.message.find(StrCat("only ", r.counts.depth_range, " matches (< 10): frame skipped; ")),
             std::string::npos) << r.message;
   EXPECT_NE(r.message.find("epipolar matches have a negative disparity (x_left < x_right): the left and right "
@@ -360,9 +511,19 @@ TEST(StereoSparse, BaselineInMillimetresSaysSo) {
   const StereoSparseResult r = ComputeStereoSparse(p.left, p.right, p.calibration);
   std::printf("baseline in mm: %s; %s\n", r.counts.Summary().c_str(), r.message.c_str());
   ASSERT_TRUE(r.too_few_matches);
-  EXPECT_NE(r.message.find(StrCat("; ", r.counts.ransac, " of ", r.counts.ransac,
-                                  " matches are deeper than max_depth_m (12 m; median ")),
-            std::string::npos) << r.message;
+  // The band (d >= f·B/12 m − doffs ~ 5000 px) holds no match; the diagnostic search over every disparity finds
+  // the plane at ~2000 m.
+  EXPECT_EQ(r.counts.ransac, 0);
+  EXPECT_NE(r.message.find(" matches are deeper than max_depth_m (12 m; median "), std::string::npos) << r.message;
+  const StereoSparseOptions global{[] {
+    StereoSparseOptions g;
+    g.matcher = StereoMatcher::kGlobal;
+    return g;
+  }()};
+  const StereoSparseResult rg = ComputeStereoSparse(p.left, p.right, p.calibration, global);
+  EXPECT_NE(rg.message.find(StrCat("; ", rg.counts.ransac, " of ", rg.counts.ransac,
+                                   " matches are deeper than max_depth_m (12 m; median ")),
+            std::string::npos) << rg.message;
   EXPECT_NE(r.message.find(" m): is the baseline (120 m) in millimetres? Give it in metres (0.12)"),
             std::string::npos) << r.message;
   EXPECT_EQ(r.message.find("swapped"), std::string::npos) << r.message;
