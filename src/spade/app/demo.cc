@@ -159,8 +159,8 @@ DemoResult RunDemo(const DemoOptions& o, const std::function<void(const std::str
   result.rule = result.network
                     ? "files are written for the network (" + written_method + "); baselines are scored beside it"
                     : "no weights: files are written for '" + o.fallback_method +
-                          "', the weight-free method with the lowest FLSea error in the evaluation (a fixed "
-                          "choice, not picked on this demo's ground truth)";
+                          "', the weight-free method with the lowest mean MAE on the 15 FLSea frames with all their "
+                          "points (docs/weight-free.md; a fixed rule, not picked on this demo's ground truth)";
 
   std::vector<std::unique_ptr<DepthMethod>> baselines;
   for (const std::string& name : o.baselines) {

@@ -5,12 +5,13 @@
 //               stereo SIFT sparse points (SPEC §8) → depth method → metric depth, scored against the dense
 //               ground truth Z = B·f/(d + doffs);
 //   synthetic   one scene of the synthetic underwater generator (train/synthetic.h) with its SLAM-like points.
-// Methods: every weight-free baseline (nn, linear, guided; geometry/baselines.h) and, when pretrained weights are
+// Methods: every weight-free method (nn, linear, guided: geometry/baselines.h; edge-aware:
+// geometry/edge_aware_completion.h) and, when pretrained weights are
 // found, the network (DepthEstimator: SPADE with the refinement network, or DA V2 Small + GA + filtered scale map
 // with a backbone alone). Every method is scored with the SPADE metrics (eval/metrics.h). Files are written for
 // one method per run, chosen by a fixed rule (DemoResult::rule): the network when weights are present, otherwise
-// `fallback_method` ("linear": the lowest FLSea error of the weight-free methods in the evaluation). The choice is
-// not made on the demo's own ground truth.
+// `fallback_method` ("edge-aware": of the weight-free methods, the lowest mean MAE on the 15 FLSea frames with all
+// their points, docs/weight-free.md). The choice is not made on the demo's own ground truth.
 //
 // Files per case in out_dir (the chosen method): <case>_depth.tiff and <case>_depth.npy (float32 metres, image
 // resolution, 0 = invalid), <case>_depth_color.png (turbo, the ground truth's 2..98 % range, colour bar),
@@ -42,8 +43,9 @@ struct DemoOptions {
   bool run_synthetic = true;   // run the synthetic underwater case
   SyntheticSceneOptions synthetic = DefaultSyntheticScene();  // the synthetic scene (size, seed)
   StereoSparseOptions stereo;  // sparse stereo settings of the Motorcycle case (SPEC §8 defaults)
-  std::vector<std::string> baselines = {"nn", "linear", "guided"};  // weight-free methods scored
-  std::string fallback_method = "linear";  // written when no network runs (lowest FLSea error of the baselines)
+  std::vector<std::string> baselines = {"nn", "linear", "guided", "edge-aware"};  // weight-free methods scored
+  // Written when no network runs: the weight-free method with the lowest mean MAE on the FLSea frames (all points).
+  std::string fallback_method = "edge-aware";
   ImageSize network_size{336, 448};  // size the baselines densify at (as SPADE's input path), pixels
   MetricsOptions metrics;            // range caps (10, 5, 2 m) and minimum depth
   std::string device = "cpu";        // network device

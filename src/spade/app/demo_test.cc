@@ -33,11 +33,11 @@ TEST(Demo, WeightFreeRunWritesEveryFileAndScoresEveryBaseline) {
   o.figure_panel_height = 160;
   const DemoResult r = RunDemo(o);
   EXPECT_FALSE(r.network);
-  EXPECT_NE(r.rule.find("linear"), std::string::npos);
+  EXPECT_NE(r.rule.find("edge-aware"), std::string::npos);
   ASSERT_EQ(r.cases.size(), o.run_motorcycle ? 2u : 1u);
   for (const DemoCase& c : r.cases) {
-    EXPECT_EQ(c.written_method, "linear");
-    ASSERT_EQ(c.scores.size(), 3u);
+    EXPECT_EQ(c.written_method, "edge-aware");
+    ASSERT_EQ(c.scores.size(), 4u);
     for (const auto& s : c.scores) {
       ASSERT_TRUE(s.metrics.ranges.at(0).evaluated) << c.name << " " << s.method;
       EXPECT_GT(s.metrics.ranges[0].errors.num_pixels, 1000);
@@ -62,10 +62,14 @@ TEST(Demo, WeightFreeRunWritesEveryFileAndScoresEveryBaseline) {
     EXPECT_GT(m.sparse_points, 300);
     // Measured (OpenCV 4.6, 619 stereo points): linear AbsRel 0.075, MAE 0.235 m; nn 0.076, guided 0.071.
     EXPECT_LT(Score(m, "linear").metrics.ranges[0].errors.abs_rel, 0.1);
+    // The image guide pays off at the object edges. Measured (903 band-matched points): edge-aware MAE 0.168 m,
+    // RMSE 0.334 m; linear 0.199 / 0.374.
+    EXPECT_LT(Score(m, "edge-aware").metrics.ranges[0].errors.mae, 0.92 * Score(m, "linear").metrics.ranges[0].errors.mae);
+    EXPECT_LT(Score(m, "edge-aware").metrics.ranges[0].errors.rmse, 0.95 * Score(m, "linear").metrics.ranges[0].errors.rmse);
   }
   EXPECT_TRUE(FileExists(o.out_dir + "/metrics.md"));
   EXPECT_TRUE(FileExists(o.out_dir + "/metrics.json"));
-  EXPECT_NE(FormatDemoTable(r).find("| linear (written) |"), std::string::npos);
+  EXPECT_NE(FormatDemoTable(r).find("| edge-aware (written) |"), std::string::npos);
 }
 
 TEST(Demo, MissingWeightsNoteNamesTheFilesAndFolders) {

@@ -6,10 +6,12 @@
 
 #include <map>
 #include <string>
+#include <vector>
 
 #include "spade/eval/methods.h"
 #include "spade/eval/resize.h"
 #include "spade/geometry/baselines.h"
+#include "spade/geometry/depth_confidence.h"
 #include "spade/geometry/sparse_raster.h"
 #include "spade/geometry/tensor_convert.h"
 
@@ -34,6 +36,12 @@ class BaselineMethod : public DepthMethod {
     return "";
   }
   DepthMap Predict(const EvalFrame& frame) override {
+    DepthMap sigma;
+    return PredictWithConfidence(frame, &sigma);
+  }
+
+  // σ from the support (geometry/depth_confidence.h) at the working size, like the depth.
+  DepthMap PredictWithConfidence(const EvalFrame& frame, DepthMap* sigma_m) override {
     const at::Tensor sparse = RasterizeSparse(frame.sparse, size_, nullptr);
     at::Tensor depth;
     switch (kind_) {
@@ -46,7 +54,18 @@ class BaselineMethod : public DepthMethod {
         break;
       }
     }
-    return TensorToDepthMap(depth);
+    DepthMap out = TensorToDepthMap(depth);
+    const at::Tensor raster = sparse.contiguous();
+    const std::vector<float> sparse_values(raster.data_ptr<float>(), raster.data_ptr<float>() + raster.numel());
+    std::vector<float> prediction(out.depth_m.size(), 0.0f);
+    for (size_t i = 0; i < prediction.size(); ++i) prediction[i] = out.valid[i] ? out.depth_m[i] : 0.0f;
+    const std::vector<float> sigma =
+        SupportConfidence(sparse_values, size_.height, size_.width, prediction, ConfidenceOptionsFor(Name()));
+    *sigma_m = DepthMap(out.size);
+    for (size_t i = 0; i < sigma.size(); ++i) {
+      if (out.valid[i]) sigma_m->Set(static_cast<int>(i / out.size.width), static_cast<int>(i % out.size.width), sigma[i]);
+    }
+    return out;
   }
 
  private:

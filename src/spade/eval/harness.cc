@@ -16,6 +16,7 @@
 #include "spade/io/frame_list.h"
 #include "spade/io/image_io.h"
 #include "spade/io/intrinsics_io.h"
+#include "spade/io/line_plot.h"
 #include "spade/io/sparse_io.h"
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
@@ -36,6 +37,7 @@ void EvalOptions::Check() const {
   SPADE_CHECK(!methods.empty(), "EvalOptions.methods is empty: choose at least one method (--method)");
   for (const MethodOptions& m : methods) m.Check();
   metrics.Check();
+  confidence.Check();
   SPADE_CHECK(sampling.points >= 0, "EvalOptions.sampling.points must be >= 0, got ", sampling.points);
   SPADE_CHECK(sampling.points == 0 || sampling.pattern.empty(),
               "EvalOptions.sampling: give either a point count or a pattern, not both");
@@ -199,10 +201,24 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
           // One frame's failure (spade::Error, c10::Error, std::bad_alloc, ...) is that frame's, not the run's.
           try {
             const auto t0 = std::chrono::steady_clock::now();
-            const DepthMap pred = method->Predict(frame);
+            DepthMap sigma;
+            const DepthMap pred = method->PredictWithConfidence(frame, &sigma);
             run.predict_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-            FrameMetrics metrics = ComputeFrameMetrics(frame.gt, pred, options.metrics, entry.id);
+            FrameMetrics metrics;
+            FrameConfidence confidence;
+            confidence.id = entry.id;
+            if (sigma.size.Empty()) {
+              metrics = ComputeFrameMetrics(frame.gt, pred, options.metrics, entry.id);
+            } else {
+              // The prediction resized once (the same numbers as the DepthMap overload) for both scores; σ resized
+              // the same way.
+              const ImageF scored = ScoredPrediction(pred, frame.gt.size);
+              metrics = ComputeFrameMetrics(frame.gt, scored, options.metrics, entry.id);
+              confidence = ComputeFrameConfidence(frame.gt, scored, SigmaAtSize(sigma, frame.gt.size),
+                                                  options.metrics, options.confidence, entry.id);
+            }
             run.frames.push_back(std::move(metrics));
+            run.confidence.push_back(std::move(confidence));
             run.frame_points.push_back(static_cast<long long>(sampled.size()));
           } catch (const std::exception& e) {
             run.failed.push_back({entry.id, OneLineErrorMessage(e, "frame " + entry.id)});
@@ -218,7 +234,14 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
                                                   : StrCat(frame_warning, " (and the same on ", frame_warnings - 1,
                                                            " more of the ", entries.size(), " frames)"));
   }
-  for (EvalRun& run : result.runs) run.summary = AverageOverFrames(run.frames, options.metrics);
+  for (EvalRun& run : result.runs) {
+    run.summary = AverageOverFrames(run.frames, options.metrics);
+    const bool any_sigma = std::any_of(run.confidence.begin(), run.confidence.end(),
+                                       [](const FrameConfidence& c) { return !c.ranges.empty(); });
+    if (any_sigma) {
+      run.confidence_summary = AverageConfidenceOverFrames(run.confidence, options.metrics, options.confidence);
+    }
+  }
   if (!options.out_dir.empty()) result.files_written = WriteEvaluationOutputs(options, result);
   return result;
 }
@@ -257,6 +280,8 @@ nlohmann::json OptionsJson(const EvalOptions& o) {
   j["sparse_range_m"] = {o.sparse_min_m, o.sparse_max_m};
   j["gt_range_m"] = {o.gt_min_m, o.gt_max_m};
   j["max_frames"] = o.max_frames;
+  j["confidence_fractions"] = o.confidence.num_fractions;
+  j["confidence_seed"] = o.confidence.random_seed;
   nlohmann::json methods = nlohmann::json::array();
   for (const MethodOptions& m : o.methods) {
     nlohmann::json mj;
@@ -275,14 +300,55 @@ nlohmann::json OptionsJson(const EvalOptions& o) {
   return j;
 }
 
+bool AnyConfidence(const EvalResult& result) {
+  return std::any_of(result.runs.begin(), result.runs.end(), [](const EvalRun& r) { return r.HasConfidence(); });
+}
+
+nlohmann::json ConfidenceJson(const ConfidenceSummary& s) {
+  const ConfidenceMetrics& m = s.mean;
+  nlohmann::json c;
+  c["frames"] = s.frames;
+  c["pixels"] = m.num_pixels;
+  c["invalid_sigma_pixels"] = m.invalid_sigma_pixels;
+  c["coverage_1sigma"] = m.coverage_1sigma;
+  c["coverage_2sigma"] = m.coverage_2sigma;
+  c["ause_mae"] = m.ause_mae;
+  c["ause_rmse"] = m.ause_rmse;
+  c["ause_random_mae"] = m.ause_random_mae;
+  c["ause_random_rmse"] = m.ause_random_rmse;
+  c["fractions"] = m.fractions;
+  c["curve_mae"] = m.curve_mae;
+  c["oracle_mae"] = m.oracle_mae;
+  c["random_mae"] = m.random_mae;
+  c["curve_rmse"] = m.curve_rmse;
+  c["oracle_rmse"] = m.oracle_rmse;
+  c["random_rmse"] = m.random_rmse;
+  return c;
+}
+
 std::string MetricsJson(const EvalOptions& options, const EvalResult& result) {
   nlohmann::json j;
   j["options"] = OptionsJson(options);
   j["frames_listed"] = result.frames_listed;
   nlohmann::json units;
   for (const MetricInfo& m : AllMetrics()) units[m.key] = m.unit;
+  const bool any_confidence = AnyConfidence(result);
+  if (any_confidence) {
+    for (const char* k : {"coverage_1sigma", "coverage_2sigma", "fractions"}) units[k] = "";
+    for (const char* k : {"ause_mae", "ause_rmse", "ause_random_mae", "ause_random_rmse", "curve_mae", "oracle_mae",
+                          "random_mae", "curve_rmse", "oracle_rmse", "random_rmse"}) {
+      units[k] = "m";
+    }
+  }
   j["units"] = units;
   j["aggregation"] = "per frame, then averaged over the frames evaluated in each range";
+  if (any_confidence) {
+    j["confidence_definition"] =
+        "pixels of the depth metrics with a valid sigma; sparsification: remove the fraction f of pixels with the "
+        "largest sigma (oracle: largest error; random: seeded order), MAE/RMSE of the rest in metres, not "
+        "normalised; AUSE: trapezoid area of (curve - oracle) over f in [0, 0.95]; coverage: fraction with "
+        "|pred - gt| <= sigma (2 sigma)";
+  }
   nlohmann::json runs = nlohmann::json::array();
   for (const EvalRun& run : result.runs) {
     nlohmann::json rj;
@@ -299,11 +365,13 @@ std::string MetricsJson(const EvalOptions& options, const EvalResult& result) {
     for (const SkippedFrame& s : run.failed) failed.push_back({{"id", s.id}, {"error", s.reason}});
     rj["frames_failed"] = failed;
     nlohmann::json ranges;
-    for (const RangeSummary& s : run.summary) {
+    for (size_t i = 0; i < run.summary.size(); ++i) {
+      const RangeSummary& s = run.summary[i];
       nlohmann::json r;
       r["frames"] = s.frames;
       r["pixels"] = s.mean.num_pixels;
       for (const MetricInfo& m : AllMetrics()) r[m.key] = s.mean.*(m.field);
+      if (run.HasConfidence()) r["confidence"] = ConfidenceJson(run.confidence_summary.at(i));
       ranges[RangeKey(s.range_m)] = r;
     }
     rj["ranges"] = ranges;
@@ -317,15 +385,30 @@ std::string FramesCsv(const EvalResult& result) {
   std::ostringstream s;
   s << "method,sampling,frame,points,range_m,pixels";
   for (const MetricInfo& m : AllMetrics()) s << "," << m.key;
-  s << "\n";
+  s << ",sigma_pixels,invalid_sigma_pixels,coverage_1sigma,coverage_2sigma,ause_mae,ause_rmse,ause_random_mae,"
+       "ause_random_rmse\n";
   s << std::setprecision(10);
   for (const EvalRun& run : result.runs) {
     for (size_t f = 0; f < run.frames.size(); ++f) {
-      for (const RangeErrors& r : run.frames[f].ranges) {
+      const std::vector<RangeConfidence>& conf = run.confidence[f].ranges;
+      for (size_t ri = 0; ri < run.frames[f].ranges.size(); ++ri) {
+        const RangeErrors& r = run.frames[f].ranges[ri];
         if (!r.evaluated) continue;
         s << run.method << "," << run.sampling.Label() << "," << run.frames[f].id << "," << run.frame_points[f] << ","
           << r.range_m << "," << r.errors.num_pixels;
         for (const MetricInfo& m : AllMetrics()) s << "," << r.errors.*(m.field);
+        if (ri < conf.size()) {
+          const ConfidenceMetrics& c = conf[ri].metrics;
+          s << "," << c.num_pixels << "," << c.invalid_sigma_pixels;
+          if (conf[ri].evaluated) {
+            s << "," << c.coverage_1sigma << "," << c.coverage_2sigma << "," << c.ause_mae << "," << c.ause_rmse << ","
+              << c.ause_random_mae << "," << c.ause_random_rmse;
+          } else {
+            s << ",,,,,,";
+          }
+        } else {
+          s << ",,,,,,,,";
+        }
         s << "\n";
       }
     }
@@ -368,6 +451,72 @@ std::string FormatMetricsTable(const EvalResult& result, double range_m) {
   return s.str();
 }
 
+std::string FormatConfidenceTable(const EvalResult& result, double range_m) {
+  if (!AnyConfidence(result)) return "";
+  std::vector<double> ranges;
+  for (const RangeSummary& r : result.runs[0].summary) {
+    if (range_m < 0 || r.range_m == range_m) ranges.push_back(r.range_m);
+  }
+  std::ostringstream s;
+  s << "Confidence (σ) (per frame, then averaged over frames; AUSE: area between the sparsification curve and "
+       "its oracle over 0-95 % of pixels removed, raw metres; random: the same for a random order)\n\n";
+  s << "| method | sparse | range (m) | frames | ±1σ coverage (%) | ±2σ coverage (%) | AUSE MAE (m) | random (m) | "
+       "AUSE RMSE (m) | random (m) |\n";
+  s << "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+  for (double r : ranges) {
+    for (const EvalRun& run : result.runs) {
+      for (const ConfidenceSummary& c : run.confidence_summary) {
+        if (c.range_m != r) continue;
+        s << "| " << run.method << " | " << run.sampling.Label() << " | " << RangeKey(r) << " | " << c.frames << " |";
+        if (c.frames == 0) {
+          s << " - | - | - | - | - | - |\n";
+          continue;
+        }
+        const ConfidenceMetrics& m = c.mean;
+        s << " " << Fixed(100 * m.coverage_1sigma, 1) << " | " << Fixed(100 * m.coverage_2sigma, 1) << " | "
+          << Fixed(m.ause_mae, 3) << " | " << Fixed(m.ause_random_mae, 3) << " | " << Fixed(m.ause_rmse, 3) << " | "
+          << Fixed(m.ause_random_rmse, 3) << " |\n";
+      }
+    }
+  }
+  s << "\n";
+  return s.str();
+}
+
+namespace {
+
+// The first range's MAE sparsification curve of each run with σ, and its oracle in the same colour, thinner.
+void DrawSparsificationPlot(const std::string& png_path, const EvalOptions& options, const EvalResult& result) {
+  static const int kColours[] = {0x1f77b4, 0xff7f0e, 0x2ca02c, 0xd62728, 0x9467bd, 0x8c564b, 0xe377c2, 0x7f7f7f};
+  LinePlotData plot;
+  plot.x_label = "pixels removed, most uncertain first (%)";
+  plot.y_label = "MAE (m) of the rest, range <= " + RangeKey(options.metrics.ranges_m[0]) + " m";
+  const bool one_sampling = options.Samplings().size() == 1;
+  size_t colour = 0;
+  for (const EvalRun& run : result.runs) {
+    if (!run.HasConfidence() || run.confidence_summary[0].frames == 0) continue;
+    const ConfidenceMetrics& m = run.confidence_summary[0].mean;
+    const std::string name = one_sampling ? run.method : run.method + ", " + run.sampling.Label();
+    LinePlotSeries curve, oracle;
+    curve.name = name;
+    oracle.name = "oracle (" + name + ")";
+    for (double f : m.fractions) curve.x.push_back(100 * f);
+    oracle.x = curve.x;
+    curve.values = m.curve_mae;
+    oracle.values = m.oracle_mae;
+    curve.rgb = oracle.rgb = kColours[colour++ % 8];
+    curve.marker_radius = 3;
+    oracle.line_width = 1;
+    oracle.marker_radius = 0;
+    plot.series.push_back(std::move(curve));
+    plot.series.push_back(std::move(oracle));
+  }
+  if (plot.series.empty()) return;
+  DrawLinePlot(png_path, plot);
+}
+
+}  // namespace
+
 std::vector<std::string> WriteEvaluationOutputs(const EvalOptions& options, const EvalResult& result) {
   SPADE_CHECK(!options.out_dir.empty(), "WriteEvaluationOutputs: no output folder (EvalOptions.out_dir)");
   CreateDirectories(options.out_dir);
@@ -376,7 +525,7 @@ std::vector<std::string> WriteEvaluationOutputs(const EvalOptions& options, cons
   WriteBytesAtomically(json_path, MetricsJson(options, result));
   written.push_back(json_path);
   const std::string md_path = options.out_dir + "/metrics.md";
-  WriteBytesAtomically(md_path, FormatMetricsTable(result));
+  WriteBytesAtomically(md_path, FormatMetricsTable(result) + FormatConfidenceTable(result));
   written.push_back(md_path);
   const std::string csv_path = options.out_dir + "/frames.csv";
   WriteBytesAtomically(csv_path, FramesCsv(result));
@@ -404,6 +553,14 @@ std::vector<std::string> WriteEvaluationOutputs(const EvalOptions& options, cons
       it->values.push_back(first.frames > 0 ? first.mean.mae : std::nan(""));
     }
     DrawSweepPlot(png_path, plot);
+    written.push_back(png_path);
+  }
+  const bool plot_confidence = std::any_of(result.runs.begin(), result.runs.end(), [](const EvalRun& r) {
+    return r.HasConfidence() && r.confidence_summary[0].frames > 0;
+  });
+  if (plot_confidence && LinePlotAvailable()) {
+    const std::string png_path = options.out_dir + "/sparsification.png";
+    DrawSparsificationPlot(png_path, options, result);
     written.push_back(png_path);
   }
   return written;

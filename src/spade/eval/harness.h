@@ -6,7 +6,9 @@
 // in [gt_min_m, gt_max_m]. Then for each sparse sampling (the file's points, a seeded random subset of N points,
 // or a spatial pattern drawn from the ground truth; a sweep runs several) and each method: skip the frame for
 // that run when no sampled point lies in [sparse_min_m, sparse_max_m] (or the pattern cannot be placed), else
-// call the method and compute the frame's metrics per range. Results are averaged per frame, then over frames.
+// call the method (DepthMethod::PredictWithConfidence) and compute the frame's metrics per range, and, when the
+// method returned a σ map, its confidence scores (confidence_metrics.h; σ resized to the ground truth like the
+// depth). Results are averaged per frame, then over frames.
 #pragma once
 
 #include <cstdint>
@@ -15,6 +17,7 @@
 #include <vector>
 
 #include "spade/core/image.h"
+#include "spade/eval/confidence_metrics.h"
 #include "spade/eval/methods.h"
 #include "spade/eval/metrics.h"
 #include "spade/io/image_header.h"
@@ -38,6 +41,7 @@ struct EvalOptions {
                                          //   0x0 = each image's size, as `spade infer`
   std::vector<MethodOptions> methods;    // methods to run, in order (results keep this order)
   MetricsOptions metrics;                // range caps and minimum depth of the metrics
+  ConfidenceOptions confidence;          // sparsification fractions and seed of the σ scores
   SparseSampling sampling;               // the sampling when `sweep` is empty
   std::string sweep;                     // "" (one sampling), "points" (sweep_points) or "patterns"
   std::vector<int> sweep_points = {200, 100, 50, 10};                        // point counts of a points sweep
@@ -73,7 +77,14 @@ struct EvalRun {
   std::vector<SkippedFrame> failed;     // frames the method threw on (any std::exception: its message); the run
                                         // goes on without them
   std::vector<RangeSummary> summary;    // per range: metrics averaged over the used frames
-  double predict_seconds = 0;           // time spent in DepthMethod::Predict, all frames
+  std::vector<FrameConfidence> confidence;  // one per entry of `frames`: σ scores per range; `ranges` empty where
+                                            // the method returned no σ for the frame
+  std::vector<ConfidenceSummary> confidence_summary;  // per range (as `summary`): σ scores averaged over the frames
+                                                      // evaluated; empty when no frame had σ
+  double predict_seconds = 0;           // time spent in DepthMethod::PredictWithConfidence, all frames
+
+  // Whether the method returned σ for at least one used frame.
+  bool HasConfidence() const { return !confidence_summary.empty(); }
 };
 
 struct EvalResult {
@@ -96,15 +107,24 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
 // Writes, atomically, into options.out_dir (created when missing):
 //   metrics.json  options, and per run: method, sampling, frames used / skipped (with reasons), per range the
 //                 number of frames and pixels and every metric (metrics.h keys, units in the "units" table);
-//   metrics.md    the paper's table: MAE, RMSE, AbsRel, SILog, iMAE, δ<1.25 per range, one row per run;
-//   frames.csv    one row per (run, used frame, range) with every metric;
+//                 for runs with σ, a "confidence" object per range (ConfidenceMetrics' fields and "frames");
+//   metrics.md    the paper's table: MAE, RMSE, AbsRel, SILog, iMAE, δ<1.25 per range, one row per run; then, when
+//                 a run has σ, FormatConfidenceTable;
+//   frames.csv    one row per (run, used frame, range) with every metric and the σ scores (empty without σ);
 //   sweep.png     for a sweep: the first range's MAE versus points (or pattern), one line per method (needs
-//                 OpenCV; omitted in builds without it).
+//                 OpenCV; omitted in builds without it);
+//   sparsification.png  when a run has σ: the first range's MAE sparsification curve (σ order) versus the
+//                 percentage of pixels removed, one line per run with σ and a thin line of the same colour for
+//                 its oracle (needs OpenCV).
 // Returns the paths written.
 std::vector<std::string> WriteEvaluationOutputs(const EvalOptions& options, const EvalResult& result);
 
 // The metrics.md table (Markdown), e.g. for printing. `range_m` < 0: every range; otherwise only that range.
 std::string FormatMetricsTable(const EvalResult& result, double range_m = -1);
+
+// The "Confidence (σ)" table (Markdown): one row per run with σ and range (ranges outer): coverage ±1σ / ±2σ (%),
+// AUSE of MAE and RMSE and their random-order baselines (m). "" when no run has σ. `range_m` as above.
+std::string FormatConfidenceTable(const EvalResult& result, double range_m = -1);
 
 // The metric keys of the paper's table, in order.
 const std::vector<std::string>& PaperTableMetrics();

@@ -1,5 +1,6 @@
 #include "spade/eval/harness.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -300,6 +301,119 @@ TEST(Harness, DefaultFrameIsTheImageAndMisfitsAndMissingFilesAreSaidOnce) {
   image.list = tmp + "/image_sparse.txt";
   testing::ExpectErrorContaining([&] { RunEvaluation(image); },
                                  {tmp + "/sparse.npy", "--sparse-frame 240x320 applies to text point files only"});
+}
+
+// A test-only method with a confidence model: CoarseNearest's depth and σ = 0.05 m + 5 % of the depth on the same
+// coarse grid (the harness resizes both), invalid in the top-left coarse pixel.
+class CoarseNearestWithSigma : public DepthMethod {
+ public:
+  std::string Name() const override { return "test_sigma"; }
+  DepthMap Predict(const EvalFrame& frame) override { return inner_.Predict(frame); }
+  DepthMap PredictWithConfidence(const EvalFrame& frame, DepthMap* sigma_m) override {
+    DepthMap d = inner_.Predict(frame);
+    *sigma_m = DepthMap(d.size);
+    for (size_t i = 0; i < d.depth_m.size(); ++i) {
+      sigma_m->depth_m[i] = 0.05f + 0.05f * d.depth_m[i];
+      sigma_m->valid[i] = i != 0;
+    }
+    return d;
+  }
+
+ private:
+  CoarseNearest inner_;
+};
+
+TEST(Harness, MethodsWithSigmaGetConfidenceScoresAndOthersNone) {
+  SPADE_REQUIRE_SHARED();
+  const std::string tmp = testing::TempDir();
+  RegisterTestMethods(tmp);
+  RegisterDepthMethod("test_sigma", [](const MethodOptions&) { return std::make_unique<CoarseNearestWithSigma>(); });
+  EvalOptions o = FlseaOptions("test_nn");
+  MethodOptions with_sigma;
+  with_sigma.name = "test_sigma";
+  o.methods.push_back(with_sigma);
+  o.max_frames = 3;
+  o.out_dir = tmp + "/sigma";
+  const EvalResult r = RunEvaluation(o);
+  ASSERT_EQ(r.runs.size(), 2u);
+  const EvalRun& plain = r.runs[0];
+  const EvalRun& sigma = r.runs[1];
+  EXPECT_FALSE(plain.HasConfidence());
+  ASSERT_TRUE(sigma.HasConfidence());
+  ASSERT_EQ(sigma.frames.size(), 3u);
+  ASSERT_EQ(sigma.confidence.size(), 3u);
+  ASSERT_EQ(plain.confidence.size(), 3u);
+  EXPECT_TRUE(plain.confidence[0].ranges.empty());
+  // The same depth through the σ path scores the same.
+  for (size_t i = 0; i < 3; ++i) {
+    for (const MetricInfo& m : AllMetrics()) {
+      EXPECT_EQ(sigma.summary[i].mean.*(m.field), plain.summary[i].mean.*(m.field)) << m.key;
+    }
+  }
+  ASSERT_EQ(sigma.confidence_summary.size(), 3u);
+  const ConfidenceSummary& c = sigma.confidence_summary[0];
+  EXPECT_EQ(c.frames, 3);
+  EXPECT_GT(c.mean.invalid_sigma_pixels, 0);  // the invalid coarse pixel, spread by the resize
+  EXPECT_EQ(c.mean.num_pixels + c.mean.invalid_sigma_pixels, sigma.summary[0].mean.num_pixels);
+  EXPECT_GT(c.mean.coverage_1sigma, 0.0);
+  EXPECT_LE(c.mean.coverage_1sigma, c.mean.coverage_2sigma);
+  EXPECT_LE(c.mean.coverage_2sigma, 1.0);
+  ASSERT_EQ(c.mean.curve_mae.size(), 20u);
+  EXPECT_NEAR(c.mean.curve_mae[0], sigma.summary[0].mean.mae, 0.05);  // all σ-valid pixels kept at f = 0
+  EXPECT_GE(c.mean.ause_random_mae, 0.0);
+
+  const nlohmann::json j = nlohmann::json::parse(ReadFileToString(o.out_dir + "/metrics.json"));
+  const nlohmann::json& jr = j.at("runs");
+  EXPECT_FALSE(jr.at(0).at("ranges").at("10").contains("confidence"));
+  const nlohmann::json& jc = jr.at(1).at("ranges").at("10").at("confidence");
+  for (const char* k : {"coverage_1sigma", "coverage_2sigma", "ause_mae", "ause_rmse", "ause_random_mae",
+                        "ause_random_rmse", "frames", "pixels", "invalid_sigma_pixels"}) {
+    EXPECT_TRUE(jc.contains(k)) << k;
+  }
+  for (const char* k : {"fractions", "curve_mae", "oracle_mae", "random_mae", "curve_rmse", "oracle_rmse",
+                        "random_rmse"}) {
+    EXPECT_EQ(jc.at(k).size(), 20u) << k;
+  }
+  EXPECT_EQ(jc.at("frames"), 3);
+  EXPECT_DOUBLE_EQ(jc.at("ause_mae").get<double>(), c.mean.ause_mae);
+  EXPECT_EQ(j.at("units").at("ause_mae"), "m");
+  EXPECT_EQ(j.at("units").at("coverage_1sigma"), "");
+
+  const std::string md = ReadFileToString(o.out_dir + "/metrics.md");
+  const size_t table = md.find("Confidence (σ)");
+  ASSERT_NE(table, std::string::npos) << md;
+  EXPECT_NE(md.find("| test_sigma | all points | 10 | 3 |", table), std::string::npos) << md;
+  EXPECT_EQ(md.find("| test_nn |", table), std::string::npos) << md;
+  EXPECT_EQ(FormatConfidenceTable(r, 5).find("| 10 |"), std::string::npos);
+
+  const std::vector<std::string> csv = Split(Trim(ReadFileToString(o.out_dir + "/frames.csv")), '\n');
+  const size_t columns = Split(csv[0], ',').size();
+  EXPECT_NE(csv[0].find(",coverage_1sigma,"), std::string::npos);
+  bool plain_empty = false, sigma_filled = false;
+  for (size_t i = 1; i < csv.size(); ++i) {
+    EXPECT_EQ(Split(csv[i], ',').size(), columns) << csv[i];
+    const std::string& row = csv[i];
+    if (row.rfind("test_nn,", 0) == 0) plain_empty |= row.size() > 8 && row.substr(row.size() - 8) == ",,,,,,,,";
+    if (row.rfind("test_sigma,", 0) == 0) sigma_filled |= row.back() != ',';
+  }
+  EXPECT_TRUE(plain_empty);
+  EXPECT_TRUE(sigma_filled);
+  if (SweepPlotAvailable()) {
+    EXPECT_GT(ReadFileToString(o.out_dir + "/sparsification.png").size(), 1000u);
+    EXPECT_NE(std::find(r.files_written.begin(), r.files_written.end(), o.out_dir + "/sparsification.png"),
+              r.files_written.end());
+  }
+
+  // Without a method that has σ: no confidence table, no plot, no confidence units.
+  EvalOptions none = FlseaOptions("test_nn");
+  none.max_frames = 1;
+  none.out_dir = tmp + "/no_sigma";
+  const EvalResult rn = RunEvaluation(none);
+  EXPECT_EQ(FormatConfidenceTable(rn), "");
+  EXPECT_EQ(ReadFileToString(none.out_dir + "/metrics.md").find("Confidence"), std::string::npos);
+  EXPECT_FALSE(FileExists(none.out_dir + "/sparsification.png"));
+  const nlohmann::json jn = nlohmann::json::parse(ReadFileToString(none.out_dir + "/metrics.json"));
+  EXPECT_FALSE(jn.at("units").contains("ause_mae"));
 }
 
 TEST(Harness, OptionsCheckNamesTheField) {

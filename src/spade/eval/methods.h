@@ -41,6 +41,13 @@ class DepthMethod {
   // the range cap r, any other invalid pixel as NaN (→ 0.01 m); values < 0.01 m → 0.01 m.
   // Throws spade::Error for a frame it cannot handle (missing prediction file, ...).
   virtual DepthMap Predict(const EvalFrame& frame) = 0;
+  // Depth and its per-pixel standard deviation estimate σ (metres, the depth's size; invalid where the depth is
+  // invalid). Methods without a confidence model return Predict's depth and leave *sigma_m empty (size 0x0).
+  // sigma_m must not be null.
+  virtual DepthMap PredictWithConfidence(const EvalFrame& frame, DepthMap* sigma_m) {
+    *sigma_m = DepthMap();
+    return Predict(frame);
+  }
 };
 
 // Everything any method may need; each method reads the fields it uses.

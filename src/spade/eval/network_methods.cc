@@ -2,9 +2,12 @@
 // "ga-scalemap" (+ the JBF-filtered scale map, the weight-free stage 2: depth = 1/clamp(z~·ε~)) and "spade" (the
 // full model with the refinement network). Each frame goes through DepthEstimator, the same inference path as
 // `spade infer` (precision, threads and device included), at MethodOptions::network_size, and comes back at the
-// ground truth's size (bilinear, align_corners true), as the authors' evaluation does.
+// ground truth's size (bilinear, align_corners true), as the authors' evaluation does. "edge-aware" is the
+// network-free path of the same estimator (DepthEstimatorOptions::weight_free): what `spade infer` writes without
+// weights. Every method returns σ (DepthEstimate::sigma).
 #include <map>
 #include <string>
+#include <utility>
 
 #include "spade/eval/methods.h"
 #include "spade/pipeline/depth_estimator.h"
@@ -20,6 +23,11 @@ class NetworkMethod : public DepthMethod {
   std::string Name() const override { return Stage2Name(estimator_.stage2()); }
 
   DepthMap Predict(const EvalFrame& frame) override {
+    DepthMap sigma;
+    return PredictWithConfidence(frame, &sigma);
+  }
+
+  DepthMap PredictWithConfidence(const EvalFrame& frame, DepthMap* sigma_m) override {
     SPADE_CHECK(!frame.rgb.Empty(), "method ", Name(), ": frame ", frame.id, " has no RGB image");
     FrameOptions options;
     options.output_size = frame.gt.size;
@@ -28,14 +36,19 @@ class NetworkMethod : public DepthMethod {
                   " has laser spots but no camera intrinsics");
       options.laser_camera = *frame.intrinsics;
     }
-    return estimator_.Estimate(frame.rgb, frame.sparse, options).depth;
+    DepthEstimate e = estimator_.Estimate(frame.rgb, frame.sparse, options);
+    *sigma_m = std::move(e.sigma);
+    return std::move(e.depth);
   }
 
  private:
   static DepthEstimatorOptions EstimatorOptions(Stage2Method stage2, const MethodOptions& options) {
     DepthEstimatorOptions o;
-    o.weights_path = options.weights;
-    o.backbone_path = options.backbone;
+    o.weight_free = stage2 == Stage2Method::kEdgeAwareCompletion;
+    if (!o.weight_free) {
+      o.weights_path = options.weights;
+      o.backbone_path = options.backbone;
+    }
     o.device = options.device;
     o.precision = options.precision;
     o.num_threads = options.num_threads;
@@ -54,7 +67,8 @@ namespace internal {
 
 void RegisterNetworkMethods(std::map<std::string, DepthMethodFactory>& factories) {
   for (const Stage2Method stage2 :
-       {Stage2Method::kAlignmentOnly, Stage2Method::kFilteredScaleMap, Stage2Method::kRefinement}) {
+       {Stage2Method::kAlignmentOnly, Stage2Method::kFilteredScaleMap, Stage2Method::kRefinement,
+        Stage2Method::kEdgeAwareCompletion}) {
     factories[Stage2Name(stage2)] = [stage2](const MethodOptions& o) {
       return std::make_unique<NetworkMethod>(stage2, o);
     };

@@ -25,6 +25,7 @@
 #include "spade/io/depth_io.h"
 #include "spade/io/image_io.h"
 #include "spade/testing/testing.h"
+#include "spade/util/atomic_file.h"
 #include "spade/util/string_util.h"
 
 namespace spade {
@@ -568,7 +569,7 @@ TEST(BadInput, InferColourRangeAndHelp) {
 }
 
 // The weights not given come from the models folders, and the run says which files it used; with none anywhere
-// the error names the folders searched.
+// infer says so, names the folders searched and writes the weight-free edge-aware completion (with its σ).
 TEST(BadInput, InferFindsTheWeightsInTheModelsFolders) {
   SPADE_REQUIRE_SHARED();
   const Inputs& in = GetInputs();
@@ -578,10 +579,20 @@ TEST(BadInput, InferFindsTheWeightsInTheModelsFolders) {
     // From a folder without ./models and with no $SPADE_MODELS_DIR.
     const RunResult none = testing::RunCommand("cd " + Quote(OutDir()) + " && env -u SPADE_MODELS_DIR " +
                                                std::string(SPADE_EXE_PATH) + " " + args + " --out " +
-                                               Quote(o + "/d.npy"));
-    EXPECT_EQ(none.exit_code, 2) << none.output;
-    for (const char* needle : {"no weights", "--backbone depth_anything_v2_vits.pth", "searched: models;"})
+                                               Quote(o + "/d.npy") + " --confidence " + Quote(o + "/sigma.npy"));
+    EXPECT_EQ(none.exit_code, 0) << none.output;
+    for (const char* needle : {"no network weights found", "found in models", "weight-free edge-aware",
+                               "spade models download all", "sigma (standard deviation of the depth), metres"})
       EXPECT_NE(none.output.find(needle), std::string::npos) << needle << " in:\n" << none.output;
+    const DepthMap depth = ReadDepth(o + "/d.npy"), sigma = ReadDepth(o + "/sigma.npy");
+    EXPECT_EQ(depth.size, sigma.size);
+    EXPECT_GT(depth.NumValid(), depth.size.NumPixels() / 2);
+    EXPECT_TRUE(FileExists(o + "/sigma_color.png"));
+    for (const char* f : {"/d.npy", "/sigma.npy", "/sigma_color.png"}) fs::remove(o + f);
+    // Weights named but missing are an error, never a silent fallback.
+    const RunResult named = RunSpade(args + " --weights " + Quote(o + "/missing.pt") + " --out " + Quote(o + "/d.npy"));
+    EXPECT_EQ(named.exit_code, 2) << named.output;
+    EXPECT_NE(named.output.find("missing.pt"), std::string::npos) << named.output;
     EXPECT_TRUE(fs::is_empty(o));
   }
   // in.dir holds depth_anything_v2_vits.pth.

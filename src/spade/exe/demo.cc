@@ -29,7 +29,7 @@ int RunDemo(int argc, char** argv) {
       "  synthetic:  one synthetic underwater scene with SLAM-like sparse points.\n"
       "With pretrained weights (--weights/--backbone, or found in --models-dir, $SPADE_MODELS_DIR, ./models) the\n"
       "network runs; without them the demo says which files to download and runs the weight-free baselines\n"
-      "(nn, linear, guided), writing files for 'linear'. Metrics: MAE/RMSE in metres, ground truth < 10 m.",
+      "(nn, linear, guided, edge-aware), writing files for 'edge-aware'. Metrics: MAE/RMSE in metres, ground truth < 10 m.",
       "spade demo"};
   DemoOptions o;
   bool no_weights = false, only_synthetic = false;

@@ -123,6 +123,7 @@ int RunEval(int argc, char** argv) {
   bar.Finish();
   for (const std::string& w : result.warnings) LogWarning(w);
   std::printf("%s", FormatMetricsTable(result).c_str());
+  std::printf("%s", FormatConfidenceTable(result).c_str());
   for (const EvalRun& run : result.runs) {
     if (!run.skipped.empty()) {
       std::printf("%s / %s: %zu frame(s) skipped, first: %s (%s)\n", run.method.c_str(), run.sampling.Label().c_str(),

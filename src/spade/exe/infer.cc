@@ -30,6 +30,11 @@ constexpr long long kStopAfterIdenticalFailures = 3;
 
 void PrintFrameSummary(const std::string& name, const FrameResult& r) {
   const auto& a = r.estimate.alignment;
+  if (r.estimate.stage2 == Stage2Method::kEdgeAwareCompletion) {  // no alignment ran
+    std::printf("%s: %s, %lld sparse pixels at the working size\n", name.c_str(),
+                SparseReadSummary(r.sparse_report, r.sparse_rejections).c_str(), r.estimate.sparse_pixels);
+    return;
+  }
   std::printf("%s: %s, %lld used by alignment, mode %s (scale %.5g, shift %.5g 1/m)%s%s\n", name.c_str(),
               SparseReadSummary(r.sparse_report, r.sparse_rejections).c_str(), a.points_used,
               AlignmentModeName(a.mode), a.scale, a.shift, a.reason.empty() ? "" : ": ", a.reason.c_str());
@@ -110,6 +115,9 @@ int RunInfer(int argc, char** argv) {
                                    "of the frame");
   color_min->needs(color_max);
   color_max->needs(color_min);
+  app.add_option("--confidence", job.confidence_out,
+                 "also write sigma, the per-pixel standard deviation of the depth (float32 metres, .npy or .tif(f)), "
+                 "and its colour view <stem>_color.png; with --list: <id>_sigma<its extension> in --out-dir");
   app.add_option("--ply", job.ply_out, "also write a PLY point cloud (x y z metres, camera frame, + RGB)");
   app.add_option("--intrinsics", job.intrinsics_path,
                  "camera intrinsics for --ply: OpenCV YAML/XML, ROS camera_info YAML, K.txt or Middlebury calib.txt (pixels)");
@@ -121,6 +129,10 @@ int RunInfer(int argc, char** argv) {
   app.add_option("--precision", precision, "network precision: fp32, bf16 (CPU and CUDA), fp16 (CUDA)")
       ->capture_default_str();
   app.add_option("--threads", est.num_threads, "CPU threads (0 = LibTorch default)")->capture_default_str();
+  bool weight_free = false;
+  app.add_flag("--weight-free", weight_free,
+               "no networks: the sparse points completed with the image as guide (edge-aware, docs/weight-free.md); "
+               "also what runs when no weights are found");
   AddMaxImagePixelsOption(app, &job.image_read.max_pixels);
   SPADE_PARSE_COMMAND_LINE(app, argc, argv);
   job.sparse_read.image.max_pixels = job.image_read.max_pixels;
@@ -148,7 +160,7 @@ int RunInfer(int argc, char** argv) {
     CheckInputFile(job.image_path, "image (--image)");
     CheckInputFile(job.sparse_path, "sparse points (--sparse)");
     if (!job.ply_out.empty()) CheckInputFile(job.intrinsics_path, "intrinsics (--intrinsics)");
-    for (const std::string* out : {&job.depth_out, &job.network_out, &job.color_out, &job.ply_out}) {
+    for (const std::string* out : {&job.depth_out, &job.network_out, &job.color_out, &job.ply_out, &job.confidence_out}) {
       if (!out->empty()) CheckOutputFile(*out);
     }
     inputs = ReadFrameInputs(job);
@@ -173,12 +185,23 @@ int RunInfer(int argc, char** argv) {
   if (!est.backbone_path.empty()) CheckInputFile(est.backbone_path, "backbone (--backbone)", /*folder_ok=*/true);
   // The weights not given come from the models folders (--models-dir, $SPADE_MODELS_DIR, ./models).
   const ResolvedWeights weights = ResolveWeights(est.weights_path, est.backbone_path, models_dir);
-  SPADE_CHECK(weights.HasBackbone(), MissingWeightsMessage(weights));
-  est.weights_path = weights.weights_path;
-  est.backbone_path = weights.backbone_path;
+  if (weight_free) {
+    SPADE_CHECK(est.weights_path.empty() && est.backbone_path.empty(), "--weight-free runs no network: drop --weights / --backbone");
+  } else if (!weights.HasBackbone()) {
+    // Weights named on the command line must exist (checked above); found none at all: the weight-free method.
+    SPADE_CHECK(est.weights_path.empty() && est.backbone_path.empty(), MissingWeightsMessage(weights));
+    LogWarning("no network weights found (", weights.Describe(), "); writing the weight-free edge-aware completion "
+               "(docs/weight-free.md). For the networks: spade models download all");
+    weight_free = true;
+  }
+  est.weight_free = weight_free;
+  if (!weight_free) {
+    est.weights_path = weights.weights_path;
+    est.backbone_path = weights.backbone_path;
+  }
 
   DepthEstimator estimator(est);
-  LogInfo("models: ", weights.Describe());
+  if (!weight_free) LogInfo("models: ", weights.Describe());
   LogInfo(estimator.WeightsSummary());
   if (list.empty()) {
     const FrameResult r = ProcessFrame(job, estimator, std::move(inputs));
@@ -201,6 +224,7 @@ int RunInfer(int argc, char** argv) {
     f.sparse_path = frame.sparse;
     f.depth_out = out_dir + "/" + frame.id + "_depth" + depth_ext;
     if (!job.color_out.empty()) f.color_out = out_dir + "/" + frame.id + "_color.png";
+    if (!job.confidence_out.empty()) f.confidence_out = out_dir + "/" + frame.id + "_sigma" + FileExtension(job.confidence_out);
     f.network_out.clear();
     f.ply_out.clear();
     // Any exception (spade::Error, c10::Error, std::bad_alloc, ...) fails this frame only, named in the log.
@@ -212,8 +236,10 @@ int RunInfer(int argc, char** argv) {
           for (const FrameWarning& w : r.warnings) {
             if (warnings[w.kind]++ == 0) LogWarning(w.message);  // once per kind; the count comes at the end
           }
-          progress.SetSuffix(std::string(AlignmentModeName(r.estimate.alignment.mode)) + ", " +
-                             std::to_string(r.estimate.alignment.points_used) + " pts");
+          progress.SetSuffix((r.estimate.stage2 == Stage2Method::kEdgeAwareCompletion
+                                  ? std::string("edge-aware")
+                                  : std::string(AlignmentModeName(r.estimate.alignment.mode))) +
+                             ", " + std::to_string(r.estimate.alignment.points_used) + " pts");
         },
         [&error](const std::string& message) {
           error = message;

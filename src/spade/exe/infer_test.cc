@@ -119,9 +119,13 @@ TEST(InferCommand, MissingWeightsAndBadFrameAreExplained) {
   SPADE_REQUIRE_SHARED();
   const Files& f = SharedFiles();
   const std::string out = testing::TempDir();
+  // No weights anywhere: a warning naming them, then the weight-free edge-aware completion.
   RunResult r = RunSpade("infer --image " + f.image + " --sparse " + f.csv + " --out " + out + "/d.npy");
-  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("--backbone"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("edge-aware"), std::string::npos) << r.output;
+  EXPECT_TRUE(FileExists(out + "/d.npy"));
+  std::remove((out + "/d.npy").c_str());
   // Points read in the image's own frame (no --sparse-frame) are fine; a frame smaller than the points drops them.
   r = RunSpade("infer --image " + f.image + " --sparse " + f.csv + " --sparse-frame 10x10 --weights " + f.full +
                " --out " + out + "/d.npy");

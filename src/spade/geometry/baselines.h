@@ -12,6 +12,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "spade/geometry/interpolation.h"
+
 
 namespace spade {
 
@@ -32,15 +34,7 @@ struct DelaunayInterpolationOptions {
 };
 at::Tensor DelaunayLinearDepth(const at::Tensor& sparse_m, const DelaunayInterpolationOptions& options);
 
-// Delaunay triangulation of distinct integer points (|x|, |y| < 2^20), exposed for tests. Triangles are
-// counter-clockwise (y down: clockwise on screen) index triples into `points`.
-struct IntPoint {
-  std::int64_t x = 0, y = 0;
-};
-struct Triangle {
-  int a = 0, b = 0, c = 0;
-};
-std::vector<Triangle> DelaunayTriangulate(const std::vector<IntPoint>& points);
+// DelaunayTriangulate, IntPoint and Triangle: geometry/interpolation.h.
 
 // Image-guided geodesic propagation: each pixel takes the depth of the sample with the smallest geodesic
 // distance, path cost Σ (step length + colour_weight · ‖I(p) − I(q)‖₂) over 8-connected steps (Dijkstra from all

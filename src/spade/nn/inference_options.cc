@@ -25,6 +25,7 @@ const char* Stage2Name(Stage2Method method) {
     case Stage2Method::kAlignmentOnly: return "ga";
     case Stage2Method::kFilteredScaleMap: return "ga-scalemap";
     case Stage2Method::kRefinement: return "spade";
+    case Stage2Method::kEdgeAwareCompletion: return "edge-aware";
   }
   return "?";
 }
@@ -34,6 +35,7 @@ const char* Stage2Description(Stage2Method method) {
     case Stage2Method::kAlignmentOnly: return "global alignment only";
     case Stage2Method::kFilteredScaleMap: return "GA + filtered scale map (weight-free)";
     case Stage2Method::kRefinement: return "refinement network";
+    case Stage2Method::kEdgeAwareCompletion: return "no network: edge-aware image-guided completion (weight-free)";
   }
   return "?";
 }

@@ -15,8 +15,11 @@ enum class Stage2Method {
   kAlignmentOnly,     // "ga":          z^ = z~
   kFilteredScaleMap,  // "ga-scalemap": z^ = clamp(z~·ε~)   (weight-free: JBF-filtered sparse scale map ε~)
   kRefinement,        // "spade":       z^ = clamp(z~·e^)   (refinement network's scale map e^)
+  // "edge-aware": no network at all: the sparse points completed with the image as guide
+  // (geometry/edge_aware_completion.h; DepthEstimatorOptions::weight_free).
+  kEdgeAwareCompletion,
 };
-// Short name: "ga", "ga-scalemap", "spade" (the eval method names).
+// Short name: "ga", "ga-scalemap", "spade", "edge-aware" (the eval method names).
 const char* Stage2Name(Stage2Method method);
 // One line for logs: "refinement network", "GA + filtered scale map (weight-free)", "global alignment only".
 const char* Stage2Description(Stage2Method method);

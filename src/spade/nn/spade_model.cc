@@ -58,6 +58,8 @@ SpadeOutput SpadeModelImpl::ForwardFromRelative(const at::Tensor& relative,
   } else {
     out.ga_inverse = GlobalAlign(out.relative, sparse, align, &out.alignment);
   }
+  SPADE_CHECK(options.stage2 != Stage2Method::kEdgeAwareCompletion,
+              "SpadeModel: stage 2 'edge-aware' runs no network (DepthEstimatorOptions::weight_free)");
   if (options.stage2 == Stage2Method::kAlignmentOnly) {
     out.inverse = out.ga_inverse.clamp(align.clamp_min_inv, align.clamp_max_inv);
     out.depth_m = 1.0 / out.inverse;

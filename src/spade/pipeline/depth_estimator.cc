@@ -3,9 +3,12 @@
 #include <torch/torch.h>
 
 #include <chrono>
+#include <cmath>
 
 #include "spade/checkpoint/hashinit.h"
 #include "spade/checkpoint/load.h"
+#include "spade/geometry/depth_confidence.h"
+#include "spade/geometry/edge_aware_completion.h"
 #include "spade/geometry/patterns.h"
 #include "spade/geometry/sparse_raster.h"
 #include "spade/geometry/tensor_convert.h"
@@ -20,8 +23,10 @@ namespace spade {
 void DepthEstimatorOptions::Check() const {
   SPADE_CHECK(num_threads >= 0, "DepthEstimatorOptions.num_threads must be >= 0, got ", num_threads);
   const bool files = !weights_path.empty() || !backbone_path.empty();
-  SPADE_CHECK(int{files} + int{!hashinit_table.empty()} + int{random_weights} <= 1,
-              "DepthEstimatorOptions: give weight files, hashinit_table or random_weights, not several");
+  SPADE_CHECK(int{files} + int{!hashinit_table.empty()} + int{random_weights} + int{weight_free} <= 1,
+              "DepthEstimatorOptions: give weight files, hashinit_table, random_weights or weight_free, not several");
+  SPADE_CHECK(!stage2 || (*stage2 == Stage2Method::kEdgeAwareCompletion) == weight_free,
+              "DepthEstimatorOptions: stage 2 'edge-aware' is the weight_free mode (and weight_free runs only it)");
   preprocess.Check();
   ParseDevice(device);
 }
@@ -38,6 +43,10 @@ DepthEstimator::DepthEstimator(const DepthEstimatorOptions& options) : impl_(std
   options.Check();
   impl_->options = options;
   impl_->device = ParseDevice(options.device);
+  if (options.weight_free) {  // no model at all
+    impl_->stage2 = Stage2Method::kEdgeAwareCompletion;
+    return;
+  }
   if (options.num_threads > 0) torch::set_num_threads(options.num_threads);
   if (options.retain_freed_memory) RetainFreedMemory();
   SpadeModelOptions model_options;
@@ -85,6 +94,7 @@ Stage2Method DepthEstimator::stage2() const { return impl_->stage2; }
 const DepthEstimatorOptions& DepthEstimator::options() const { return impl_->options; }
 
 std::string DepthEstimator::WeightsSummary() const {
+  if (impl_->options.weight_free) return std::string("no weights: ") + Stage2Description(impl_->stage2);
   std::string s = "Depth Anything V2 from " + impl_->weights.backbone_source;
   if (impl_->stage2 == Stage2Method::kRefinement) {
     s += "; refinement network from " + impl_->weights.refinement_source;
@@ -123,6 +133,77 @@ std::optional<LaserCamera> LaserInput(const std::vector<SparsePoints>& sparse, c
   return laser;
 }
 
+// σ at the network size (sparse raster and metric depth there, H·W metres) → the output size, as the depth.
+DepthMap SigmaAtOutputSize(const std::vector<float>& sigma_net, ImageSize net_size, ImageSize out_size,
+                           const DepthMap& depth) {
+  std::vector<float> sigma_net_copy = sigma_net;
+  const at::Tensor t = torch::from_blob(sigma_net_copy.data(), {1, 1, net_size.height, net_size.width}, torch::kFloat);
+  std::vector<float> metres(static_cast<size_t>(out_size.NumPixels()));
+  ResizeAlignCornersInto(t, out_size, metres.data());
+  DepthMap sigma(out_size);
+  for (size_t i = 0; i < metres.size(); ++i) {
+    if (!depth.valid[i] || !std::isfinite(metres[i]) || metres[i] < 0) continue;
+    sigma.depth_m[i] = metres[i];
+    sigma.valid[i] = 1;
+  }
+  return sigma;
+}
+
+std::vector<float> TensorValues(const at::Tensor& map) {
+  const at::Tensor c = map.to(torch::kCPU, torch::kFloat).contiguous();
+  return std::vector<float>(c.data_ptr<float>(), c.data_ptr<float>() + c.numel());
+}
+
+// The weight-free path: no network, the same rasterisation and output upsampling as the network path.
+std::vector<DepthEstimate> EstimateWeightFree(const std::vector<ImageU8>& rgb, const std::vector<SparsePoints>& sparse,
+                                              const std::vector<FrameOptions>& frames, const PreprocessOptions& pre) {
+  using Clock = std::chrono::steady_clock;
+  std::vector<DepthEstimate> estimates(rgb.size());
+  const ImageSize net_size = pre.fixed_size;
+  const EdgeAwareCompletionOptions completion;
+  const SupportConfidenceOptions confidence = ConfidenceOptionsFor(Stage2Name(Stage2Method::kEdgeAwareCompletion));
+  for (size_t i = 0; i < rgb.size(); ++i) {
+    const auto start = Clock::now();
+    const auto ms = [](Clock::time_point a, Clock::time_point b) {
+      return std::chrono::duration<double, std::milli>(b - a).count();
+    };
+    DepthEstimate& e = estimates[i];
+    SPADE_CHECK(!rgb[i].Empty(), "DepthEstimator: batch element ", i, " has an empty image");
+    RasterStats raster;
+    const std::vector<float> sparse_m = TensorValues(RasterizeSparse(sparse[i], net_size, &raster));
+    e.sparse_pixels = raster.written - raster.overwritten;
+    e.sparse_dropped = raster.dropped_outside + raster.dropped_invalid;
+    SPADE_CHECK(e.sparse_pixels > 0, "weight-free depth needs at least one valid sparse point inside the image; got ",
+                sparse[i].size(), " points, ", e.sparse_dropped, " outside the frame or invalid");
+    const ImageF guide = GuideImage(rgb[i], net_size);
+    const auto prepared = Clock::now();
+    const EdgeAwareCompletion c = CompleteDepthEdgeAware(sparse_m, guide, completion);
+    const std::vector<float> sigma_net = SupportConfidence(c.samples, c.triangulation, c.nearest, c.depth_m, confidence);
+    const auto completed = Clock::now();
+    const ImageSize out_size = frames.empty() || frames[i].output_size.Empty() ? rgb[i].size : frames[i].output_size;
+    std::vector<float> net_copy = c.depth_m;
+    const at::Tensor depth_net = torch::from_blob(net_copy.data(), {1, 1, net_size.height, net_size.width}, torch::kFloat);
+    std::vector<float> metres(static_cast<size_t>(out_size.NumPixels()));
+    ResizeAlignCornersInto(depth_net, out_size, metres.data());
+    e.depth = DepthMap::FromMetres(out_size, std::move(metres));
+    e.sigma = SigmaAtOutputSize(sigma_net, net_size, out_size, e.depth);
+    InverseDepthMap inverse;
+    inverse.size = net_size;
+    inverse.metric = true;
+    inverse.values.resize(c.depth_m.size());
+    for (size_t p = 0; p < c.depth_m.size(); ++p) inverse.values[p] = c.depth_m[p] > 0 ? 1.0f / c.depth_m[p] : 0.0f;
+    e.network_inverse = std::move(inverse);
+    e.alignment.points_used = e.sparse_pixels;
+    e.stage2 = Stage2Method::kEdgeAwareCompletion;
+    const auto end = Clock::now();
+    e.timings.preprocess_ms = ms(start, prepared);
+    e.timings.alignment_ms = ms(prepared, completed);
+    e.timings.postprocess_ms = ms(completed, end);
+    e.timings.total_ms = ms(start, end);
+  }
+  return estimates;
+}
+
 }  // namespace
 
 std::vector<DepthEstimate> DepthEstimator::EstimateBatch(const std::vector<ImageU8>& rgb,
@@ -133,6 +214,7 @@ std::vector<DepthEstimate> DepthEstimator::EstimateBatch(const std::vector<Image
               " sparse point sets");
   SPADE_CHECK(frames.empty() || frames.size() == rgb.size(), "DepthEstimator: ", rgb.size(), " images but ",
               frames.size(), " frame options");
+  if (impl_->options.weight_free) return EstimateWeightFree(rgb, sparse, frames, impl_->options.preprocess);
   torch::NoGradGuard no_grad;
   auto& model = impl_->model;
   const auto& device = impl_->device;
@@ -199,6 +281,10 @@ std::vector<DepthEstimate> DepthEstimator::EstimateBatch(const std::vector<Image
     std::vector<float> metres(static_cast<size_t>(out_size.NumPixels()));
     ResizeAlignCornersInto(depth_m.slice(0, k, k + 1), out_size, metres.data());
     estimates[i].depth = DepthMap::FromMetres(out_size, std::move(metres));
+    const std::vector<float> sigma_net =
+        SupportConfidence(TensorValues(rasters[i]), net_size.height, net_size.width,
+                          TensorValues(depth_m.slice(0, k, k + 1)), ConfidenceOptionsFor(Stage2Name(forward.stage2)));
+    estimates[i].sigma = SigmaAtOutputSize(sigma_net, net_size, out_size, estimates[i].depth);
     estimates[i].network_inverse = TensorToInverseDepth(inverse.slice(0, k, k + 1), /*metric=*/true);
     estimates[i].relative = TensorToInverseDepth(relative.slice(0, k, k + 1), /*metric=*/false);
     estimates[i].alignment = out.alignment[i];

@@ -9,6 +9,8 @@
 //       kFilteredScaleMap: z^ = clamp(z~·ε~)  (weight-free)
 //       kAlignmentOnly:    z^ = z~
 //   → depth = 1/z^ (metres, clamp [1/12, 10] 1/m) → bilinear (align_corners true) to the output size.
+//   Without networks (weight_free): rasterise → edge-aware completion with the image as guide → the same upsampling.
+//   Every path also returns σ (depth_confidence.h), upsampled the same way.
 #pragma once
 
 #include <memory>
@@ -33,10 +35,13 @@ struct DepthEstimatorOptions {
   // paths above may be given.
   std::string hashinit_table;  // key table (shared/fixtures/spade_keys.tsv): the deterministic hashinit weights
   bool random_weights = false;  // LibTorch's default initialisation (seeded by the caller): speed only
+  // No networks and no weights: the sparse points completed with the image as guide at the network size
+  // (geometry/edge_aware_completion.h, stage 2 "edge-aware"; docs/weight-free.md). Excludes the weight options.
+  bool weight_free = false;
   std::string device = "cpu";  // "cpu" or "cuda[:N]" (when LibTorch has CUDA)
   Precision precision = Precision::kFloat32;  // networks' precision; alignment and filtering stay float32
-  // Stage 2; unset: kRefinement when refinement weights are loaded, else kFilteredScaleMap. kRefinement without
-  // refinement weights is an error.
+  // Stage 2; unset: kRefinement when refinement weights are loaded, else kFilteredScaleMap (kEdgeAwareCompletion
+  // with weight_free). kRefinement without refinement weights is an error.
   std::optional<Stage2Method> stage2;
   PreprocessOptions preprocess;  // SPADE: fixed 336x448 input
 
@@ -70,6 +75,9 @@ struct FrameOptions {
 
 struct DepthEstimate {
   DepthMap depth;                   // metric depth at the output size (default: the image's), metres
+  // Per-pixel standard deviation σ of `depth`, metres, same size (invalid where depth is): from the sparse support
+  // and the prediction's residuals at the points (geometry/depth_confidence.h), computed at the network size.
+  DepthMap sigma;
   InverseDepthMap network_inverse;  // z^ at the network size, 1/m
   InverseDepthMap relative;         // z at the network size (relative inverse depth, no unit)
   AlignmentResult alignment;        // mode (affine, scale-only, degenerate), scale, shift, points used

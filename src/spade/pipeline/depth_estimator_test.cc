@@ -196,5 +196,48 @@ TEST(DepthEstimator, RejectsBadBatchesAndConflictingWeights) {
   EXPECT_THROW(DepthEstimator{o}, Error);  // the table does not exist: the error names it
 }
 
+// No networks, no weights: the edge-aware completion at the network size, upsampled to the image, with σ.
+TEST(DepthEstimator, WeightFreeModeNeedsNoWeightsAndReturnsConfidence) {
+  DepthEstimatorOptions o;
+  o.weight_free = true;
+  o.preprocess.fixed_size = {60, 80};
+  DepthEstimator estimator(o);
+  EXPECT_EQ(estimator.stage2(), Stage2Method::kEdgeAwareCompletion);
+  EXPECT_FALSE(estimator.HasRefinement());
+  EXPECT_NE(estimator.WeightsSummary().find("no weights"), std::string::npos);
+  const BenchmarkInput in = SyntheticBenchmarkInput({120, 160}, 40, 3);
+  const DepthEstimate e = estimator.Estimate(in.left, in.sparse);
+  EXPECT_EQ(e.stage2, Stage2Method::kEdgeAwareCompletion);
+  ASSERT_EQ(e.depth.size, (ImageSize{120, 160}));
+  ASSERT_EQ(e.sigma.size, e.depth.size);
+  EXPECT_EQ(e.depth.NumValid(), 120 * 160);
+  float lo = 1e9f, hi = 0;
+  for (const SparsePoint& p : in.sparse.points) lo = std::min(lo, p.depth_m), hi = std::max(hi, p.depth_m);
+  for (size_t i = 0; i < e.depth.depth_m.size(); ++i) {
+    ASSERT_TRUE(e.sigma.valid[i]);
+    EXPECT_GT(e.sigma.depth_m[i], 0.0f);
+    // A convex combination of the samples in ln depth cannot leave their range by much.
+    EXPECT_GE(e.depth.depth_m[i], 0.95f * lo);
+    EXPECT_LE(e.depth.depth_m[i], 1.05f * hi);
+  }
+  EXPECT_GT(e.sparse_pixels, 0);
+  // Network paths return σ too.
+  const DepthEstimate n = SharedEstimator().Estimate(in.left, in.sparse);
+  ASSERT_EQ(n.sigma.size, n.depth.size);
+  EXPECT_GT(n.sigma.NumValid(), n.depth.NumValid() / 2);
+  // No points inside the image: an error, not a map of zeros.
+  SparsePoints outside;
+  outside.frame = {120, 160};
+  outside.points.push_back({-50.0f, -50.0f, 2.0f});
+  EXPECT_THROW(estimator.Estimate(in.left, outside), Error);
+  // weight_free excludes weights, and stage 2 'edge-aware' is only the weight_free mode.
+  o.random_weights = true;
+  EXPECT_THROW(o.Check(), Error);
+  DepthEstimatorOptions s;
+  s.random_weights = true;
+  s.stage2 = Stage2Method::kEdgeAwareCompletion;
+  EXPECT_THROW(s.Check(), Error);
+}
+
 }  // namespace
 }  // namespace spade

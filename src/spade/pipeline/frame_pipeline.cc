@@ -20,6 +20,11 @@ void FrameJob::Check() const {
   SPADE_CHECK(ply_out.empty() || !intrinsics_path.empty(), "--ply needs --intrinsics (fx, fy, cx, cy)");
   SPADE_CHECK(network_out.empty() || FileExtension(network_out) == ".npy", network_out,
               ": the network-size output is written as .npy");
+  if (!confidence_out.empty()) {
+    const std::string ext = FileExtension(confidence_out);
+    SPADE_CHECK(ext == ".npy" || ext == ".tif" || ext == ".tiff", confidence_out,
+                ": the confidence (sigma, float32 metres) is written as .npy or .tif(f)");
+  }
   SPADE_CHECK(sparse_frame.Empty() || !IsSparseDepthImagePath(sparse_path), sparse_path,
               ": a sparse depth image holds its points in its own frame; --sparse-frame ", sparse_frame.ToString(),
               " applies to text point files only: drop it");
@@ -32,6 +37,11 @@ void FrameJob::CheckOptions() const {
   SPADE_CHECK((color_min_m == 0 && color_max_m == 0) || color_max_m > color_min_m, "colour range: --color-max (",
               color_max_m, " m) must exceed --color-min (", color_min_m, " m)");
   sparse_read.Check();
+}
+
+std::string ConfidenceColorPath(const std::string& confidence_out) {
+  const std::string ext = FileExtension(confidence_out);
+  return confidence_out.substr(0, confidence_out.size() - ext.size()) + "_color.png";
 }
 
 std::string DepthOutputContents(const std::string& path, DepthEncoding png_encoding) {
@@ -98,6 +108,21 @@ FrameResult ProcessFrame(const FrameJob& job, DepthEstimator& estimator, FrameIn
     char contents[96];
     std::snprintf(contents, sizeof(contents), "colour view, %.3g to %.3g m", used.low, used.high);
     result.written.push_back({job.color_out, contents});
+  }
+  if (!job.confidence_out.empty()) {
+    WriteDepth(job.confidence_out, estimate.sigma, DepthEncoding::kAuto);
+    result.written.push_back({job.confidence_out, "float32, sigma (standard deviation of the depth), metres, " +
+                                                      estimate.sigma.size.ToString()});
+    ColorizeOptions color;
+    color.colormap = Colormap::kInferno;
+    color.colour_bar = true;
+    color.colour_bar_caption = "sigma (m): larger = less trusted";
+    ColorRange used;
+    const std::string view = ConfidenceColorPath(job.confidence_out);
+    WriteRgbImage(view, ColorizeDepth(estimate.sigma, color, &used));
+    char contents[96];
+    std::snprintf(contents, sizeof(contents), "sigma colour view, %.3g to %.3g m", used.low, used.high);
+    result.written.push_back({view, contents});
   }
   if (!job.ply_out.empty()) {
     WritePointCloudPly(job.ply_out, estimate.depth, inputs.intrinsics, &rgb);

@@ -27,6 +27,8 @@ struct FrameJob {
   DepthEncoding png_encoding = DepthEncoding::kMillimetresU16;  // unit of a .png depth output: mm or kitti (m x 256)
   std::string network_out;     // optional .npy: metric depth at the network size (336x448), metres
   std::string color_out;       // optional colour view PNG (turbo, fixed range, colour bar in metres)
+  std::string confidence_out;  // optional σ per pixel (DepthEstimate::sigma): .npy / .tif(f) float32 metres, at the
+                               // depth's size, plus its colour view <stem>_color.png (ConfidenceColorPath)
   std::string ply_out;         // optional PLY point cloud (needs intrinsics_path)
   std::string intrinsics_path; // camera intrinsics for the PLY (OpenCV YAML/XML, ROS camera_info, K.txt)
   double color_min_m = 0.0;    // colour range, metres: both 0 = the 2..98 % percentiles of the frame, else
@@ -37,6 +39,9 @@ struct FrameJob {
   void Check() const;
   void CheckOptions() const;
 };
+
+// The colour view written beside a confidence file: "sigma.tiff" → "sigma_color.png".
+std::string ConfidenceColorPath(const std::string& confidence_out);
 
 // Something about the frame's inputs that is probably wrong but did not stop it.
 struct FrameWarning {

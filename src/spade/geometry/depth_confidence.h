@@ -1,0 +1,48 @@
+// A per-pixel standard deviation σ (metres) for a dense depth map built from sparse metric samples: how far each
+// pixel can be trusted, from the samples alone (LibTorch-free). Used by every method: the weight-free
+// interpolants (nn, linear, guided, edge-aware) and the network paths (GA, GA + scale map, SPADE).
+//
+// Per sample s (ln depth y_s, prediction d̂ at its pixel):
+//   loo_s = | y_s − mean_{n ∈ N(s)} y_n |     leave-one-out disagreement with its Delaunay neighbours N(s)
+//                                             (how much depth varies at that sample's scale)
+//   res_s = | ln d̂(s) − y_s |                  the prediction's own residual there (0 for interpolants; the
+//                                             global-alignment residual for the network paths)
+//   v_s   = sqrt(loo_s² + res_s²)
+// Per pixel p: v(p) = Delaunay-linear interpolation of v_s (nearest sample outside the hull), δ(p) = distance to
+// the nearest sample in units of the mean sample spacing sqrt(H·W / N), and
+//   σ_ln(p) = g · sqrt(f² + v(p)² · (δ₀ + δ(p)))        (a relative, ln-depth standard deviation)
+//   σ(p)    = d̂(p) · σ_ln(p)                           metres
+// so σ grows with the distance to the support (strictly, for v > 0) and with the local disagreement of the
+// samples. g, f, δ₀ are fixed per method (calibrated once on the FLSea frames, docs/weight-free.md).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "spade/geometry/interpolation.h"
+
+namespace spade {
+
+struct SupportConfidenceOptions {
+  double gain = 0.75;             // g
+  double floor_log = 0.01;        // f: the σ_ln at a sample with perfectly consistent neighbours
+  double distance_offset = 0.3;   // δ₀: v's weight at a sample (δ = 0)
+  // A sample with no neighbour to compare with (a single sample) gets this loo (ln depth; 0.3 ≈ ±35 %).
+  double isolated_loo_log = 0.3;
+  void Check() const;
+};
+
+// The calibration of each built-in method (same formula, its own gain): "nn", "linear", "guided",
+// "edge-aware", "ga", "ga-scalemap", "spade". Unknown names get the defaults.
+SupportConfidenceOptions ConfidenceOptionsFor(const std::string& method);
+
+// prediction_m: H·W metres (values ≤ 0 or non-finite: invalid, σ = 0 there). Returns σ, H·W metres (0 where the
+// prediction is invalid, or everywhere when there is no sample).
+std::vector<float> SupportConfidence(const std::vector<SparseSample>& samples, const SampleTriangulation& tri,
+                                     const NearestSampleMap& nearest, const std::vector<float>& prediction_m,
+                                     const SupportConfidenceOptions& options);
+// The same from the H·W sample raster (metres, 0 = empty): triangulates it first.
+std::vector<float> SupportConfidence(const std::vector<float>& sparse_m, int height, int width,
+                                     const std::vector<float>& prediction_m, const SupportConfidenceOptions& options);
+
+}  // namespace spade
