@@ -13,6 +13,8 @@ option(SPADE_BUILD_TESTS "Build the unit tests" ON)
 option(SPADE_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(SPADE_WITH_OPENCV "Build the OpenCV-based parts (image codecs, stereo); off for LibTorch-only machines" ON)
 option(SPADE_WITH_CURL "Build `spade models download` with libcurl (HTTPS downloads); off: no downloader" ON)
+option(SPADE_WITH_PYTHON "Build the `spade` Python module (pybind11; built when pybind11 and Python 3 are found)" ON)
+option(SPADE_WITH_ROS "Build the spade_ros node (ROS 1 roscpp from Debian; built when roscpp is found)" ON)
 option(SPADE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 # CI builds with -Werror (CI=true in the environment turns it on); a user's build only warns.
 if(DEFINED ENV{CI} AND "$ENV{CI}" STREQUAL "true")

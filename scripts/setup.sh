@@ -15,6 +15,11 @@ PACKAGES=(
   python3-skimage         # ships the Middlebury Motorcycle stereo pair used by tests and the demo
   libcurl4-openssl-dev ca-certificates  # `spade models download`: HTTPS (system CA store), redirects, resume
   openssl python3         # tests: a self-signed certificate and a local HTTPS server (app/testdata/https_server.py)
+  pybind11-dev python3-pybind11 python3-dev python3-numpy python3-pytest  # the `spade` Python module (src/spade/python)
+  # ROS 1 (Debian 12 packages; ROS 2 is not packaged): the spade_ros node (src/spade/ros) and its tests
+  libroscpp-dev libsensor-msgs-dev libstd-msgs-dev libdiagnostic-msgs-dev libcv-bridge-dev
+  libimage-transport-dev libmessage-filters-dev ros-core python3-rosbag python3-rospy
+  python3-sensor-msgs python3-diagnostic-msgs  # rospy message classes for the spade_ros tests
 )
 
 missing=()

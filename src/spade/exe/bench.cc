@@ -75,6 +75,9 @@ int RunBench(int argc, char** argv) {
   app.add_option("--stereo-detector", stereo_detector, "stereo stage features: sift, orb, akaze or brisk")
       ->capture_default_str();
   app.add_flag("--no-compare", no_compare, "skip the float32 agreement run");
+  bool weight_free = false;
+  app.add_flag("--weight-free", weight_free,
+               "time the network-free path instead: the edge-aware completion at --size, upsampled to --frame");
   app.add_option("--json", json_out, "also write the report as JSON (written atomically)");
   ImageReadOptions image_read;
   AddMaxImagePixelsOption(app, &image_read.max_pixels);
@@ -85,7 +88,12 @@ int RunBench(int argc, char** argv) {
   est.preprocess.fixed_size = {net.first, net.second};
   const auto fr = ParseHeightWidth(frame, "--frame");
   const ImageSize frame_size{fr.first, fr.second};
-  if (est.hashinit_table.empty()) {  // the weights not given come from the models folders, as in every command
+  SPADE_CHECK(!weight_free || (est.weights_path.empty() && est.backbone_path.empty() && est.hashinit_table.empty()),
+              "--weight-free runs no network: drop --weights / --backbone / --hashinit");
+  est.weight_free = weight_free;
+  if (weight_free) {
+    std::printf("models: none (--weight-free: %s)\n", Stage2Description(Stage2Method::kEdgeAwareCompletion));
+  } else if (est.hashinit_table.empty()) {  // the weights not given come from the models folders, as in every command
     const ResolvedWeights w = ResolveWeights(est.weights_path, est.backbone_path, models_dir);
     SPADE_CHECK(w.HasBackbone() || (w.weights_path.empty() && w.backbone_path.empty()), MissingWeightsMessage(w));
     est.weights_path = w.weights_path;
@@ -93,7 +101,8 @@ int RunBench(int argc, char** argv) {
     std::printf("models: %s%s\n", w.Describe().c_str(),
                 w.HasBackbone() ? "" : ": random weights (timings valid, depth values not)");
   }
-  est.random_weights = est.weights_path.empty() && est.backbone_path.empty() && est.hashinit_table.empty();
+  est.random_weights =
+      !weight_free && est.weights_path.empty() && est.backbone_path.empty() && est.hashinit_table.empty();
   o.compare_fp32 = !no_compare;
   SPADE_CHECK(left.empty() == right.empty(), "give both --left and --right, or neither");
   SPADE_CHECK(left.empty() || (focal > 0 && baseline > 0), "--left/--right need --focal and --baseline");

@@ -165,18 +165,29 @@ BenchmarkReport RunBenchmark(const BenchmarkOptions& options, const BenchmarkInp
     total.push_back(t.total_ms);
   }
   const std::string b = options.batch > 1 ? " (whole batch of " + std::to_string(options.batch) + ")" : "";
-  report.stages.push_back(SummariseSamples(
-      "preprocess", "ImageNet normalisation + bilinear resize to the network size, sparse rasterisation, "
-                    "host->device copy and dtype cast" + b, pre));
-  report.stages.push_back(SummariseSamples("backbone", "Depth Anything V2 Small forward (relative depth + 4 maps)" + b,
-                                           backbone));
-  report.stages.push_back(SummariseSamples(
-      "alignment+filter", "global alignment (float32), scale map, 5x5 joint bilateral filter, dtype casts, clamp" + b,
-      align));
-  report.stages.push_back(SummariseSamples("refinement", "refinement network forward incl. DINO fusion" + b, refine));
-  report.stages.push_back(SummariseSamples(
-      "postprocess", "device->host copy, bilinear upsampling to the frame size, map containers" + b, post));
-  report.stages.push_back(SummariseSamples("network total", "one EstimateBatch call: all of the above" + b, total));
+  if (options.estimator.weight_free) {  // no network: what each timer of EstimateWeightFree covers
+    report.stages.push_back(SummariseSamples(
+        "preprocess", "sparse rasterisation at the working size, guide image (bilinear resize, [0, 1])" + b, pre));
+    report.stages.push_back(SummariseSamples(
+        "completion+sigma", "Delaunay, nearest-sample map, edge-aware CG solve (100 iterations), confidence" + b,
+        align));
+    report.stages.push_back(SummariseSamples(
+        "postprocess", "bilinear upsampling of depth and sigma to the frame size, map containers" + b, post));
+    report.stages.push_back(SummariseSamples("total", "one EstimateBatch call: all of the above" + b, total));
+  } else {
+    report.stages.push_back(SummariseSamples(
+        "preprocess", "ImageNet normalisation + bilinear resize to the network size, sparse rasterisation, "
+                      "host->device copy and dtype cast" + b, pre));
+    report.stages.push_back(SummariseSamples("backbone", "Depth Anything V2 Small forward (relative depth + 4 maps)" + b,
+                                             backbone));
+    report.stages.push_back(SummariseSamples(
+        "alignment+filter", "global alignment (float32), scale map, 5x5 joint bilateral filter, dtype casts, clamp" + b,
+        align));
+    report.stages.push_back(SummariseSamples("refinement", "refinement network forward incl. DINO fusion" + b, refine));
+    report.stages.push_back(SummariseSamples(
+        "postprocess", "device->host copy, bilinear upsampling to the frame size, map containers" + b, post));
+    report.stages.push_back(SummariseSamples("network total", "one EstimateBatch call: all of the above" + b, total));
+  }
   const double total_median = report.stages.back().median_ms;
   report.network_fps = total_median > 0 ? options.batch * 1000.0 / total_median : 0.0;
   if (with_stereo) {

@@ -91,7 +91,14 @@ int64_t Pipeline::Enqueue(std::shared_ptr<Slot> slot) {
       space_cv_.wait(lock, [&] { return closing_ || LiveSlots() < options_.queue_capacity; });
       SPADE_CHECK(!closing_, "Pipeline: closed while a push was waiting for space");
     } else {
-      auto oldest = std::find_if(queue_.begin(), queue_.end(), [](const auto& s) { return !s->dropped; });
+      // The oldest frame no worker has started on; only when every queued frame is mid-stereo, the oldest of
+      // them (its stereo work is lost). Dropping a frame a worker is about to finish would waste that work and,
+      // with stereo slower than the camera, could starve the network of frames altogether.
+      auto oldest = std::find_if(queue_.begin(), queue_.end(), [](const auto& s) {
+        return !s->dropped && s->state != Slot::State::kRunningStereo;
+      });
+      if (oldest == queue_.end())
+        oldest = std::find_if(queue_.begin(), queue_.end(), [](const auto& s) { return !s->dropped; });
       ++counts_.dropped;
       if ((*oldest)->state == Slot::State::kRunningStereo) {
         (*oldest)->dropped = true;  // its worker finishes; the network thread then skips it

@@ -8,7 +8,8 @@
 //
 // Sparse generation for frame n+1.. runs on the worker threads while the network works on frame n. The queue
 // holds frames pushed but not yet taken by the network thread; when it is full a push either waits (kBlock) or
-// discards the oldest waiting frame (kDropOldest, the real-time choice: the newest frame matters most). Dropped
+// discards the oldest waiting frame (kDropOldest, the real-time choice: the newest frame matters most; a frame
+// whose stereo is already running is kept while an older-in-line frame nobody has started on can go). Dropped
 // frames produce no result and are counted. An error in one frame (stereo or network) becomes that frame's result
 // (ok = false, the message); the pipeline keeps going. Tensor-free: the estimator and the sparse generator are
 // std::functions (DepthEstimator::Estimate and ComputeStereoSparse in the `spade stream` command, fakes in tests).
@@ -37,7 +38,8 @@ using StereoSparseFunction = std::function<SparsePoints(const ImageU8& left, con
 using EstimateFunction = std::function<DepthEstimate(const ImageU8& rgb, const SparsePoints& sparse)>;
 
 enum class OverflowPolicy {
-  kDropOldest,  // a push into a full queue discards the oldest frame not yet taken by the network
+  kDropOldest,  // a push into a full queue discards the oldest frame not yet taken by the network (one whose
+                // stereo has not started, if any)
   kBlock,       // a push into a full queue waits for space (nothing is ever dropped)
 };
 OverflowPolicy ParseOverflowPolicy(const std::string& name);  // "drop-oldest", "block"

@@ -103,6 +103,35 @@ TEST(StreamingPipeline, DropOldestUnderASlowNetworkCountsDrops) {
   for (size_t i = 1; i < results.size(); ++i) EXPECT_LT(results[i - 1].frame_id, results[i].frame_id);
 }
 
+// Stereo slower than the camera: the frame a worker is matching is kept, the newer one waiting in line goes, so
+// the work in progress is not thrown away (frame 0 and the newest come out).
+TEST(StreamingPipeline, DropOldestKeepsTheFrameWhoseStereoIsRunning) {
+  StreamingOptions o;
+  o.queue_capacity = 2;
+  o.policy = OverflowPolicy::kDropOldest;
+  o.stereo_threads = 1;
+  std::atomic<bool> started{false};
+  StereoSparseFunction stereo = [&started](const ImageU8& left, const ImageU8&) {
+    if (TagOf(left) == 1) {
+      started = true;
+      std::this_thread::sleep_for(150ms);
+    }
+    return Points(2);
+  };
+  Pipeline p(o, FakeEstimator(0ms), stereo);
+  p.PushStereo(Tagged(1), Tagged(1));
+  while (!started) std::this_thread::sleep_for(1ms);
+  p.PushStereo(Tagged(2), Tagged(2));  // waits for the only worker
+  p.PushStereo(Tagged(3), Tagged(3));  // full: frame 1 (not started) is dropped, not frame 0
+  p.Close();
+  const auto results = Drain(p);
+  ASSERT_EQ(results.size(), 2u);
+  EXPECT_EQ(results[0].frame_id, 0);
+  EXPECT_TRUE(results[0].ok) << results[0].error;
+  EXPECT_EQ(results[1].frame_id, 2);
+  EXPECT_EQ(p.Counts().dropped, 1);
+}
+
 TEST(StreamingPipeline, BlockPolicyNeverDrops) {
   StreamingOptions o;
   o.queue_capacity = 1;

@@ -1,0 +1,198 @@
+#include "spade/python/numpy_util.h"
+
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+#include "spade/util/check.h"
+
+namespace spade::python {
+
+namespace {
+
+bool NativeDtype(py::handle array, char kind, py::ssize_t itemsize) {
+  const py::dtype dt = py::reinterpret_borrow<py::array>(array).dtype();
+  if (dt.kind() != kind || dt.itemsize() != itemsize) return false;
+  return itemsize == 1 || py::cast<bool>(dt.attr("isnative"));
+}
+
+std::string ShapeText(const py::array& a) {
+  std::string s = "(";
+  for (py::ssize_t i = 0; i < a.ndim(); ++i) {
+    if (i > 0) s += ", ";
+    s += std::to_string(a.shape(i));
+  }
+  if (a.ndim() == 1) s += ",";
+  return s + ")";
+}
+
+bool CContiguousAligned(const py::array& a) {
+  const int flags = py::detail::array_proxy(a.ptr())->flags;
+  return (flags & py::detail::npy_api::NPY_ARRAY_C_CONTIGUOUS_) != 0 &&
+         (flags & py::detail::npy_api::NPY_ARRAY_ALIGNED_) != 0;
+}
+
+int ToInt(py::handle v, const char* name) {
+  if (PyBool_Check(v.ptr()) || !PyIndex_Check(v.ptr()))
+    throw py::type_error(StrCat(name, ": expected a (height, width) pair of ints, got a ",
+                                py::str(py::type::handle_of(v).attr("__name__")).cast<std::string>()));
+  const long long x = py::cast<long long>(v);
+  if (x <= 0 || x > std::numeric_limits<int>::max())
+    throw py::value_error(StrCat(name, ": height and width must be positive ints, got ", x));
+  return static_cast<int>(x);
+}
+
+}  // namespace
+
+bool IsUint8(py::handle array) { return NativeDtype(array, 'u', 1); }
+bool IsFloat32(py::handle array) { return NativeDtype(array, 'f', 4); }
+bool IsFloat32Or64(py::handle array) { return NativeDtype(array, 'f', 4) || NativeDtype(array, 'f', 8); }
+
+std::string DescribeObject(py::handle obj) {
+  if (!py::isinstance<py::array>(obj))
+    return py::str(py::type::handle_of(obj).attr("__name__")).cast<std::string>();
+  const auto a = py::reinterpret_borrow<py::array>(obj);
+  const int flags = py::detail::array_proxy(a.ptr())->flags;
+  const char* layout = (flags & py::detail::npy_api::NPY_ARRAY_C_CONTIGUOUS_) == 0 ? "non-C-contiguous "
+                       : (flags & py::detail::npy_api::NPY_ARRAY_ALIGNED_) == 0  ? "unaligned "
+                                                                                 : "";
+  return layout + py::str(a.dtype()).cast<std::string>() + " " + ShapeText(a);
+}
+
+void ThrowShape(const char* name, const std::string& expected, py::handle obj) {
+  throw py::value_error(StrCat(name, ": expected ", expected, ", got ", DescribeObject(obj)));
+}
+
+py::array CheckedArray(py::handle obj, const char* name, const std::string& expected, int min_ndim, int max_ndim,
+                       bool (*dtype_ok)(py::handle)) {
+  if (!py::isinstance<py::array>(obj) || !dtype_ok(obj))
+    throw py::type_error(StrCat(name, ": expected ", expected, ", got ", DescribeObject(obj)));
+  auto a = py::reinterpret_borrow<py::array>(obj);
+  if (a.ndim() < min_ndim || a.ndim() > max_ndim) ThrowShape(name, expected, obj);
+  if (!CContiguousAligned(a))
+    throw py::value_error(StrCat(name, ": expected ", expected, ", got ", DescribeObject(obj),
+                                 " (numpy.ascontiguousarray makes a C-contiguous copy)"));
+  return a;
+}
+
+ImageU8 ImageFromArray(py::handle obj, const char* name, bool allow_grey) {
+  const std::string expected =
+      allow_grey ? "a C-contiguous HxWx3 (RGB) or HxW (grey) uint8 array" : "a C-contiguous HxWx3 uint8 array (RGB)";
+  const py::array a = CheckedArray(obj, name, expected, allow_grey ? 2 : 3, 3, IsUint8);
+  const int channels = a.ndim() == 3 ? static_cast<int>(a.shape(2)) : 1;
+  if ((a.ndim() == 3 && channels != 3) || a.shape(0) == 0 || a.shape(1) == 0) ThrowShape(name, expected, obj);
+  ImageU8 image({static_cast<int>(a.shape(0)), static_cast<int>(a.shape(1))}, channels);
+  std::memcpy(image.data.data(), a.data(), image.data.size());
+  return image;
+}
+
+std::vector<float> FloatMapFromArray(py::handle obj, const char* name, ImageSize* size) {
+  const std::string expected = "a C-contiguous HxW float32 array (metres)";
+  const py::array a = CheckedArray(obj, name, expected, 2, 2, IsFloat32);
+  if (a.shape(0) == 0 || a.shape(1) == 0) ThrowShape(name, expected, obj);
+  *size = {static_cast<int>(a.shape(0)), static_cast<int>(a.shape(1))};
+  const auto* p = static_cast<const float*>(a.data());
+  return std::vector<float>(p, p + size->NumPixels());
+}
+
+SparsePoints PointsFromRows(py::handle obj, const char* name, ImageSize frame) {
+  const std::string expected = "a C-contiguous Nx3 float32 or float64 array of (row, column, depth m)";
+  const py::array a = CheckedArray(obj, name, expected, 2, 2, IsFloat32Or64);
+  if (a.shape(1) != 3) ThrowShape(name, expected, obj);
+  SparsePoints points;
+  points.frame = frame;
+  const py::ssize_t n = a.shape(0);
+  points.points.reserve(static_cast<size_t>(n));
+  const bool f64 = a.itemsize() == 8;
+  for (py::ssize_t i = 0; i < n; ++i) {
+    double row[3];
+    for (int k = 0; k < 3; ++k)
+      row[k] = f64 ? static_cast<const double*>(a.data())[3 * i + k] : static_cast<const float*>(a.data())[3 * i + k];
+    if (!std::isfinite(row[0]) || !std::isfinite(row[1]) || !std::isfinite(row[2]))
+      throw py::value_error(StrCat(name, ": row ", i, " (row, column, depth) = (", row[0], ", ", row[1], ", ", row[2],
+                                   ") is not finite; NaN and infinite values are not points: drop them first"));
+    // The same conversion as the C++ readers: the value as float32.
+    points.points.push_back({static_cast<float>(row[1]), static_cast<float>(row[0]), static_cast<float>(row[2])});
+  }
+  return points;
+}
+
+SparsePoints PointsFromArray(py::handle obj, const char* name, const std::optional<ImageSize>& frame,
+                             ImageSize image) {
+  const std::string expected =
+      "a C-contiguous Nx3 float32/float64 array of (row, column, depth m) or an HxW float32 sparse depth map "
+      "(0 = empty)";
+  if (!py::isinstance<py::array>(obj) || !IsFloat32Or64(obj))
+    throw py::type_error(StrCat(name, ": expected ", expected, ", got ", DescribeObject(obj)));
+  const auto a = py::reinterpret_borrow<py::array>(obj);
+  if (a.ndim() == 2 && a.shape(1) == 3) return PointsFromRows(obj, name, frame ? *frame : image);
+  // A depth map narrower than 4 columns is no camera image: almost surely rows with a column missing.
+  if (a.ndim() != 2 || !IsFloat32(obj) || a.shape(1) < 4) ThrowShape(name, expected, obj);
+  // A sparse depth map: its own frame; a point at the centre of every pixel > 0 (as io/sparse_io.h reads files).
+  if (frame)
+    throw py::value_error(StrCat(name, ": a sparse depth map is its own frame; frame= applies to Nx3 points only"));
+  ImageSize size;
+  const std::vector<float> values =
+      FloatMapFromArray(obj, StrCat(name, " (sparse depth map)").c_str(), &size);  // checks contiguity
+  SparsePoints points;
+  points.frame = size;
+  for (int r = 0; r < size.height; ++r)
+    for (int c = 0; c < size.width; ++c) {
+      const float d = values[static_cast<size_t>(r) * size.width + c];
+      if (!std::isfinite(d))
+        throw py::value_error(StrCat(name, ": the sparse depth map holds a non-finite value at (", r, ", ", c,
+                                     "); empty pixels are 0"));
+      if (d > 0) points.points.push_back({c + 0.5f, r + 0.5f, d});
+    }
+  return points;
+}
+
+std::optional<ImageSize> SizeArg(py::handle obj, const char* name) {
+  if (obj.is_none()) return std::nullopt;
+  if (!py::isinstance<py::sequence>(obj) || py::isinstance<py::str>(obj) || py::len(obj) != 2)
+    throw py::type_error(StrCat(name, ": expected a (height, width) pair of ints, got ", DescribeObject(obj)));
+  const auto seq = py::reinterpret_borrow<py::sequence>(obj);
+  return ImageSize{ToInt(seq[0], name), ToInt(seq[1], name)};
+}
+
+std::string PathArg(py::handle obj, const char* name, bool allow_none) {
+  if (obj.is_none()) {
+    if (allow_none) return "";
+    throw py::type_error(StrCat(name, ": expected a path (str or os.PathLike), got None"));
+  }
+  py::object path;
+  try {
+    path = py::module_::import("os").attr("fspath")(obj);
+  } catch (const py::error_already_set&) {
+    throw py::type_error(StrCat(name, ": expected a path (str or os.PathLike), got ", DescribeObject(obj)));
+  }
+  if (!py::isinstance<py::str>(path))
+    throw py::type_error(StrCat(name, ": expected a str path, got ", DescribeObject(path)));
+  return path.cast<std::string>();
+}
+
+py::object DepthToArray(DepthMap&& depth) {
+  if (depth.size.Empty()) return py::none();
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  for (size_t i = 0; i < depth.depth_m.size(); ++i)
+    if (!depth.valid[i]) depth.depth_m[i] = nan;
+  return VectorToArray(std::move(depth.depth_m), {depth.size.height, depth.size.width});
+}
+
+py::object FloatMapToArray(ImageSize size, std::vector<float>&& values) {
+  if (size.Empty() || values.empty()) return py::none();
+  return VectorToArray(std::move(values), {size.height, size.width});
+}
+
+py::array_t<float> PointsToArray(const SparsePoints& points) {
+  std::vector<float> rows;
+  rows.reserve(points.size() * 3);
+  for (const SparsePoint& p : points.points) {
+    rows.push_back(p.v);
+    rows.push_back(p.u);
+    rows.push_back(p.depth_m);
+  }
+  return VectorToArray(std::move(rows), {static_cast<py::ssize_t>(points.size()), 3});
+}
+
+}  // namespace spade::python

@@ -1,0 +1,181 @@
+"""The module's surface: version, the estimator's rules, argument checks whose messages name the argument."""
+
+import pathlib
+import re
+
+import numpy as np
+import pytest
+
+import spade
+from conftest import synthetic_frame
+
+
+
+def test_version_is_the_project_version():
+    cmake = (pathlib.Path(__file__).resolve().parents[4] / "CMakeLists.txt").read_text()
+    assert re.search(r"project\(spade VERSION ([0-9.]+)", cmake).group(1) == spade.__version__
+
+
+def test_no_weights_and_not_weight_free_is_an_error():
+    with pytest.raises(ValueError, match="weight_free=True"):
+        spade.DepthEstimator()
+
+
+def test_conflicting_weight_choices_raise_the_library_message():
+    with pytest.raises(spade.Error, match="not several") as info:
+        spade.DepthEstimator(weight_free=True, hashinit_table="keys.tsv")
+    assert isinstance(info.value, ValueError)
+
+
+def test_missing_weight_file_names_it():
+    with pytest.raises(ValueError, match="/nonexistent/spade.pt"):
+        spade.DepthEstimator(weights="/nonexistent/spade.pt")
+
+
+def test_bad_options_name_the_argument():
+    with pytest.raises(ValueError, match="stage2"):
+        spade.DepthEstimator(weight_free=True, stage2="magic")
+    with pytest.raises(ValueError, match="threads"):
+        spade.DepthEstimator(weight_free=True, threads=-1)
+    with pytest.raises(ValueError, match="fp32"):  # the library lists the precisions
+        spade.DepthEstimator(weight_free=True, precision="fp8")
+    with pytest.raises(TypeError, match="network_size"):
+        spade.DepthEstimator(weight_free=True, network_size=112)
+    with pytest.raises(TypeError, match="weights"):
+        spade.DepthEstimator(weights=3)
+
+
+def test_weight_free_estimate():
+    est = spade.DepthEstimator(weight_free=True, network_size=(60, 80))
+    assert est.stage2 == "edge-aware"
+    assert "no weights" in est.weights_summary
+    assert est.network_size == (60, 80)
+    assert not est.has_refinement
+    rgb, points = synthetic_frame()
+    r = est.estimate(rgb, points)
+    assert r.depth.shape == (120, 160) and r.depth.dtype == np.float32
+    assert r.depth.flags["C_CONTIGUOUS"] and not r.depth.flags["OWNDATA"]  # a view over the moved C++ vector
+    assert r.confidence is not None and r.confidence.shape == (120, 160) and r.confidence.dtype == np.float32
+    assert r.sigma is r.confidence
+    valid = ~np.isnan(r.depth)
+    assert valid.mean() > 0.9
+    assert 1.0 < np.nanmedian(r.depth) < 4.5
+    assert np.all(np.isnan(r.confidence[~valid]))
+    assert r.stage2 == "edge-aware"
+    assert r.sparse_pixels > 30
+    assert set(r.timings) == {"preprocess_ms", "backbone_ms", "alignment_ms", "refinement_ms", "postprocess_ms",
+                              "total_ms"}
+    assert r.timings["total_ms"] > 0
+    assert isinstance(r.alignment.mode, str) and r.alignment.as_dict()["mode"] == r.alignment.mode
+    assert "spade.Estimate" in repr(r)
+    # output size, float64 points, an explicit frame (the same points in a 2x frame: the same result)
+    small = est.estimate(rgb, points, output_size=(60, 80))
+    assert small.depth.shape == (60, 80)
+    r64 = est.estimate(rgb, points.astype(np.float64))
+    np.testing.assert_array_equal(r64.depth, r.depth)
+    scaled = points.copy()
+    scaled[:, :2] *= 2
+    r2 = est.estimate(rgb, scaled, frame=(240, 320))
+    np.testing.assert_allclose(r2.depth, r.depth, rtol=1e-5)
+
+
+def test_sparse_depth_map_input_is_its_own_frame():
+    est = spade.DepthEstimator(weight_free=True, network_size=(60, 80))
+    rgb, points = synthetic_frame()
+    sparse = np.zeros((60, 80), np.float32)  # half the image's size
+    rows = (points[:, 0] / 2).astype(int)
+    cols = (points[:, 1] / 2).astype(int)
+    sparse[rows, cols] = points[:, 2]
+    from_map = est.estimate(rgb, sparse)
+    centres = np.stack([rows + 0.5, cols + 0.5, sparse[rows, cols]], axis=1).astype(np.float32)
+    from_rows = est.estimate(rgb, centres, frame=(60, 80))
+    np.testing.assert_array_equal(from_map.depth, from_rows.depth)
+    with pytest.raises(ValueError, match="own frame"):
+        est.estimate(rgb, sparse, frame=(60, 80))
+
+
+def test_batch():
+    est = spade.DepthEstimator(weight_free=True, network_size=(60, 80))
+    a, pa = synthetic_frame(seed=1)
+    b, pb = synthetic_frame(96, 128, seed=2)
+    out = est.estimate_batch([a, b], [pa, pb])
+    assert [o.depth.shape for o in out] == [(120, 160), (96, 128)]
+    np.testing.assert_array_equal(out[0].depth, est.estimate(a, pa).depth)
+    with pytest.raises(ValueError, match="points: expected one entry per image"):
+        est.estimate_batch([a, b], [pa])
+    with pytest.raises(TypeError, match=r"rgb\[1\]"):
+        est.estimate_batch([a, b.astype(np.float32)], [pa, pb])
+    with pytest.raises(ValueError, match="frames"):
+        est.estimate_batch([a, b], [pa, pb], frames=[(120, 160)])
+
+
+@pytest.fixture(scope="module")
+def small_estimator():
+    return spade.DepthEstimator(weight_free=True, network_size=(60, 80))
+
+
+@pytest.mark.parametrize(
+    "make, error, pattern",
+    [
+        (lambda rgb: rgb.astype(np.float64), TypeError,
+         r"rgb: expected a C-contiguous HxWx3 uint8 array \(RGB\), got float64 \(120, 160, 3\)"),
+        (lambda rgb: rgb[:, :, :2].copy(), ValueError, r"rgb: expected .*, got uint8 \(120, 160, 2\)"),
+        (lambda rgb: rgb[:, :, 0].copy(), ValueError, r"rgb: expected .*, got uint8 \(120, 160\)"),
+        (lambda rgb: rgb[:, ::2], ValueError, r"rgb: .*non-C-contiguous uint8 \(120, 80, 3\)"),
+        (lambda rgb: np.asfortranarray(rgb), ValueError, r"rgb: .*non-C-contiguous"),
+        (lambda rgb: rgb.tolist(), TypeError, r"rgb: expected .*, got list"),
+    ],
+)
+def test_bad_rgb_is_rejected_by_name(small_estimator, make, error, pattern):
+    rgb, points = synthetic_frame()
+    with pytest.raises(error, match=pattern):
+        small_estimator.estimate(make(rgb), points)
+
+
+@pytest.mark.parametrize(
+    "make, error, pattern",
+    [
+        (lambda p: np.where(np.arange(3) == 2, np.nan, p).astype(np.float32), ValueError,
+         r"points: row 0 .*not finite"),
+        (lambda p: np.concatenate([p, [[1, 2, np.inf]]]).astype(np.float32), ValueError,
+         r"points: row 40 .*not finite"),
+        (lambda p: p[:, :2].copy(), ValueError, r"points: expected .*, got float32 \(40, 2\)"),
+        (lambda p: p.astype(np.int32), TypeError, r"points: expected .*, got int32 \(40, 3\)"),
+        (lambda p: p.astype(np.float16), TypeError, r"points: .*float16"),
+        (lambda p: np.asfortranarray(p), ValueError, r"points: .*non-C-contiguous float32 \(40, 3\)"),
+        (lambda p: p.astype(">f4"), TypeError, r"points: .*>f4"),
+        (lambda p: p.reshape(-1), ValueError, r"points: expected .*, got float32 \(120,\)"),
+        (lambda p: p.tolist(), TypeError, r"points: .*got list"),
+    ],
+)
+def test_bad_points_are_rejected_by_name(small_estimator, make, error, pattern):
+    rgb, points = synthetic_frame()
+    with pytest.raises(error, match=pattern):
+        small_estimator.estimate(rgb, make(points))
+
+
+def test_nan_in_a_sparse_depth_map_is_rejected(small_estimator):
+    rgb, _ = synthetic_frame()
+    sparse = np.zeros((60, 80), np.float32)
+    sparse[3, 4] = np.nan
+    with pytest.raises(ValueError, match=r"points: .*non-finite value at \(3, 4\)"):
+        small_estimator.estimate(rgb, sparse)
+
+
+def test_bad_sizes_are_rejected_by_name(small_estimator):
+    rgb, points = synthetic_frame()
+    with pytest.raises(TypeError, match="frame"):
+        small_estimator.estimate(rgb, points, frame="240x320")
+    with pytest.raises(ValueError, match="frame: height and width must be positive"):
+        small_estimator.estimate(rgb, points, frame=(0, 320))
+    with pytest.raises(TypeError, match="output_size"):
+        small_estimator.estimate(rgb, points, output_size=(1.5, 2))
+
+
+def test_library_errors_keep_their_message(small_estimator):
+    rgb, points = synthetic_frame()
+    # weight-free needs a point inside the image: the library says so (spade.Error, a ValueError)
+    with pytest.raises(spade.Error, match="at least one valid sparse point"):
+        small_estimator.estimate(rgb, np.zeros((0, 3), np.float32))
+    with pytest.raises(ValueError, match="/nonexistent/depth.tiff"):
+        spade.read_depth("/nonexistent/depth.tiff")

@@ -1,0 +1,431 @@
+#include "spade/ros/depth_node_core.h"
+
+#include <cmath>
+#include <cstring>
+#include <utility>
+
+#include "spade/app/models.h"
+#include "spade/geometry/alignment_options.h"
+
+namespace spade {
+
+namespace {
+
+[[noreturn]] void Reject(const char* kind, const std::string& message) { throw DepthNodeInputError(kind, message); }
+
+bool Finite(std::initializer_list<double> values) {
+  for (double v : values) {
+    if (!std::isfinite(v)) return false;
+  }
+  return true;
+}
+
+bool SameInfo(const CameraInfoData& a, const CameraInfoData& b) {
+  return a.width == b.width && a.height == b.height && a.K == b.K && a.P == b.P;
+}
+
+}  // namespace
+
+StereoCalibration StereoCalibrationFromCameraInfo(const CameraInfoData& left, const CameraInfoData& right) {
+  if (left.width <= 0 || left.height <= 0) Reject("camera_info", "left camera_info has no image size");
+  if (left.width != right.width || left.height != right.height) {
+    Reject("camera_info", StrCat("left and right camera_info sizes differ (", left.width, "x", left.height, " vs ",
+                                 right.width, "x", right.height, ")"));
+  }
+  const double f = left.P[0], cx = left.P[2], cy = left.P[6];
+  const double fr = right.P[0], cxr = right.P[2], txr = right.P[3];
+  if (!Finite({f, cx, cy, fr, cxr, txr}) || f <= 0 || fr <= 0) {
+    Reject("camera_info", StrCat("camera_info P is not a rectified projection (P[0] = ", f, ", right P[0] = ", fr,
+                                 "): is the camera calibrated?"));
+  }
+  if (std::abs(f - fr) > 1e-6 * f) {
+    Reject("camera_info", StrCat("left and right focal lengths differ (", f, " vs ", fr, " px): not a rectified pair"));
+  }
+  const double baseline = -txr / fr;
+  if (!(baseline > 0)) {
+    Reject("camera_info", StrCat("right camera_info P[3] = ", txr, " gives baseline ", baseline,
+                                 " m; need P[3] = -f*B < 0 (left/right swapped, or the left camera_info twice?)"));
+  }
+  StereoCalibration c = StereoCalibration::FromRectified(ImageSize{left.height, left.width}, f, baseline, cx, cy,
+                                                         cxr - cx);
+  try {
+    c.Check();
+  } catch (const Error& e) {
+    Reject("camera_info", e.what());
+  }
+  return c;
+}
+
+Intrinsics IntrinsicsFromCameraInfo(const CameraInfoData& info) {
+  Intrinsics k;
+  k.fx = info.K[0];
+  k.fy = info.K[4];
+  k.cx = info.K[2];
+  k.cy = info.K[5];
+  k.size = ImageSize{info.height, info.width};
+  if (!Finite({k.fx, k.fy, k.cx, k.cy}) || k.fx <= 0 || k.fy <= 0 || k.size.Empty()) {
+    Reject("camera_info", StrCat("camera_info K is not a calibrated camera (fx ", k.fx, ", fy ", k.fy, ", size ",
+                                 info.width, "x", info.height, ")"));
+  }
+  return k;
+}
+
+namespace {
+
+void CheckView(const ImageView& view, size_t bytes_per_pixel) {
+  if (view.width <= 0 || view.height <= 0) Reject("size", StrCat("empty image (", view.width, "x", view.height, ")"));
+  const size_t row = static_cast<size_t>(view.width) * bytes_per_pixel;
+  if (view.step < row) {
+    Reject("size", StrCat("image step ", view.step, " < width ", view.width, " x ", bytes_per_pixel, " bytes"));
+  }
+  const size_t need = static_cast<size_t>(view.step) * static_cast<size_t>(view.height - 1) + row;
+  if (view.data == nullptr || view.size < need) {
+    Reject("size", StrCat(view.encoding, " image ", view.width, "x", view.height, " step ", view.step, " needs ", need,
+                          " bytes, got ", view.size));
+  }
+}
+
+}  // namespace
+
+ImageU8 ImageFromEncoding(const ImageView& view) {
+  int channels = 0;
+  bool bgr = false;
+  if (view.encoding == "rgb8") {
+    channels = 3;
+  } else if (view.encoding == "bgr8") {
+    channels = 3;
+    bgr = true;
+  } else if (view.encoding == "rgba8") {
+    channels = 4;
+  } else if (view.encoding == "bgra8") {
+    channels = 4;
+    bgr = true;
+  } else if (view.encoding == "mono8" || view.encoding == "8UC1") {
+    channels = 1;
+  } else {
+    Reject("encoding", StrCat("image encoding '", view.encoding, "' is not supported (rgb8, bgr8, rgba8, bgra8, mono8)"));
+  }
+  CheckView(view, static_cast<size_t>(channels));
+  ImageU8 out(ImageSize{view.height, view.width}, 3);
+  for (int r = 0; r < view.height; ++r) {
+    const uint8_t* src = view.data + static_cast<size_t>(r) * view.step;
+    uint8_t* dst = out.data.data() + static_cast<size_t>(r) * view.width * 3;
+    if (channels == 3 && !bgr) {
+      std::memcpy(dst, src, static_cast<size_t>(view.width) * 3);
+      continue;
+    }
+    for (int c = 0; c < view.width; ++c) {
+      const uint8_t* p = src + static_cast<size_t>(c) * channels;
+      uint8_t* q = dst + static_cast<size_t>(c) * 3;
+      if (channels == 1) {
+        q[0] = q[1] = q[2] = p[0];
+      } else if (bgr) {
+        q[0] = p[2];
+        q[1] = p[1];
+        q[2] = p[0];
+      } else {
+        q[0] = p[0];
+        q[1] = p[1];
+        q[2] = p[2];
+      }
+    }
+  }
+  return out;
+}
+
+SparsePoints SparseFromDepthImage(const ImageView& view) {
+  const bool f32 = view.encoding == "32FC1";
+  const bool u16 = view.encoding == "16UC1" || view.encoding == "mono16";
+  if (!f32 && !u16) {
+    Reject("encoding",
+           StrCat("sparse depth encoding '", view.encoding, "' is not supported (32FC1 metres, 16UC1 millimetres)"));
+  }
+  CheckView(view, f32 ? 4 : 2);
+  const bool swap = view.big_endian != (__BYTE_ORDER__ == __ORDER_BIG_ENDIAN__);
+  SparsePoints raw;
+  raw.frame = ImageSize{view.height, view.width};
+  for (int r = 0; r < view.height; ++r) {
+    const uint8_t* row = view.data + static_cast<size_t>(r) * view.step;
+    for (int c = 0; c < view.width; ++c) {
+      float v = 0;
+      if (f32) {
+        uint8_t b[4];
+        std::memcpy(b, row + static_cast<size_t>(c) * 4, 4);
+        if (swap) {
+          std::swap(b[0], b[3]);
+          std::swap(b[1], b[2]);
+        }
+        std::memcpy(&v, b, 4);
+      } else {
+        uint8_t b[2];
+        std::memcpy(b, row + static_cast<size_t>(c) * 2, 2);
+        if (swap) std::swap(b[0], b[1]);
+        uint16_t mm = 0;
+        std::memcpy(&mm, b, 2);
+        // As io/depth_io.cc reads a 16-bit mm file: metres = float(double(value) * (1 / 1000)).
+        v = static_cast<float>(static_cast<double>(mm) * (1.0 / 1000.0));
+      }
+      if (std::isfinite(v) && v > 0) raw.points.push_back({c + 0.5f, r + 0.5f, v});
+    }
+  }
+  SparsePoints points = CleanSparsePoints(raw, nullptr);
+  if (points.points.empty()) Reject("empty_cloud", "sparse depth image has no valid pixel");
+  return points;
+}
+
+SparsePoints ProjectPoints(const std::vector<CameraPoint>& points, const Intrinsics& camera, long long* outside) {
+  SparsePoints out;
+  out.frame = camera.size;
+  long long skipped = 0;
+  for (const CameraPoint& p : points) {
+    if (!(std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z)) || p.z <= 0) {
+      ++skipped;
+      continue;
+    }
+    const double u = camera.fx * p.x / p.z + camera.cx + 0.5;
+    const double v = camera.fy * p.y / p.z + camera.cy + 0.5;
+    if (!(u >= 0 && u < camera.size.width && v >= 0 && v < camera.size.height)) {
+      ++skipped;
+      continue;
+    }
+    out.points.push_back({static_cast<float>(u), static_cast<float>(v), p.z});
+  }
+  if (outside != nullptr) *outside = skipped;
+  if (out.points.empty()) {
+    Reject("empty_cloud", StrCat("none of the ", points.size(), " cloud points lies in front of the camera inside the ",
+                                 camera.size.width, "x", camera.size.height, " image"));
+  }
+  return out;
+}
+
+void DepthNodeOptions::Check() const {
+  streaming.Check();
+  stereo.Check();
+  SPADE_CHECK(max_stamp_difference_s >= 0, "max_stamp_difference must be >= 0 s, got ", max_stamp_difference_s);
+}
+
+// A frame between push and result. The Pipeline hands its stereo and estimate functions only the images, so a
+// frame is found there by its left image's buffer: Pipeline::PushStereo / PushWithSparse move the image into the
+// frame's slot and pass that same object to both functions, so the buffer address identifies the frame while
+// it is alive (an address reused after a frame was dropped is re-registered by the new push first).
+struct DepthNodeCore::Meta {
+  int64_t id = -1;
+  FrameHeader header;
+  const uint8_t* buffer = nullptr;
+  std::shared_ptr<const StereoRectifier> rig;  // stereo frames
+  std::optional<Intrinsics> camera;
+  SparsePoints sparse;  // set by the estimate function: what the estimator got
+};
+
+DepthNodeCore::DepthNodeCore(const DepthNodeOptions& options) : options_(options) {
+  options_.Check();
+  DepthEstimatorOptions& est = options_.estimator;
+  if (!est.weight_free && est.hashinit_table.empty() && !est.random_weights) {
+    const ResolvedWeights w = ResolveWeights(est.weights_path, est.backbone_path, options_.models_dir);
+    if (w.HasBackbone()) {
+      est.weights_path = w.weights_path;
+      est.backbone_path = w.backbone_path;
+      notes_.push_back("models: " + w.Describe());
+    } else {
+      SPADE_CHECK(options_.fallback_to_weight_free, MissingWeightsMessage(w));
+      est.weights_path.clear();
+      est.backbone_path.clear();
+      est.weight_free = true;
+      notes_.push_back(StrCat("no network weights found (", w.Describe(), "); running the weight-free ",
+                              Stage2Description(Stage2Method::kEdgeAwareCompletion),
+                              " (no network): put the weights in a models folder or set ~weights / ~backbone"));
+    }
+  }
+  if (est.weight_free) {
+    est.weights_path.clear();
+    est.backbone_path.clear();
+    est.hashinit_table.clear();
+  }
+  estimator_ = std::make_unique<DepthEstimator>(est);
+  notes_.push_back(StrCat("estimator: ", estimator_->WeightsSummary(), "; stage 2 ",
+                          Stage2Description(estimator_->stage2()), "; ", est.device, " ", PrecisionName(est.precision)));
+
+  EstimateFunction estimate = [this](const ImageU8& rgb, const SparsePoints& sparse) {
+    std::shared_ptr<Meta> meta = FindByBuffer(rgb.data.data());
+    SPADE_CHECK(meta != nullptr, "spade_ros: internal error: frame not registered");
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      meta->sparse = sparse;
+    }
+    return estimator_->Estimate(rgb, sparse);
+  };
+  StereoSparseFunction stereo = [this](const ImageU8& left, const ImageU8& right) {
+    std::shared_ptr<Meta> meta = FindByBuffer(left.data.data());
+    SPADE_CHECK(meta != nullptr && meta->rig != nullptr, "spade_ros: internal error: stereo frame not registered");
+    StereoSparseResult s = ComputeStereoSparse(left, right, *meta->rig, options_.stereo);
+    SPADE_CHECK(!s.too_few_matches, "stereo: ", s.message);
+    return std::move(s.points);
+  };
+  pipeline_ = std::make_unique<Pipeline>(options_.streaming, estimate, stereo);
+}
+
+DepthNodeCore::~DepthNodeCore() {
+  if (pipeline_) pipeline_->Close(/*drain=*/false);
+}
+
+std::string DepthNodeCore::WeightsSummary() const { return estimator_->WeightsSummary(); }
+
+std::shared_ptr<DepthNodeCore::Meta> DepthNodeCore::FindByBuffer(const uint8_t* buffer) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto it = by_buffer_.find(buffer);
+  if (it == by_buffer_.end()) return nullptr;
+  auto f = frames_.find(it->second);
+  return f == frames_.end() ? nullptr : f->second;
+}
+
+void DepthNodeCore::CountRejected(const std::string& kind, const std::string& message) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  ++counters_.rejected;
+  ++counters_.rejected_by_kind[kind];
+  counters_.last_error = kind + ": " + message;
+}
+
+int64_t DepthNodeCore::Register(std::shared_ptr<Meta> meta, const uint8_t* buffer) {
+  // Caller holds push_mutex_: ids are given in push order, so the next id is the number of pushes so far.
+  std::lock_guard<std::mutex> lock(mutex_);
+  meta->id = counters_.pushed;
+  meta->buffer = buffer;
+  frames_[meta->id] = meta;
+  by_buffer_[buffer] = meta->id;
+  return meta->id;
+}
+
+int64_t DepthNodeCore::RegisterAndPush(std::shared_ptr<Meta> meta, const uint8_t* buffer,
+                                       const std::function<int64_t()>& push) {
+  std::lock_guard<std::mutex> push_lock(push_mutex_);
+  const int64_t id = Register(std::move(meta), buffer);
+  const int64_t got = push();
+  SPADE_CHECK(got == id, "spade_ros: internal error: frame id ", got, " != ", id);
+  std::lock_guard<std::mutex> lock(mutex_);
+  ++counters_.pushed;
+  return id;
+}
+
+int64_t DepthNodeCore::PushStereo(const FrameHeader& header, ImageU8 left, ImageU8 right,
+                                  const CameraInfoData& left_info, const CameraInfoData& right_info,
+                                  int64_t right_stamp_ns) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    ++counters_.received;
+  }
+  try {
+    const double dt = std::abs(static_cast<double>(right_stamp_ns - header.stamp_ns)) * 1e-9;
+    if (dt > options_.max_stamp_difference_s) {
+      Reject("unsynchronised", StrCat("left and right stamps differ by ", dt * 1e3, " ms (> max_stamp_difference ",
+                                      options_.max_stamp_difference_s * 1e3, " ms)"));
+    }
+    if (left.size != right.size) {
+      Reject("size", StrCat("left ", left.size.width, "x", left.size.height, " and right ", right.size.width, "x",
+                            right.size.height, " images differ in size"));
+    }
+    if (left.size != ImageSize{left_info.height, left_info.width}) {
+      Reject("size", StrCat("image ", left.size.width, "x", left.size.height, " does not match its camera_info ",
+                            left_info.width, "x", left_info.height));
+    }
+    std::shared_ptr<const StereoRectifier> rig;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (rig_ && SameInfo(rig_left_, left_info) && SameInfo(rig_right_, right_info)) rig = rig_;
+    }
+    if (!rig) {
+      rig = std::make_shared<StereoRectifier>(StereoCalibrationFromCameraInfo(left_info, right_info));
+      std::lock_guard<std::mutex> lock(mutex_);
+      rig_ = rig;
+      rig_left_ = left_info;
+      rig_right_ = right_info;
+    }
+    auto meta = std::make_shared<Meta>();
+    meta->header = header;
+    meta->rig = rig;
+    meta->camera = rig->rectified().LeftIntrinsics();
+    const uint8_t* buffer = left.data.data();
+    return RegisterAndPush(meta, buffer, [&] { return pipeline_->PushStereo(std::move(left), std::move(right)); });
+  } catch (const DepthNodeInputError& e) {
+    CountRejected(e.kind(), e.what());
+    throw;
+  }
+}
+
+int64_t DepthNodeCore::PushImage(const FrameHeader& header, ImageU8 image, SparsePoints sparse,
+                                 const std::optional<Intrinsics>& camera) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    ++counters_.received;
+  }
+  try {
+    if (image.Empty()) Reject("size", "empty image");
+    if (sparse.points.empty()) Reject("empty_cloud", "no sparse point for the frame");
+    if (sparse.frame.Empty()) sparse.frame = image.size;
+    if (camera && camera->size != image.size) {
+      Reject("size", StrCat("image ", image.size.width, "x", image.size.height, " does not match its camera_info ",
+                            camera->size.width, "x", camera->size.height));
+    }
+    auto meta = std::make_shared<Meta>();
+    meta->header = header;
+    meta->camera = camera;
+    const uint8_t* buffer = image.data.data();
+    return RegisterAndPush(meta, buffer, [&] { return pipeline_->PushWithSparse(std::move(image), std::move(sparse)); });
+  } catch (const DepthNodeInputError& e) {
+    CountRejected(e.kind(), e.what());
+    throw;
+  }
+}
+
+std::optional<DepthNodeOutput> DepthNodeCore::Next() {
+  std::optional<StreamResult> r = pipeline_->Next();
+  if (!r) return std::nullopt;
+  DepthNodeOutput out;
+  out.frame_id = r->frame_id;
+  out.ok = r->ok;
+  out.error = r->error;
+  out.latency_ms = r->latency_ms;
+  out.sparse_ms = r->sparse_ms;
+  out.estimate_ms = r->estimate_ms;
+  std::lock_guard<std::mutex> lock(mutex_);
+  // Frames before this one that are still registered were dropped: forget them.
+  for (auto it = frames_.begin(); it != frames_.end() && it->first <= r->frame_id;) {
+    const std::shared_ptr<Meta>& m = it->second;
+    if (m->id == r->frame_id) {
+      out.header = m->header;
+      out.camera = m->camera;
+      out.sparse = std::move(m->sparse);
+    }
+    auto b = by_buffer_.find(m->buffer);
+    if (b != by_buffer_.end() && b->second == m->id) by_buffer_.erase(b);
+    it = frames_.erase(it);
+  }
+  if (r->ok) {
+    out.depth = std::move(r->estimate.depth);
+    out.sigma = std::move(r->estimate.sigma);
+    out.alignment = r->estimate.alignment;
+    out.stage2 = r->estimate.stage2;
+    counters_.last_latency_ms = r->latency_ms;
+    counters_.last_points = r->sparse_points;
+    counters_.last_alignment = AlignmentModeName(out.alignment.mode);
+  } else {
+    counters_.last_error = "frame: " + r->error;
+  }
+  return out;
+}
+
+void DepthNodeCore::Close(bool drain) { pipeline_->Close(drain); }
+
+DepthNodeCounters DepthNodeCore::Counters() const {
+  const StreamingCounts c = pipeline_->Counts();
+  std::lock_guard<std::mutex> lock(mutex_);
+  DepthNodeCounters out = counters_;
+  out.pushed = c.pushed;
+  out.dropped = c.dropped;
+  out.completed = c.completed;
+  out.failed = c.failed;
+  out.queue_length = c.pushed - c.dropped - c.completed - c.failed - c.discarded;
+  out.errors = out.rejected + out.failed;
+  return out;
+}
+
+}  // namespace spade

@@ -1,0 +1,503 @@
+// spade_ros: the ROS 1 (roscpp) plumbing around DepthNodeCore (depth_node_core.h): parameters, subscriptions
+// (message_filters synchronisation), message conversion, publishing and diagnostics. Everything else lives in
+// the ROS-agnostic core, so a ROS 2 (rclcpp) node is the same core with other plumbing (docs/ros.md).
+#include <ros/ros.h>
+#include <diagnostic_msgs/DiagnosticArray.h>
+#include <message_filters/subscriber.h>
+#include <message_filters/sync_policies/approximate_time.h>
+#include <message_filters/sync_policies/exact_time.h>
+#include <message_filters/synchronizer.h>
+#include <sensor_msgs/CameraInfo.h>
+#include <sensor_msgs/Image.h>
+#include <sensor_msgs/PointCloud2.h>
+#include <sensor_msgs/point_cloud2_iterator.h>
+
+#include <cmath>
+#include <cstring>
+#include <exception>
+#include <limits>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "spade/nn/inference_options.h"
+#include "spade/ros/depth_node_core.h"
+
+namespace {
+
+using sensor_msgs::CameraInfo;
+using sensor_msgs::CameraInfoConstPtr;
+using sensor_msgs::Image;
+using sensor_msgs::ImageConstPtr;
+using sensor_msgs::PointCloud2;
+using sensor_msgs::PointCloud2ConstPtr;
+
+spade::FrameHeader HeaderOf(const std_msgs::Header& h) {
+  return {static_cast<int64_t>(h.stamp.toNSec()), h.frame_id};
+}
+
+ros::Time TimeOf(int64_t ns) {
+  ros::Time t;
+  t.fromNSec(static_cast<uint64_t>(ns));
+  return t;
+}
+
+spade::ImageView ViewOf(const Image& m) {
+  spade::ImageView v;
+  v.width = static_cast<int>(m.width);
+  v.height = static_cast<int>(m.height);
+  v.encoding = m.encoding;
+  v.step = m.step;
+  v.big_endian = m.is_bigendian != 0;
+  v.data = m.data.data();
+  v.size = m.data.size();
+  return v;
+}
+
+spade::CameraInfoData InfoOf(const CameraInfo& m) {
+  spade::CameraInfoData d;
+  d.width = static_cast<int>(m.width);
+  d.height = static_cast<int>(m.height);
+  for (size_t i = 0; i < 9; ++i) d.K[i] = m.K[i];
+  for (size_t i = 0; i < 12; ++i) d.P[i] = m.P[i];
+  d.frame_id = m.header.frame_id;
+  return d;
+}
+
+// A float image (NaN where invalid) as a 32FC1 message.
+sensor_msgs::ImagePtr FloatImage(const spade::DepthMap& map, const std_msgs::Header& header) {
+  auto msg = boost::make_shared<Image>();
+  msg->header = header;
+  msg->height = static_cast<uint32_t>(map.size.height);
+  msg->width = static_cast<uint32_t>(map.size.width);
+  msg->encoding = "32FC1";
+  msg->is_bigendian = __BYTE_ORDER__ == __ORDER_BIG_ENDIAN__;
+  msg->step = msg->width * 4;
+  msg->data.resize(static_cast<size_t>(msg->step) * msg->height);
+  std::vector<float> values(map.depth_m.size(), std::numeric_limits<float>::quiet_NaN());
+  for (size_t i = 0; i < values.size(); ++i) {
+    if (map.valid[i]) values[i] = map.depth_m[i];
+  }
+  std::memcpy(msg->data.data(), values.data(), values.size() * sizeof(float));
+  return msg;
+}
+
+sensor_msgs::PointCloud2Ptr XyzCloud(const std::vector<spade::CameraPoint>& points, const std_msgs::Header& header) {
+  auto msg = boost::make_shared<PointCloud2>();
+  msg->header = header;
+  sensor_msgs::PointCloud2Modifier modifier(*msg);
+  modifier.setPointCloud2FieldsByString(1, "xyz");
+  modifier.resize(points.size());
+  msg->height = 1;
+  msg->width = static_cast<uint32_t>(points.size());
+  sensor_msgs::PointCloud2Iterator<float> x(*msg, "x"), y(*msg, "y"), z(*msg, "z");
+  for (const spade::CameraPoint& p : points) {
+    *x = p.x;
+    *y = p.y;
+    *z = p.z;
+    ++x;
+    ++y;
+    ++z;
+  }
+  return msg;
+}
+
+// x, y, z of a cloud (FLOAT32 or FLOAT64 fields). Throws DepthNodeInputError for a cloud without them.
+std::vector<spade::CameraPoint> CloudPoints(const PointCloud2& cloud) {
+  const sensor_msgs::PointField* fields[3] = {nullptr, nullptr, nullptr};
+  for (const auto& f : cloud.fields) {
+    if (f.name == "x") fields[0] = &f;
+    if (f.name == "y") fields[1] = &f;
+    if (f.name == "z") fields[2] = &f;
+  }
+  for (const auto* f : fields) {
+    if (f == nullptr || (f->datatype != sensor_msgs::PointField::FLOAT32 &&
+                         f->datatype != sensor_msgs::PointField::FLOAT64)) {
+      throw spade::DepthNodeInputError("encoding", "sparse_points cloud needs FLOAT32/FLOAT64 fields x, y, z");
+    }
+  }
+  const size_t n = static_cast<size_t>(cloud.width) * cloud.height;
+  if (n == 0) throw spade::DepthNodeInputError("empty_cloud", "sparse_points cloud is empty");
+  if (cloud.point_step == 0 || cloud.row_step < cloud.width * cloud.point_step ||
+      cloud.data.size() < static_cast<size_t>(cloud.row_step) * cloud.height) {
+    throw spade::DepthNodeInputError("size", "sparse_points cloud data does not match its width, height and steps");
+  }
+  for (const auto* f : fields) {
+    if (f->offset + (f->datatype == sensor_msgs::PointField::FLOAT32 ? 4u : 8u) > cloud.point_step) {
+      throw spade::DepthNodeInputError("size", "sparse_points field outside the point");
+    }
+  }
+  std::vector<spade::CameraPoint> out;
+  out.reserve(n);
+  for (uint32_t r = 0; r < cloud.height; ++r) {
+    for (uint32_t c = 0; c < cloud.width; ++c) {
+      const uint8_t* p = cloud.data.data() + static_cast<size_t>(r) * cloud.row_step +
+                         static_cast<size_t>(c) * cloud.point_step;
+      float xyz[3];
+      for (int k = 0; k < 3; ++k) {
+        if (fields[k]->datatype == sensor_msgs::PointField::FLOAT32) {
+          std::memcpy(&xyz[k], p + fields[k]->offset, 4);
+        } else {
+          double d = 0;
+          std::memcpy(&d, p + fields[k]->offset, 8);
+          xyz[k] = static_cast<float>(d);
+        }
+      }
+      out.push_back({xyz[0], xyz[1], xyz[2]});
+    }
+  }
+  return out;
+}
+
+std::string Param(ros::NodeHandle& pnh, const std::string& name, const std::string& fallback) {
+  std::string v;
+  pnh.param<std::string>(name, v, fallback);
+  return v;
+}
+
+class SpadeRosNode {
+ public:
+  SpadeRosNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
+    spade::DepthNodeOptions o;
+    const std::string input = Param(pnh_, "input", "stereo");
+    if (input == "stereo") {
+      o.input = spade::DepthNodeOptions::Input::kStereo;
+    } else if (input == "image_points") {
+      o.input = spade::DepthNodeOptions::Input::kImagePoints;
+    } else {
+      throw spade::Error("~input must be stereo or image_points, got '" + input + "'");
+    }
+    sparse_type_ = Param(pnh_, "sparse_type", "cloud");
+    if (sparse_type_ != "cloud" && sparse_type_ != "depth") {
+      throw spade::Error("~sparse_type must be cloud (sparse_points) or depth (sparse_depth), got '" + sparse_type_ +
+                         "'");
+    }
+    o.estimator.weights_path = Param(pnh_, "weights", "");
+    o.estimator.backbone_path = Param(pnh_, "backbone", "");
+    o.estimator.hashinit_table = Param(pnh_, "hashinit", "");
+    o.models_dir = Param(pnh_, "models_dir", "");
+    o.estimator.device = Param(pnh_, "device", "cpu");
+    o.estimator.precision = spade::ParsePrecision(Param(pnh_, "precision", "fp32"));
+    pnh_.param("weight_free", o.estimator.weight_free, false);
+    pnh_.param("fallback_to_weight_free", o.fallback_to_weight_free, true);
+    int threads = 0;
+    pnh_.param("threads", threads, 0);
+    o.estimator.num_threads = threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency());
+    o.estimator.retain_freed_memory = true;
+    pnh_.param("queue_size", o.streaming.queue_capacity, 4);
+    o.streaming.policy = spade::ParseOverflowPolicy(Param(pnh_, "policy", "drop-oldest"));
+    pnh_.param("stereo_threads", o.streaming.stereo_threads, 1);
+    o.stereo.detector = spade::ParseStereoDetector(Param(pnh_, "stereo_detector", "sift"));
+    pnh_.param("stereo_min_depth", o.stereo.min_depth_m, 0.1);
+    pnh_.param("stereo_max_depth", o.stereo.max_depth_m, 12.0);
+    pnh_.param("max_stamp_difference", o.max_stamp_difference_s, 0.005);
+    pnh_.param("approximate_sync", approximate_sync_, false);
+    pnh_.param("sync_queue_size", sync_queue_size_, 5);
+    pnh_.param("cloud_decimation", cloud_decimation_, 4);
+    pnh_.param("diagnostics_period", diagnostics_period_, 1.0);
+    if (sync_queue_size_ < 1) throw spade::Error("~sync_queue_size must be >= 1");
+    if (cloud_decimation_ < 0) throw spade::Error("~cloud_decimation must be >= 0 (0 = no points cloud)");
+
+    core_ = std::make_unique<spade::DepthNodeCore>(o);
+    for (const std::string& note : core_->startup_notes()) {
+      if (note.rfind("no network weights", 0) == 0) {
+        ROS_WARN("spade_ros: %s", note.c_str());
+      } else {
+        ROS_INFO("spade_ros: %s", note.c_str());
+      }
+    }
+    ROS_INFO("spade_ros: input %s%s, queue %d (%s), %d stereo threads, %s sync",
+             input.c_str(), input == "image_points" ? (" (" + sparse_type_ + ")").c_str() : "",
+             o.streaming.queue_capacity, spade::OverflowPolicyName(o.streaming.policy), o.streaming.stereo_threads,
+             approximate_sync_ ? "approximate" : "exact");
+
+    depth_pub_ = nh_.advertise<Image>("depth", 2);
+    confidence_pub_ = nh_.advertise<Image>("confidence", 2);
+    sparse_pub_ = nh_.advertise<PointCloud2>("sparse_points_used", 2);
+    cloud_pub_ = nh_.advertise<PointCloud2>("points", 2);
+    diag_pub_ = nh_.advertise<diagnostic_msgs::DiagnosticArray>("/diagnostics", 10);
+
+    const uint32_t q = static_cast<uint32_t>(sync_queue_size_);
+    if (o.input == spade::DepthNodeOptions::Input::kStereo) {
+      left_sub_.subscribe(nh_, "left/image_rect", q);
+      right_sub_.subscribe(nh_, "right/image_rect", q);
+      left_info_sub_.subscribe(nh_, "left/camera_info", q);
+      right_info_sub_.subscribe(nh_, "right/camera_info", q);
+      if (approximate_sync_) {
+        approx_ = std::make_unique<ApproxSync>(ApproxPolicy(q), left_sub_, left_info_sub_, right_sub_, right_info_sub_);
+        approx_->registerCallback(&SpadeRosNode::OnStereo, this);
+      } else {
+        exact_ = std::make_unique<ExactSync>(ExactPolicy(q), left_sub_, left_info_sub_, right_sub_, right_info_sub_);
+        exact_->registerCallback(&SpadeRosNode::OnStereo, this);
+        exact_->registerDropCallback(&SpadeRosNode::OnStereoDrop, this);
+      }
+    } else {
+      info_sub_ = nh_.subscribe("camera_info", 2, &SpadeRosNode::OnCameraInfo, this);
+      image_sub_.subscribe(nh_, "image", q);
+      if (sparse_type_ == "cloud") {
+        cloud_sub_.subscribe(nh_, "sparse_points", q);
+        cloud_sync_ = std::make_unique<CloudSync>(CloudPolicy(q), image_sub_, cloud_sub_);
+        cloud_sync_->registerCallback(&SpadeRosNode::OnImageCloud, this);
+      } else {
+        sparse_depth_sub_.subscribe(nh_, "sparse_depth", q);
+        depth_sync_ = std::make_unique<DepthSync>(DepthPolicy(q), image_sub_, sparse_depth_sub_);
+        depth_sync_->registerCallback(&SpadeRosNode::OnImageDepth, this);
+      }
+    }
+    publisher_ = std::thread([this] { PublishLoop(); });
+    if (diagnostics_period_ > 0) {
+      diag_timer_ = nh_.createTimer(ros::Duration(diagnostics_period_), [this](const ros::TimerEvent&) {
+        PublishDiagnostics();
+      });
+    }
+  }
+
+  ~SpadeRosNode() {
+    diag_timer_.stop();
+    core_->Close(/*drain=*/false);
+    if (publisher_.joinable()) publisher_.join();
+  }
+
+ private:
+  using ExactPolicy = message_filters::sync_policies::ExactTime<Image, CameraInfo, Image, CameraInfo>;
+  using ApproxPolicy = message_filters::sync_policies::ApproximateTime<Image, CameraInfo, Image, CameraInfo>;
+  using ExactSync = message_filters::Synchronizer<ExactPolicy>;
+  using ApproxSync = message_filters::Synchronizer<ApproxPolicy>;
+  using CloudPolicy = message_filters::sync_policies::ApproximateTime<Image, PointCloud2>;
+  using DepthPolicy = message_filters::sync_policies::ApproximateTime<Image, Image>;
+  using CloudSync = message_filters::Synchronizer<CloudPolicy>;
+  using DepthSync = message_filters::Synchronizer<DepthPolicy>;
+
+  void Rejected(const spade::DepthNodeInputError& e) {
+    ROS_WARN_THROTTLE(2.0, "spade_ros: input rejected (%s): %s", e.kind().c_str(), e.what());
+  }
+
+  void OnStereo(const ImageConstPtr& left, const CameraInfoConstPtr& left_info, const ImageConstPtr& right,
+                const CameraInfoConstPtr& right_info) {
+    try {
+      spade::ImageU8 l, r;
+      try {
+        l = spade::ImageFromEncoding(ViewOf(*left));
+        r = spade::ImageFromEncoding(ViewOf(*right));
+      } catch (const spade::DepthNodeInputError& e) {
+        core_->CountRejected(e.kind(), e.what());
+        throw;
+      }
+      core_->PushStereo(HeaderOf(left->header), std::move(l), std::move(r), InfoOf(*left_info), InfoOf(*right_info),
+                        static_cast<int64_t>(right->header.stamp.toNSec()));
+    } catch (const spade::DepthNodeInputError& e) {
+      Rejected(e);
+    } catch (const std::exception& e) {
+      ROS_ERROR_THROTTLE(2.0, "spade_ros: %s", e.what());
+    }
+  }
+
+  // ExactTime dropped an incomplete set: an image without its camera_info, or a left without its right.
+  void OnStereoDrop(const ImageConstPtr& left, const CameraInfoConstPtr& left_info, const ImageConstPtr& right,
+                    const CameraInfoConstPtr& right_info) {
+    const bool images = left && right;
+    const char* kind = (images && (!left_info || !right_info)) ? "camera_info" : "unsynchronised";
+    std::string what;
+    if (!left) what += " left/image_rect";
+    if (!left_info) what += " left/camera_info";
+    if (!right) what += " right/image_rect";
+    if (!right_info) what += " right/camera_info";
+    const spade::DepthNodeInputError e(kind, "no message with the same stamp on" + what + "; set dropped");
+    core_->CountRejected(e.kind(), e.what());
+    Rejected(e);
+  }
+
+  void OnCameraInfo(const CameraInfoConstPtr& info) {
+    std::lock_guard<std::mutex> lock(info_mutex_);
+    camera_info_ = info;
+  }
+
+  std::optional<spade::Intrinsics> Camera(bool required) {
+    CameraInfoConstPtr info;
+    {
+      std::lock_guard<std::mutex> lock(info_mutex_);
+      info = camera_info_;
+    }
+    if (!info) {
+      if (required) throw spade::DepthNodeInputError("camera_info", "no camera_info received yet");
+      return std::nullopt;
+    }
+    return spade::IntrinsicsFromCameraInfo(InfoOf(*info));
+  }
+
+  void OnImageCloud(const ImageConstPtr& image, const PointCloud2ConstPtr& cloud) {
+    try {
+      spade::ImageU8 rgb;
+      spade::SparsePoints sparse;
+      std::optional<spade::Intrinsics> camera;
+      try {
+        rgb = spade::ImageFromEncoding(ViewOf(*image));
+        camera = Camera(/*required=*/true);
+        if (camera->size != rgb.size) {
+          throw spade::DepthNodeInputError("size", "image size does not match camera_info");
+        }
+        sparse = spade::ProjectPoints(CloudPoints(*cloud), *camera);
+      } catch (const spade::DepthNodeInputError& e) {
+        core_->CountRejected(e.kind(), e.what());
+        throw;
+      }
+      core_->PushImage(HeaderOf(image->header), std::move(rgb), std::move(sparse), camera);
+    } catch (const spade::DepthNodeInputError& e) {
+      Rejected(e);
+    } catch (const std::exception& e) {
+      ROS_ERROR_THROTTLE(2.0, "spade_ros: %s", e.what());
+    }
+  }
+
+  void OnImageDepth(const ImageConstPtr& image, const ImageConstPtr& sparse_depth) {
+    try {
+      spade::ImageU8 rgb;
+      spade::SparsePoints sparse;
+      std::optional<spade::Intrinsics> camera;
+      try {
+        rgb = spade::ImageFromEncoding(ViewOf(*image));
+        sparse = spade::SparseFromDepthImage(ViewOf(*sparse_depth));
+        camera = Camera(/*required=*/false);
+        if (camera && camera->size != rgb.size) camera.reset();  // no cloud rather than a wrong one
+      } catch (const spade::DepthNodeInputError& e) {
+        core_->CountRejected(e.kind(), e.what());
+        throw;
+      }
+      core_->PushImage(HeaderOf(image->header), std::move(rgb), std::move(sparse), camera);
+    } catch (const spade::DepthNodeInputError& e) {
+      Rejected(e);
+    } catch (const std::exception& e) {
+      ROS_ERROR_THROTTLE(2.0, "spade_ros: %s", e.what());
+    }
+  }
+
+  void PublishLoop() {
+    while (std::optional<spade::DepthNodeOutput> out = core_->Next()) {
+      if (!out->ok) {
+        ROS_WARN_THROTTLE(2.0, "spade_ros: frame %lld failed: %s", static_cast<long long>(out->frame_id),
+                          out->error.c_str());
+        continue;
+      }
+      try {
+        Publish(*out);
+      } catch (const std::exception& e) {
+        ROS_ERROR_THROTTLE(2.0, "spade_ros: publishing: %s", e.what());
+      }
+    }
+  }
+
+  void Publish(const spade::DepthNodeOutput& out) {
+    std_msgs::Header header;
+    header.stamp = TimeOf(out.header.stamp_ns);
+    header.frame_id = out.header.frame_id;
+    depth_pub_.publish(FloatImage(out.depth, header));
+    confidence_pub_.publish(FloatImage(out.sigma, header));
+    const bool have_camera = out.camera.has_value();
+    if (have_camera && sparse_pub_.getNumSubscribers() > 0) {
+      // The points used, back in 3-D (camera frame) at the output's resolution.
+      const spade::Intrinsics& k = *out.camera;
+      const double sx = out.sparse.frame.Empty() ? 1.0 : static_cast<double>(k.size.width) / out.sparse.frame.width;
+      const double sy = out.sparse.frame.Empty() ? 1.0 : static_cast<double>(k.size.height) / out.sparse.frame.height;
+      std::vector<spade::CameraPoint> pts;
+      pts.reserve(out.sparse.points.size());
+      for (const spade::SparsePoint& p : out.sparse.points) {
+        const double z = p.depth_m;
+        pts.push_back({static_cast<float>((p.u * sx - 0.5 - k.cx) * z / k.fx),
+                       static_cast<float>((p.v * sy - 0.5 - k.cy) * z / k.fy), p.depth_m});
+      }
+      sparse_pub_.publish(XyzCloud(pts, header));
+    }
+    if (have_camera && cloud_decimation_ > 0 && cloud_pub_.getNumSubscribers() > 0) {
+      const spade::Intrinsics& k = *out.camera;
+      std::vector<spade::CameraPoint> pts;
+      for (int r = 0; r < out.depth.size.height; r += cloud_decimation_) {
+        for (int c = 0; c < out.depth.size.width; c += cloud_decimation_) {
+          if (!out.depth.IsValid(r, c)) continue;
+          const double z = out.depth.at(r, c);
+          pts.push_back({static_cast<float>((c - k.cx) * z / k.fx), static_cast<float>((r - k.cy) * z / k.fy),
+                         static_cast<float>(z)});
+        }
+      }
+      cloud_pub_.publish(XyzCloud(pts, header));
+    }
+  }
+
+  void PublishDiagnostics() {
+    const spade::DepthNodeCounters c = core_->Counters();
+    diagnostic_msgs::DiagnosticArray array;
+    array.header.stamp = ros::Time::now();
+    diagnostic_msgs::DiagnosticStatus s;
+    s.name = ros::this_node::getName() + ": depth";
+    s.hardware_id = core_->options().estimator.device;
+    s.level = c.errors > 0 || c.dropped > 0 ? diagnostic_msgs::DiagnosticStatus::WARN
+                                            : diagnostic_msgs::DiagnosticStatus::OK;
+    if (c.completed == 0 && c.received > 0) s.level = diagnostic_msgs::DiagnosticStatus::ERROR;
+    s.message = c.completed == 0 ? "no depth yet" : (c.dropped > 0 ? "running, frames dropped" : "running");
+    auto add = [&s](const std::string& key, const std::string& value) {
+      diagnostic_msgs::KeyValue kv;
+      kv.key = key;
+      kv.value = value;
+      s.values.push_back(kv);
+    };
+    add("method", core_->weight_free() ? "weight-free" : "networks");
+    add("alignment", c.last_alignment);
+    add("points_used", std::to_string(c.last_points));
+    add("latency_ms", std::to_string(c.last_latency_ms));
+    add("queue_length", std::to_string(c.queue_length));
+    add("received", std::to_string(c.received));
+    add("pushed", std::to_string(c.pushed));
+    add("completed", std::to_string(c.completed));
+    add("dropped", std::to_string(c.dropped));
+    add("failed", std::to_string(c.failed));
+    add("rejected", std::to_string(c.rejected));
+    for (const auto& [kind, n] : c.rejected_by_kind) add("rejected_" + kind, std::to_string(n));
+    add("errors", std::to_string(c.errors));
+    add("last_error", c.last_error);
+    array.status.push_back(s);
+    diag_pub_.publish(array);
+  }
+
+  ros::NodeHandle nh_, pnh_;
+  std::unique_ptr<spade::DepthNodeCore> core_;
+  std::string sparse_type_;
+  bool approximate_sync_ = false;
+  int sync_queue_size_ = 5;
+  int cloud_decimation_ = 4;
+  double diagnostics_period_ = 1.0;
+
+  message_filters::Subscriber<Image> left_sub_, right_sub_, image_sub_, sparse_depth_sub_;
+  message_filters::Subscriber<CameraInfo> left_info_sub_, right_info_sub_;
+  message_filters::Subscriber<PointCloud2> cloud_sub_;
+  std::unique_ptr<ExactSync> exact_;
+  std::unique_ptr<ApproxSync> approx_;
+  std::unique_ptr<CloudSync> cloud_sync_;
+  std::unique_ptr<DepthSync> depth_sync_;
+  ros::Subscriber info_sub_;
+  std::mutex info_mutex_;
+  CameraInfoConstPtr camera_info_;
+
+  ros::Publisher depth_pub_, confidence_pub_, sparse_pub_, cloud_pub_, diag_pub_;
+  ros::Timer diag_timer_;
+  std::thread publisher_;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  ros::init(argc, argv, "spade_ros");
+  ros::NodeHandle nh, pnh("~");
+  try {
+    SpadeRosNode node(nh, pnh);
+    ros::AsyncSpinner spinner(1);  // one callback thread: pushes stay in arrival order
+    spinner.start();
+    ros::waitForShutdown();
+    spinner.stop();
+  } catch (const std::exception& e) {
+    ROS_FATAL("spade_ros: %s", e.what());
+    return 1;
+  }
+  return 0;
+}
