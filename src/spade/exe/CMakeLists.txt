@@ -3,6 +3,8 @@
 file(GLOB _exe_srcs CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cc")
 list(FILTER _exe_srcs EXCLUDE REGEX "_test\\.cc$")
 add_executable(spade ${_exe_srcs})
+# One source for the version: project(spade VERSION ...) (the Python module uses the same).
+set_source_files_properties(version.cc PROPERTIES COMPILE_DEFINITIONS SPADE_VERSION_STRING="${PROJECT_VERSION}")
 target_link_libraries(spade PRIVATE spade_app spade_train spade_eval spade_pipeline spade_nn spade_geometry
                       spade_checkpoint spade_io CLI11::CLI11 nlohmann_json::nlohmann_json ${OpenCV_LIBS})
 spade_target_warnings(spade)

@@ -83,6 +83,11 @@ int RunStream(int argc, char** argv) {
   app.add_option("--fps", fps, "push pairs at this camera rate, frames/s (0 = as fast as possible)")
       ->capture_default_str();
   app.add_flag("--no-write", no_write, "do not write depth maps (timing only)");
+  bool weight_free = false, random_weights = false;
+  app.add_flag("--weight-free", weight_free,
+               "no networks: the edge-aware completion of the stereo points (docs/weight-free.md); also what runs "
+               "when no weights are found");
+  app.add_flag("--random-weights", random_weights, "networks with random weights: timings only, depth values are not");
   ImageReadOptions image_read;
   AddMaxImagePixelsOption(app, &image_read.max_pixels);
   SPADE_PARSE_COMMAND_LINE(app, argc, argv);
@@ -107,15 +112,25 @@ int RunStream(int argc, char** argv) {
   }
   calibration.Check();
   auto rig = std::make_shared<StereoRectifier>(calibration);
-  if (est.hashinit_table.empty()) {  // the weights not given come from the models folders, as in every command
+  SPADE_CHECK(int{weight_free} + int{random_weights} + int{!est.hashinit_table.empty()} <= 1,
+              "give at most one of --weight-free, --random-weights and --hashinit");
+  SPADE_CHECK(!(weight_free || random_weights) || (est.weights_path.empty() && est.backbone_path.empty()),
+              weight_free ? "--weight-free" : "--random-weights", " runs without weight files: drop --weights / --backbone");
+  if (!weight_free && !random_weights && est.hashinit_table.empty()) {
+    // The weights not given come from the models folders, as in every command; none at all: weight-free.
     const ResolvedWeights w = ResolveWeights(est.weights_path, est.backbone_path, models_dir);
     SPADE_CHECK(w.HasBackbone() || (w.weights_path.empty() && w.backbone_path.empty()), MissingWeightsMessage(w));
     est.weights_path = w.weights_path;
     est.backbone_path = w.backbone_path;
     std::printf("models: %s\n", w.Describe().c_str());
+    if (!w.HasBackbone()) {
+      std::printf("note: no weights given or found: the weight-free edge-aware completion (spade models download all "
+                  "for the networks; --random-weights for network timings)\n");
+      weight_free = true;
+    }
   }
-  est.random_weights = est.weights_path.empty() && est.backbone_path.empty() && est.hashinit_table.empty();
-  if (est.random_weights) std::printf("note: no weights given or found: random weights, timings only\n");
+  est.weight_free = weight_free;
+  est.random_weights = random_weights;
   DepthEstimator estimator(est);
   std::printf("%s; %s %s, %d threads; %zu pairs; queue %d, %s, %d stereo threads\n",
               estimator.WeightsSummary().c_str(), est.device.c_str(), PrecisionName(est.precision), est.num_threads,

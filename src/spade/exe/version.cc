@@ -34,7 +34,7 @@ std::set<std::string> LoadedBlasLibraries() {
 }  // namespace
 
 int RunVersion(int, char**) {
-  std::printf("spade 0.1.0\n");
+  std::printf("spade %s\n", SPADE_VERSION_STRING);  // the CMake project version (exe/CMakeLists.txt)
   std::printf("LibTorch %s, %d intra-op threads\n", TORCH_VERSION, at::get_num_threads());
 #ifdef SPADE_HAVE_OPENCV
   std::printf("OpenCV %s\n", CV_VERSION);
