@@ -13,6 +13,8 @@ void SupportConfidenceOptions::Check() const {
   SPADE_CHECK(std::isfinite(floor_log) && floor_log >= 0, "confidence: floor_log must be >= 0, got ", floor_log);
   SPADE_CHECK(std::isfinite(distance_offset) && distance_offset >= 0, "confidence: distance_offset must be >= 0, got ",
               distance_offset);
+  SPADE_CHECK(std::isfinite(density_weight) && density_weight >= 0, "confidence: density_weight must be >= 0, got ",
+              density_weight);
   SPADE_CHECK(std::isfinite(isolated_loo_log) && isolated_loo_log >= 0,
               "confidence: isolated_loo_log must be >= 0, got ", isolated_loo_log);
 }
@@ -20,10 +22,8 @@ void SupportConfidenceOptions::Check() const {
 SupportConfidenceOptions ConfidenceOptionsFor(const std::string& method) {
   SupportConfidenceOptions o;
   // Gains: the ±1σ coverage of each weight-free method on the FLSea frames brought near 68 % (docs/weight-free.md).
-  if (method == "nn") o.gain = 1.25;
-  if (method == "linear") o.gain = 0.75;
-  if (method == "guided") o.gain = 1.2;
-  if (method == "edge-aware") o.gain = 0.75;
+  if (method == "nn") o.gain = 0.58;
+  if (method == "guided") o.gain = 0.56;
   return o;
 }
 
@@ -68,11 +68,14 @@ std::vector<float> SupportConfidence(const std::vector<SparseSample>& samples, c
   const std::vector<float> v_map = InterpolateOnTriangulation(tri, nearest, v);
   const double spacing = std::sqrt(static_cast<double>(np) / static_cast<double>(n));
   const double f2 = options.floor_log * options.floor_log;
+  const double density = options.density_weight * spacing / std::hypot(static_cast<double>(h), static_cast<double>(w));
+  const double density2 = density * density;
   for (size_t p = 0; p < np; ++p) {
     if (!valid(prediction_m[p])) continue;
     const double delta = nearest.distance_px[p] / spacing;
     const double vp = v_map[p];
-    const double s_ln = options.gain * std::sqrt(f2 + vp * vp * (options.distance_offset + delta));
+    const double reach = options.distance_offset + delta;
+    const double s_ln = options.gain * std::sqrt(f2 + (vp * vp + density2) * reach * reach);
     sigma[p] = static_cast<float>(prediction_m[p] * s_ln);
   }
   return sigma;

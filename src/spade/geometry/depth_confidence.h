@@ -9,11 +9,14 @@
 //                                             global-alignment residual for the network paths)
 //   v_s   = sqrt(loo_s² + res_s²)
 // Per pixel p: v(p) = Delaunay-linear interpolation of v_s (nearest sample outside the hull), δ(p) = distance to
-// the nearest sample in units of the mean sample spacing sqrt(H·W / N), and
-//   σ_ln(p) = g · sqrt(f² + v(p)² · (δ₀ + δ(p)))        (a relative, ln-depth standard deviation)
-//   σ(p)    = d̂(p) · σ_ln(p)                           metres
-// so σ grows with the distance to the support (strictly, for v > 0) and with the local disagreement of the
-// samples. g, f, δ₀ are fixed per method (calibrated once on the FLSea frames, docs/weight-free.md).
+// the nearest sample in units of the mean sample spacing a = sqrt(H·W / N), ρ = k · a / sqrt(H² + W²) (how sparse
+// the support is, relative to the image), and
+//   σ_ln(p) = g · sqrt(f² + (v(p)² + ρ²) · (δ₀ + δ(p))²)     (a relative, ln-depth standard deviation)
+//   σ(p)    = d̂(p) · σ_ln(p)                                metres
+// so σ grows linearly with the distance to the support (strictly), with the local disagreement of the samples,
+// and with their sparsity (the leave-one-out term alone underestimates the error between far-apart samples).
+// g is fixed per method, f, δ₀, k for all (calibrated once on the FLSea frames at 400, 50 and 10 points,
+// docs/weight-free.md).
 #pragma once
 
 #include <string>
@@ -24,9 +27,10 @@
 namespace spade {
 
 struct SupportConfidenceOptions {
-  double gain = 0.75;             // g
+  double gain = 0.41;             // g
   double floor_log = 0.01;        // f: the σ_ln at a sample with perfectly consistent neighbours
-  double distance_offset = 0.3;   // δ₀: v's weight at a sample (δ = 0)
+  double distance_offset = 0.3;   // δ₀: the reach at a sample (δ = 0)
+  double density_weight = 2.0;    // k
   // A sample with no neighbour to compare with (a single sample) gets this loo (ln depth; 0.3 ≈ ±35 %).
   double isolated_loo_log = 0.3;
   void Check() const;

@@ -35,7 +35,9 @@ TEST(DepthConfidence, ShapeUnitsAndMonotoneInDistanceToSupport) {
   const double loo = std::log(3.0 / 2.0), res = std::log(3.0 / 2.5);
   const double v = std::sqrt(loo * loo + res * res);
   const double spacing = std::sqrt(double(h) * w / 2.0);
-  const double expected = 2.5 * o.gain * std::sqrt(o.floor_log * o.floor_log + v * v * (o.distance_offset + 5.0 / spacing));
+  const double rho = o.density_weight * spacing / std::hypot(double(h), double(w));
+  const double reach = o.distance_offset + 5.0 / spacing;
+  const double expected = 2.5 * o.gain * std::sqrt(o.floor_log * o.floor_log + (v * v + rho * rho) * reach * reach);
   EXPECT_NEAR(sigma[10 * w + 20], expected, 1e-5);
 }
 
