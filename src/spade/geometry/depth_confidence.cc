@@ -85,7 +85,8 @@ std::vector<float> SupportConfidence(const std::vector<float>& sparse_m, int hei
                                      const std::vector<float>& prediction_m, const SupportConfidenceOptions& options) {
   SPADE_CHECK(sparse_m.size() == static_cast<size_t>(height) * width, "confidence: sparse raster of ",
               sparse_m.size(), " pixels for ", height, "x", width);
-  const std::vector<SparseSample> samples = SamplesFromRaster(sparse_m.data(), height, width);
+  const std::vector<SparseSample> samples =
+      ThinSamples(SamplesFromRaster(sparse_m.data(), height, width), height, width, kMaxConfidenceSupportSamples);
   return SupportConfidence(samples, TriangulateSamples(samples, height, width), NearestSamples(samples, height, width),
                            prediction_m, options);
 }

@@ -45,7 +45,9 @@ SupportConfidenceOptions ConfidenceOptionsFor(const std::string& method);
 std::vector<float> SupportConfidence(const std::vector<SparseSample>& samples, const SampleTriangulation& tri,
                                      const NearestSampleMap& nearest, const std::vector<float>& prediction_m,
                                      const SupportConfidenceOptions& options);
-// The same from the H·W sample raster (metres, 0 = empty): triangulates it first.
+// The same from the H·W sample raster (metres, 0 = empty): triangulates it first (at most
+// kMaxConfidenceSupportSamples of them, ThinSamples, so dense inputs stay fast).
+constexpr int kMaxConfidenceSupportSamples = 3000;
 std::vector<float> SupportConfidence(const std::vector<float>& sparse_m, int height, int width,
                                      const std::vector<float>& prediction_m, const SupportConfidenceOptions& options);
 

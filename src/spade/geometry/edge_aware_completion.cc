@@ -18,6 +18,8 @@ void EdgeAwareCompletionOptions::Check() const {
   SPADE_CHECK(positive(prior_spread_log), "edge-aware completion: prior_spread_log must be > 0, got ",
               prior_spread_log);
   SPADE_CHECK(positive(min_edge_weight), "edge-aware completion: min_edge_weight must be > 0, got ", min_edge_weight);
+  SPADE_CHECK(max_support_samples >= 3, "edge-aware completion: max_support_samples must be >= 3, got ",
+              max_support_samples);
   SPADE_CHECK(iterations >= 0 && iterations <= 100000, "edge-aware completion: iterations must be in [0, 100000], got ",
               iterations);
 }
@@ -33,7 +35,8 @@ EdgeAwareCompletion CompleteDepthEdgeAware(const std::vector<float>& sparse_m, c
   for (float v : guide.data) SPADE_CHECK(std::isfinite(v), "edge-aware completion: guide contains NaN or infinity");
 
   EdgeAwareCompletion out;
-  out.samples = SamplesFromRaster(sparse_m.data(), h, w);
+  const std::vector<SparseSample> all_samples = SamplesFromRaster(sparse_m.data(), h, w);
+  out.samples = ThinSamples(all_samples, h, w, options.max_support_samples);
   out.depth_m.assign(np, 0.0f);
   out.linear_m.assign(np, 0.0f);
   out.nearest = NearestSamples(out.samples, h, w);
@@ -57,7 +60,7 @@ EdgeAwareCompletion CompleteDepthEdgeAware(const std::vector<float>& sparse_m, c
     diag[i] = kappa;
     rhs[i] = kappa * x[i];
   }
-  for (const SparseSample& s : out.samples) {
+  for (const SparseSample& s : all_samples) {
     const size_t i = static_cast<size_t>(s.y) * w + s.x;
     diag[i] += static_cast<float>(options.data_weight);
     rhs[i] += static_cast<float>(options.data_weight * std::log(s.depth_m));

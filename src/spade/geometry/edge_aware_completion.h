@@ -34,6 +34,9 @@ struct EdgeAwareCompletionOptions {
   double prior_spread_log = 0.1;     // τ, in ln depth (0.1 ≈ samples 10 % apart in depth)
   double min_edge_weight = 1e-6;     // w_min: keeps every pixel connected (a well-posed system)
   int iterations = 100;              // conjugate-gradient iterations
+  // Dense inputs: L, s and the confidence use at most this many samples (ThinSamples); every sample is still a
+  // data term. Above the FLSea (~400) and stereo (~900) counts, so those results are unaffected.
+  int max_support_samples = 3000;
   void Check() const;
 };
 
@@ -41,9 +44,9 @@ struct EdgeAwareCompletionOptions {
 struct EdgeAwareCompletion {
   std::vector<float> depth_m;   // H·W metres; all 0 when there is no sample
   std::vector<float> linear_m;  // L, H·W metres
-  std::vector<SparseSample> samples;
-  SampleTriangulation triangulation;
-  NearestSampleMap nearest;
+  std::vector<SparseSample> samples;  // the support: every sample, or ThinSamples of them for dense inputs
+  SampleTriangulation triangulation;  // of `samples`
+  NearestSampleMap nearest;           // of `samples`
 };
 
 // sparse_m: H·W raster, metres (0 = empty); guide: H×W image with ≥ 1 channel (RGB in [0, 1]), finite.

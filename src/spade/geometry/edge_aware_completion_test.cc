@@ -87,6 +87,20 @@ TEST(EdgeAwareCompletion, RejectsBadInputsAndHandlesNoSamples) {
   for (float d : single.depth_m) EXPECT_NEAR(d, 4.0f, 1e-3);
 }
 
+// A dense input (every pixel of a 120x160 raster): the support is thinned, every sample still a data term.
+TEST(EdgeAwareCompletion, DenseInputsKeepEverySampleWithABoundedSupport) {
+  const int h = 120, w = 160;
+  std::vector<float> sparse(static_cast<size_t>(h) * w);
+  ImageF guide(ImageSize{h, w}, 3, 0.5f);
+  for (size_t i = 0; i < sparse.size(); ++i)  // a curved surface: not what the thinned support's linear prior gives
+    sparse[i] = 1.0f + 0.01f * static_cast<float>(i % w) + 1e-4f * static_cast<float>((i / w) * (i / w));
+  EdgeAwareCompletionOptions o;
+  o.max_support_samples = 500;
+  const EdgeAwareCompletion c = CompleteDepthEdgeAware(sparse, guide, o);
+  EXPECT_LE(c.samples.size(), 500u);
+  for (size_t i = 0; i < sparse.size(); ++i) ASSERT_NEAR(c.depth_m[i], sparse[i], 0.005 * sparse[i]) << i;
+}
+
 TEST(EdgeAwareCompletion, GuideImageIsTheAlignCornersResizeInZeroOne) {
   ImageU8 rgb(ImageSize{2, 2}, 3);
   rgb.at(0, 0, 0) = 0;

@@ -140,6 +140,25 @@ std::vector<SparseSample> SamplesFromRaster(const float* sparse_m, int height, i
   return s;
 }
 
+std::vector<SparseSample> ThinSamples(const std::vector<SparseSample>& samples, int height, int width,
+                                      int max_samples) {
+  SPADE_CHECK(max_samples >= 3, "ThinSamples: max_samples must be >= 3, got ", max_samples);
+  if (samples.size() <= static_cast<size_t>(max_samples)) return samples;
+  // Square cells of side c with ceil(H/c)·ceil(W/c) <= max_samples.
+  int cell = std::max(1, static_cast<int>(std::sqrt(static_cast<double>(height) * width / max_samples)));
+  while (static_cast<long long>((height + cell - 1) / cell) * ((width + cell - 1) / cell) > max_samples) ++cell;
+  const int cols = (width + cell - 1) / cell;
+  std::vector<char> taken(static_cast<size_t>((height + cell - 1) / cell) * cols, 0);
+  std::vector<SparseSample> kept;
+  for (const SparseSample& s : samples) {
+    const size_t k = static_cast<size_t>(s.y / cell) * cols + s.x / cell;
+    if (k >= taken.size() || taken[k]) continue;
+    taken[k] = 1;
+    kept.push_back(s);
+  }
+  return kept;
+}
+
 NearestSampleMap NearestSamples(const std::vector<SparseSample>& samples, int height, int width) {
   SPADE_CHECK(height > 0 && width > 0, "NearestSamples: empty raster ", height, "x", width);
   const size_t np = static_cast<size_t>(height) * width;

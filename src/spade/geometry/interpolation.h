@@ -34,6 +34,12 @@ struct SparseSample {
 // The samples of an H×W raster (metres, 0 = empty): finite values > 0, in row-major order.
 std::vector<SparseSample> SamplesFromRaster(const float* sparse_m, int height, int width);
 
+// At most `max_samples` of the samples, spread evenly: a regular grid of about max_samples cells over the raster
+// keeps the first sample (row-major) of each cell; all samples when there are no more than max_samples. Bounds the
+// cost of the triangulation (Bowyer–Watson here is quadratic: ~1 s for 8000 points) for dense inputs.
+std::vector<SparseSample> ThinSamples(const std::vector<SparseSample>& samples, int height, int width,
+                                      int max_samples);
+
 // For every pixel p: the index of its nearest sample (Euclidean, exact: the separable squared-distance transform
 // of Felzenszwalb & Huttenlocher, O(H·W)) and that distance ‖p − s‖₂ in pixels. Ties go to either sample.
 // Empty `samples`: index −1 and distance +inf everywhere.

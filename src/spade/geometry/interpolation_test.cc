@@ -73,3 +73,23 @@ TEST(Interpolation, LinearOnTheTriangulationIsExactForAPlaneAndNearestOutside) {
 
 }  // namespace
 }  // namespace spade
+
+namespace spade {
+namespace {
+
+TEST(Interpolation, ThinSamplesKeepsAtMostTheCapSpreadOverTheRaster) {
+  const int h = 120, w = 160;
+  std::vector<float> raster(static_cast<size_t>(h) * w, 2.0f);  // every pixel a sample
+  const std::vector<SparseSample> all = SamplesFromRaster(raster.data(), h, w);
+  const std::vector<SparseSample> kept = ThinSamples(all, h, w, 300);
+  EXPECT_LE(kept.size(), 300u);
+  EXPECT_GT(kept.size(), 200u);
+  int left = 0, bottom = 0;
+  for (const SparseSample& s : kept) left += s.x < w / 2, bottom += s.y >= h / 2;
+  EXPECT_NEAR(left, static_cast<int>(kept.size()) / 2, static_cast<int>(kept.size()) / 10);
+  EXPECT_NEAR(bottom, static_cast<int>(kept.size()) / 2, static_cast<int>(kept.size()) / 10);
+  EXPECT_EQ(ThinSamples(kept, h, w, 300).size(), kept.size());  // under the cap: unchanged
+}
+
+}  // namespace
+}  // namespace spade
