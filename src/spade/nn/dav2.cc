@@ -81,14 +81,15 @@ at::Tensor VitBlockImpl::forward(const at::Tensor& x) {
   const auto compute = qkv_->weight.scalar_type();
   const auto stream = x.scalar_type();
   // qkv output is laid out [3][heads][head_dim].
-  auto qkv = qkv_(LayerNormFloat32(*norm1_, x).to(compute))
+  auto qkv = LinearForward(*qkv_, LayerNormFloat32(*norm1_, x).to(compute))
                  .reshape({b, n, 3, num_heads_, head_dim})
                  .permute({2, 0, 3, 1, 4});
   auto y = ScaledDotProductAttention(qkv[0], qkv[1], qkv[2], 1.0 / std::sqrt(static_cast<double>(head_dim)))
                .transpose(1, 2)
                .reshape({b, n, c});
-  auto h = x + proj_(y).to(stream) * ls1_gamma_.to(stream);
-  return h + fc2_(F::gelu(fc1_(LayerNormFloat32(*norm2_, h).to(compute)))).to(stream) * ls2_gamma_.to(stream);
+  auto h = x + LinearForward(*proj_, y).to(stream) * ls1_gamma_.to(stream);
+  return h + LinearForward(*fc2_, F::gelu(LinearForward(*fc1_, LayerNormFloat32(*norm2_, h).to(compute))))
+                 .to(stream) * ls2_gamma_.to(stream);
 }
 
 ResidualConvUnitImpl::ResidualConvUnitImpl(int channels) {

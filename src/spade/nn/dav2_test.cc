@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <array>
+#include <cmath>
 #include <cstdio>
 #include <set>
 
@@ -184,6 +186,43 @@ TEST_F(DepthAnythingParity, Bfloat16MatchesFloat32WithinRounding) {
   std::printf("relative depth bf16 vs float32 fixture: median %.3g, p90 %.3g relative\n", median, p90);
   EXPECT_LT(median, 0.03);
   EXPECT_LT(p90, 0.10);
+}
+
+// The CPU paths of nn/device.h: linears as 1x1 convolutions and attention as grouped 1x1 convolutions give
+// the plain results (batched, non-contiguous operands from a qkv split, and query blocks for long sequences).
+TEST(DeviceOps, LinearAsConvolutionEqualsLinear) {
+  torch::NoGradGuard no_grad;
+  torch::manual_seed(1);
+  torch::nn::Linear layer(48, 80);
+  for (const at::Tensor& x : {torch::randn({2, 7, 48}), torch::randn({5, 48}), torch::randn({3, 4, 9, 48})}) {
+    const at::Tensor expected = layer(x);
+    const at::Tensor got = LinearForward(*layer, x);
+    ASSERT_EQ(got.sizes().vec(), expected.sizes().vec());
+    EXPECT_LT((got - expected).abs().max().item<double>(), 1e-5 * expected.abs().max().item<double>());
+  }
+  torch::nn::Linear no_bias(torch::nn::LinearOptions(48, 16).bias(false));
+  const at::Tensor x = torch::randn({2, 3, 48});
+  EXPECT_LT((LinearForward(*no_bias, x) - no_bias(x)).abs().max().item<double>(), 1e-5);
+  layer->to(torch::kBFloat16);
+  const at::Tensor xb = torch::randn({2, 7, 48}).to(torch::kBFloat16);
+  const at::Tensor expected = layer(xb).to(torch::kFloat);
+  EXPECT_LT((LinearForward(*layer, xb).to(torch::kFloat) - expected).abs().max().item<double>(),
+            2e-2 * expected.abs().max().item<double>());
+}
+
+TEST(DeviceOps, AttentionEqualsTheExplicitProduct) {
+  torch::NoGradGuard no_grad;
+  torch::manual_seed(2);
+  // {batch, heads, tokens, head dim}; the last case exceeds 16 MB of scores and runs in blocks of query rows.
+  for (const auto& [b, heads, n, d] : std::vector<std::array<int64_t, 4>>{{2, 3, 50, 16}, {1, 6, 1800, 8}}) {
+    const at::Tensor qkv = torch::randn({b, n, 3, heads, d}).permute({2, 0, 3, 1, 4});
+    const double scale = 1.0 / std::sqrt(static_cast<double>(d));
+    const at::Tensor scores = at::matmul(qkv[0] * scale, qkv[1].transpose(-2, -1));
+    const at::Tensor expected = at::matmul(at::softmax(scores, -1), qkv[2]);
+    const at::Tensor got = ScaledDotProductAttention(qkv[0], qkv[1], qkv[2], scale);
+    ASSERT_EQ(got.sizes().vec(), expected.sizes().vec());
+    EXPECT_LT((got - expected).abs().max().item<double>(), 1e-5) << "n = " << n;
+  }
 }
 
 TEST(DepthAnything, RejectsBadInput) {

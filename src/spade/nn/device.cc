@@ -73,6 +73,56 @@ at::Tensor LayerNormFloat32(torch::nn::LayerNormImpl& norm, const at::Tensor& x)
                         norm.bias.to(torch::kFloat32), norm.options.eps());
 }
 
+namespace {
+
+bool OneDnnOnCpu(const at::Tensor& x) {
+  return x.device().is_cpu() && at::hasMKLDNN() && (x.scalar_type() == at::kFloat || x.scalar_type() == at::kBFloat16);
+}
+
+// Rows [R, C] (row-major, contiguous) seen as a [1, C, R, 1] channels-last image: the same memory.
+at::Tensor RowsAsImage(const at::Tensor& rows) {
+  return rows.view({1, rows.size(0), 1, rows.size(1)}).permute({0, 3, 1, 2});
+}
+
+// The inverse: a [1, C, R, 1] channels-last convolution output back to [R, C] rows (a view).
+at::Tensor ImageAsRows(const at::Tensor& image) {
+  return image.permute({0, 2, 3, 1}).reshape({image.size(2), image.size(1)});
+}
+
+// One batch element: q [H, N, D], k [H, M, D], v [H, M, Dv] → [N, H·Dv], by two grouped 1x1 convolutions.
+at::Tensor AttentionByConvolutions(const at::Tensor& q, const at::Tensor& k, const at::Tensor& v, double scale,
+                                   int64_t row_block) {
+  const int64_t heads = q.size(0), n = q.size(1), m = k.size(1), dv = v.size(2);
+  const std::vector<int64_t> one{1, 1}, zero{0, 0};  // (an IntArrayRef of a braced list would dangle)
+  const at::Tensor q_rows = (q.transpose(0, 1) * scale).reshape({n, heads * q.size(2)});  // [N, H·D]
+  const at::Tensor k_filters = k.reshape({heads * m, k.size(2), 1, 1});                   // [H·M, D, 1, 1]
+  const at::Tensor v_filters = v.transpose(1, 2).reshape({heads * dv, m, 1, 1});          // [H·Dv, M, 1, 1]
+  std::vector<at::Tensor> parts;
+  for (int64_t i = 0; i < n; i += row_block) {
+    const int64_t rows = std::min(row_block, n - i);
+    const at::Tensor block = RowsAsImage(q_rows.narrow(0, i, rows).contiguous());
+    const at::Tensor scores = at::conv2d(block, k_filters, at::Tensor(), one, zero, one, heads);  // [1, H·M, rows, 1]
+    const at::Tensor p = at::softmax(ImageAsRows(scores).view({rows, heads, m}), -1);  // [rows, H, M]
+    const at::Tensor out = at::conv2d(RowsAsImage(p.view({rows, heads * m})), v_filters, at::Tensor(), one, zero,
+                                      one, heads);  // [1, H·Dv, rows, 1]
+    parts.push_back(ImageAsRows(out));
+  }
+  return parts.size() == 1 ? parts[0] : at::cat(parts, 0);
+}
+
+}  // namespace
+
+at::Tensor LinearForward(torch::nn::LinearImpl& layer, const at::Tensor& x) {
+  if (!OneDnnOnCpu(x) || x.scalar_type() != layer.weight.scalar_type() || x.dim() < 2) return layer.forward(x);
+  const int64_t in = x.size(-1), out = layer.weight.size(0);
+  const at::Tensor rows = x.reshape({-1, in}).contiguous();
+  const at::Tensor bias = layer.bias.defined() ? layer.bias : at::Tensor();
+  const at::Tensor y = at::conv2d(RowsAsImage(rows), layer.weight.reshape({out, in, 1, 1}), bias);
+  std::vector<int64_t> shape(x.sizes().begin(), x.sizes().end());
+  shape.back() = out;
+  return ImageAsRows(y).view(shape);
+}
+
 at::Tensor ScaledDotProductAttention(const at::Tensor& q, const at::Tensor& k, const at::Tensor& v, double scale) {
 #ifdef SPADE_FUSED_ATTENTION
   return at::scaled_dot_product_attention(q, k, v, /*attn_mask=*/{}, /*dropout_p=*/0.0, /*is_causal=*/false, scale);
@@ -85,10 +135,20 @@ at::Tensor ScaledDotProductAttention(const at::Tensor& q, const at::Tensor& k, c
   const int64_t n = q.size(-2), m = k.size(-2);
   const int64_t slices = q.numel() / std::max<int64_t>(1, n * q.size(-1));  // batch x heads
   const int64_t row_bytes = slices * m * static_cast<int64_t>(q.element_size());
+  const int64_t rows = row_bytes * n <= kDirectScoreBytes
+                           ? n
+                           : std::max<int64_t>(1, kScoreBlockBytes / std::max<int64_t>(1, row_bytes));
+  if (q.dim() == 4 && q.device().is_cpu() && q.scalar_type() == at::kFloat && at::hasMKLDNN()) {
+    std::vector<at::Tensor> batch;
+    const int64_t row_block = std::max<int64_t>(1, rows * q.size(0));  // the budget was for the whole batch
+    for (int64_t b = 0; b < q.size(0); ++b) {
+      batch.push_back(AttentionByConvolutions(q[b], k[b], v[b], scale, row_block));
+    }
+    return at::stack(batch, 0).view({q.size(0), n, q.size(1), v.size(-1)}).transpose(1, 2);
+  }
   const auto qs = q * scale;
   const auto kt = k.transpose(-2, -1);
-  if (row_bytes * n <= kDirectScoreBytes) return at::matmul(at::softmax(at::matmul(qs, kt), -1), v);
-  const int64_t rows = std::max<int64_t>(1, kScoreBlockBytes / std::max<int64_t>(1, row_bytes));
+  if (rows == n) return at::matmul(at::softmax(at::matmul(qs, kt), -1), v);
   std::vector<at::Tensor> parts;
   for (int64_t i = 0; i < n; i += rows) {
     parts.push_back(at::matmul(at::softmax(at::matmul(qs.narrow(-2, i, std::min(rows, n - i)), kt), -1), v));

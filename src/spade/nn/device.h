@@ -14,6 +14,7 @@ namespace torch {
 namespace nn {
 class Module;
 class LayerNormImpl;
+class LinearImpl;
 }  // namespace nn
 }  // namespace torch
 
@@ -44,11 +45,22 @@ void ToChannelsLast(torch::nn::Module& module);
 // layer_norm is ~10x slower than its float32 one. In float32 it equals norm(x).
 at::Tensor LayerNormFloat32(torch::nn::LayerNormImpl& norm, const at::Tensor& x);
 
-// Attention softmax(q·kᵀ·scale)·v over the last two dimensions ([..., N, D] x [..., M, D] x [..., M, Dv]).
-// LibTorch >= 2.1: at::scaled_dot_product_attention (fused flash / memory-efficient kernels, no N x M matrix
-// kept); older LibTorch: the explicit matmul → softmax → matmul, with q scaled first (as the official code),
-// over blocks of query rows of ~8 MB of scores when the whole N x M score tensor exceeds 16 MB (exact: row-wise
-// softmax; keeps the scores in cache, 3.5x faster at 518x826).
+// y = x·Wᵀ + b of `layer` over the last dimension of x ([..., in] → [..., out]), as layer(x). On the CPU in
+// float32 and bfloat16 it runs as a 1x1 convolution through oneDNN on a channels-last view of x (the same
+// memory, no copy): LibTorch 1.13 sends float32 linears to the BLAS, and Debian 12's OpenBLAS 0.3.21 runs its
+// AVX2 (Haswell) kernels on AVX-512 CPUs it does not know (AMD Zen 4). The four ViT-S linears of one block at
+// 336x448 took 16.1 ms through OpenBLAS and 8.2 ms this way (float32, 2 threads); bfloat16 4.7 → 4.1 ms.
+// Results agree with at::linear to float rounding (summation order differs). Elsewhere: at::linear.
+at::Tensor LinearForward(torch::nn::LinearImpl& layer, const at::Tensor& x);
+
+// Attention softmax(q·kᵀ·scale)·v per batch element and head; q, k, v: [B, H, N, D] (any strides), returns
+// [B, H, N, D]. LibTorch >= 2.1: at::scaled_dot_product_attention (fused flash / memory-efficient kernels, no
+// N x M matrix kept). Older LibTorch: the explicit product with q scaled first (as the official code), taken a
+// block of query rows at a time when the whole score tensor exceeds 16 MB (exact: the softmax is row-wise; ~8 MB
+// blocks stay in cache, 3.5x faster at 518x826). On the CPU in float32 both products run as grouped 1x1
+// convolutions through oneDNN, one group per head (scores[n, h, m] = Σ_d q[h, n, d]·k[h, m, d] is a 1x1
+// convolution of q's [N, H·D] rows with H groups of M filters; the output likewise): ViT-S at 336x448, one block,
+// 9.7 → 5.7 ms against OpenBLAS 0.3.21's AVX2 kernels.
 at::Tensor ScaledDotProductAttention(const at::Tensor& q, const at::Tensor& k, const at::Tensor& v, double scale);
 
 }  // namespace spade

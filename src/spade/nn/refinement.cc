@@ -1,5 +1,6 @@
 #include "spade/nn/refinement.h"
 
+#include <ATen/Parallel.h>
 #include <torch/torch.h>
 
 #include <cmath>
@@ -53,6 +54,56 @@ at::Tensor GridSample(const at::Tensor& input, const at::Tensor& grid_xy) {
   return at::grid_sampler(input.to(at::kFloat), grid_xy.to(at::kFloat), 0, 0, true).to(input.scalar_type());
 }
 
+// The relative-position bias of deformable attention, bilinear samples of a table [heads, 2h−1, 2w−1] at
+// (query − key)/2 in normalised coordinates (align_corners true), for an h x w query grid q_i = 2i/(h−1) − 1.
+// In table pixels that is row u = i + (1 − p_y)(h − 1)/2 for key position p: the same fractional offset for
+// every query of a key, so each key's bias map is a 2x2-weighted sum of four shifted h x w windows of the table
+// (contiguous rows, no per-sample coordinates). Valid when the map has the table's size and every key lies in
+// [-1, 1] (clamped positions: no zero padding is reached), on the CPU; returns [B·heads, Ns, h·w] float32, or an
+// undefined tensor when those conditions do not hold (the caller then uses grid_sample). Same values as
+// grid_sample up to float rounding of the coordinates; stage 0 at 336x448 (84x112 queries, 140 keys, 2 heads):
+// 16.7 → 1.4 ms in float32.
+at::Tensor ShiftedWindowBias(const at::Tensor& table, const at::Tensor& pos, int64_t batch, int64_t groups, int64_t h,
+                             int64_t w) {
+  const int64_t heads = table.size(0), th = table.size(1), tw = table.size(2);
+  if (!pos.device().is_cpu() || !table.device().is_cpu() || th != 2 * h - 1 || tw != 2 * w - 1 || h < 2 || w < 2) {
+    return {};
+  }
+  const at::Tensor p = pos.to(at::kFloat).contiguous();  // [B·G, Hk, Wk, 2] (y, x)
+  const auto [lowest, highest] = at::aminmax(p);
+  if (lowest.item<float>() < -1.0f || highest.item<float>() > 1.0f) return {};
+  const at::Tensor t = table.to(at::kFloat).contiguous();
+  const int64_t heads_per_group = heads / groups, ns = p.numel() / (2 * batch * groups), hw = h * w;
+  at::Tensor out = at::empty({batch * heads, ns, hw}, p.options());
+  const float* tp = t.data_ptr<float>();
+  const float* pp = p.data_ptr<float>();
+  float* op = out.data_ptr<float>();
+  at::parallel_for(0, batch * groups * ns, 8, [&](int64_t begin, int64_t end) {
+    for (int64_t task = begin; task < end; ++task) {
+      const int64_t bg = task / ns, key = task % ns, group = bg % groups;
+      const float uy = (1.0f - pp[2 * task]) * 0.5f * static_cast<float>(h - 1);
+      const float ux = (1.0f - pp[2 * task + 1]) * 0.5f * static_cast<float>(w - 1);
+      int64_t y0 = static_cast<int64_t>(std::floor(uy)), x0 = static_cast<int64_t>(std::floor(ux));
+      float fy = uy - static_cast<float>(y0), fx = ux - static_cast<float>(x0);
+      if (y0 >= h - 1) y0 = h - 1, fy = 0.0f;  // p = −1: the last row, its lower neighbour has weight 0
+      if (x0 >= w - 1) x0 = w - 1, fx = 0.0f;
+      const int64_t dy = fy > 0.0f ? tw : 0, dx = fx > 0.0f ? 1 : 0;
+      const float w00 = (1 - fy) * (1 - fx), w01 = (1 - fy) * fx, w10 = fy * (1 - fx), w11 = fy * fx;
+      for (int64_t hp = 0; hp < heads_per_group; ++hp) {
+        const float* window = tp + (group * heads_per_group + hp) * th * tw + y0 * tw + x0;
+        float* o = op + ((bg * heads_per_group + hp) * ns + key) * hw;
+        for (int64_t i = 0; i < h; ++i) {
+          const float* r0 = window + i * tw;
+          const float* r1 = r0 + dy;
+          float* oi = o + i * w;
+          for (int64_t x = 0; x < w; ++x) oi[x] = w00 * r0[x] + w01 * r0[x + dx] + w10 * r1[x] + w11 * r1[x + dx];
+        }
+      }
+    }
+  });
+  return out;
+}
+
 // LayerNorm over the channels of an NCHW map (the reference's LayerNormProxy: child `norm`).
 class LayerNormProxyImpl : public Module {
  public:
@@ -77,9 +128,47 @@ class ConvReluImpl : public Module {
 };
 TORCH_MODULE(ConvRelu);
 
+// A BatchNorm in eval mode folded into the bias-free convolution before it:
+//   BN(conv(x; W)) = conv(x; W·s) + (β − μ·s),   s = γ / √(σ² + ε)  (per output channel; μ, σ² the running stats)
+// computed in float32 and stored in the convolution weight's dtype and memory format. `sources` keeps the
+// storages the fold was computed from with their version counters: in-place writes (loading weights) bump the
+// version, and module->to() / ToChannelsLast swap the storage (the kept reference means the old address cannot
+// come back), so either way the next inference forward folds again.
+struct FoldedConvBatchNorm {
+  at::Tensor weight, bias;
+  std::vector<std::pair<c10::Storage, int64_t>> sources;
+};
+
+bool SameSources(const std::vector<std::pair<c10::Storage, int64_t>>& sources,
+                 std::initializer_list<const at::Tensor*> tensors) {
+  if (sources.size() != tensors.size()) return false;
+  size_t i = 0;
+  for (const at::Tensor* t : tensors) {
+    if (!sources[i].first.is_alias_of(t->storage()) || sources[i].second != t->_version()) return false;
+    ++i;
+  }
+  return true;
+}
+
+void FoldBatchNorm(const torch::nn::Conv2dImpl& conv, const torch::nn::BatchNorm2dImpl& bn, FoldedConvBatchNorm& out) {
+  const std::initializer_list<const at::Tensor*> tensors = {&conv.weight, &bn.weight, &bn.bias, &bn.running_mean,
+                                                            &bn.running_var};
+  if (out.weight.defined() && SameSources(out.sources, tensors)) return;
+  torch::NoGradGuard no_grad;
+  const at::Tensor scale = bn.weight.to(at::kFloat) / (bn.running_var.to(at::kFloat) + bn.options.eps()).sqrt();
+  out.weight = (conv.weight.to(at::kFloat) * scale.reshape({-1, 1, 1, 1}))
+                   .to(conv.weight.scalar_type())
+                   .contiguous(conv.weight.suggest_memory_format());
+  out.bias = (bn.bias.to(at::kFloat) - bn.running_mean.to(at::kFloat) * scale).to(conv.weight.scalar_type());
+  out.sources.clear();
+  for (const at::Tensor* t : tensors) out.sources.emplace_back(t->storage(), t->_version());
+}
+
 // ResNet basic block with CBAM (stride 1, identity shortcut):
 //   F = BN(conv(ReLU(BN(conv(x))))); F' = σ(fc(avg F) + fc(max F))·F; F'' = σ(conv7([mean_c F', max_c F']))·F';
 //   out = ReLU(F'' + x).
+// Inference (eval mode, no autograd) runs each conv + BN as one convolution with the folded weights (above);
+// training keeps the BatchNorms (batch statistics, running-stat updates).
 class ResBlockImpl : public Module {
  public:
   ResBlockImpl(int64_t c, const RefinementOptions& o) {
@@ -99,17 +188,43 @@ class ResBlockImpl : public Module {
     spatial_ = Holder(*this, "sa")->register_module("conv1", Conv(2, 1, k, 1, k / 2, false));
   }
   at::Tensor forward(const at::Tensor& x) {
-    at::Tensor f = bn2_(conv2_(torch::relu(bn1_(conv1_(x)))));
+    const bool inference = !is_training() && !torch::GradMode::is_enabled();
+    at::Tensor f;
+    if (inference) {
+      FoldedConvBatchNorm first, second;  // copies (shared tensors), so the lock covers only the fold
+      {
+        const std::lock_guard<std::mutex> lock(fold_mutex_);
+        FoldBatchNorm(*conv1_, *bn1_, folded1_);
+        FoldBatchNorm(*conv2_, *bn2_, folded2_);
+        first = folded1_;
+        second = folded2_;
+      }
+      f = ConvWith(*conv2_, second, torch::relu(ConvWith(*conv1_, first, x)));
+    } else {
+      f = bn2_(conv2_(torch::relu(bn1_(conv1_(x)))));
+    }
     auto fc = [&](const at::Tensor& t) { return fc2_(torch::relu(fc1_(t))); };
     const at::Tensor channel = torch::sigmoid(fc(at::adaptive_avg_pool2d(f, {1, 1})) +
                                               fc(std::get<0>(at::adaptive_max_pool2d(f, {1, 1}))));
     f = channel * f;
-    const at::Tensor pooled = torch::cat({f.mean(1, true), std::get<0>(f.max(1, true))}, 1);
+    // The same values; amax skips the indices max() computes for autograd (16 vs 1.5 ms at 64x336x448).
+    const at::Tensor channel_max = inference ? f.amax(1, true) : std::get<0>(f.max(1, true));
+    const at::Tensor pooled = torch::cat({f.mean(1, true), channel_max}, 1);
     f = torch::sigmoid(spatial_(pooled)) * f;
     return torch::relu(f + x);
   }
   torch::nn::Conv2d conv1_{nullptr}, conv2_{nullptr}, fc1_{nullptr}, fc2_{nullptr}, spatial_{nullptr};
   torch::nn::BatchNorm2d bn1_{nullptr}, bn2_{nullptr};
+
+ private:
+  static at::Tensor ConvWith(const torch::nn::Conv2dImpl& conv, const FoldedConvBatchNorm& folded,
+                             const at::Tensor& x) {
+    const auto& o = conv.options;
+    return at::conv2d(x, folded.weight, folded.bias, *o.stride(), c10::get<torch::ExpandingArray<2>>(o.padding()),
+                      *o.dilation(), o.groups());
+  }
+  std::mutex fold_mutex_;
+  FoldedConvBatchNorm folded1_, folded2_;
 };
 TORCH_MODULE(ResBlock);
 
@@ -211,16 +326,25 @@ class DeformableAttentionImpl : public Module {
     const at::Tensor qh = q.reshape({b * heads_, hc, h * w});
     const at::Tensor k = proj_k_(sampled).reshape({b * heads_, hc, ns});
     const at::Tensor v = proj_v_(sampled).reshape({b * heads_, hc, ns});
-    at::Tensor attn = at::bmm(qh.transpose(1, 2), k).mul(1.0 / std::sqrt(static_cast<double>(hc)));  // [B·H, HW, Ns]
-
-    // Relative-position bias: the table sampled at (query − key position)/2.
-    const at::Tensor displacement =
-        (grids.query.reshape({1, h * w, 1, 2}) - pos.reshape({b * groups_, 1, ns, 2})).mul(0.5);
-    const at::Tensor table = rpe_table_.unsqueeze(0).expand({b, -1, -1, -1}).reshape(
-        {b * groups_, heads_per_group, rpe_table_.size(1), rpe_table_.size(2)});
-    const at::Tensor bias = GridSample(table, displacement.flip({-1})).reshape({b * heads_, h * w, ns});
-    attn = torch::softmax(attn + bias.to(attn.scalar_type()), 2);
-    const at::Tensor out = at::bmm(v, attn.transpose(1, 2)).reshape({b, dim_, h, w});
+    const double scale = 1.0 / std::sqrt(static_cast<double>(hc));
+    // Relative-position bias: the table sampled at (query − key position)/2. With the shifted-window form the
+    // scores are kept key-major, [B·H, Ns, HW] like that bias, so neither the sum nor the product with v reads a
+    // transposed operand (the softmax runs over the keys, dimension 1).
+    at::Tensor out;
+    const at::Tensor window_bias = ShiftedWindowBias(rpe_table_, pos, b, groups_, h, w);  // [B·H, Ns, HW]
+    if (window_bias.defined()) {
+      const at::Tensor scores = at::bmm(k.transpose(1, 2), qh).mul(scale);  // [B·H, Ns, HW]
+      out = at::bmm(v, torch::softmax(scores + window_bias.to(scores.scalar_type()), 1));
+    } else {
+      const at::Tensor displacement =
+          (grids.query.reshape({1, h * w, 1, 2}) - pos.reshape({b * groups_, 1, ns, 2})).mul(0.5);
+      const at::Tensor table = rpe_table_.unsqueeze(0).expand({b, -1, -1, -1}).reshape(
+          {b * groups_, heads_per_group, rpe_table_.size(1), rpe_table_.size(2)});
+      const at::Tensor bias = GridSample(table, displacement.flip({-1})).reshape({b * heads_, h * w, ns});
+      const at::Tensor scores = at::bmm(qh.transpose(1, 2), k).mul(scale);  // [B·H, HW, Ns]
+      out = at::bmm(v, torch::softmax(scores + bias.to(scores.scalar_type()), 2).transpose(1, 2));
+    }
+    out = out.reshape({b, dim_, h, w});
     return proj_out_(out);
   }
 

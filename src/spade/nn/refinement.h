@@ -31,6 +31,14 @@ namespace refinement_detail {
 class DinoFusionImpl;
 class EncoderImpl;
 class DecoderImpl;
+
+// Deformable attention's relative-position bias on the CPU, for tests (refinement.cc explains the method):
+// table [heads, 2h−1, 2w−1], pos [B·groups, Hk, Wk, 2] key positions (y, x) in normalised [-1, 1] coordinates.
+// Returns bias[b·heads + head, key, i·w + x] = bilinear(table[head], (q − pos_key)/2) with q the (i, x) query of
+// an h x w grid (align_corners true) as float32, or an undefined tensor when the sizes differ from the table's
+// or a position leaves [-1, 1] (then grid_sample is used).
+at::Tensor ShiftedWindowBias(const at::Tensor& table, const at::Tensor& pos, int64_t batch, int64_t groups, int64_t h,
+                             int64_t w);
 }  // namespace refinement_detail
 
 class RefinementNetImpl : public torch::nn::Module {

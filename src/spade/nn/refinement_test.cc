@@ -294,6 +294,95 @@ TEST(RefinementNet, BatchNormUsesBatchStatisticsInTrainAndRunningStatisticsInEva
   EXPECT_GT(MaxAbsDiff(train_a, eval_a), 1e-4);
 }
 
+// Inference (eval, no autograd) folds each BatchNorm into its convolution; eval mode with autograd on runs the
+// BatchNorms. Both must agree for non-trivial statistics, and the fold must follow weights that change in place
+// (loading) or are replaced (module->to, ToChannelsLast use set_data).
+TEST(RefinementNet, FoldedBatchNormGivesTheBatchNormResult) {
+  torch::set_num_threads(2);
+  torch::manual_seed(11);
+  RefinementOptions no_drop;
+  no_drop.drop_path_max = 0.0;
+  RefinementNet net(no_drop);
+  net->eval();
+  const SmallInputs in = MakeInputs(1, 64, 96);
+  at::Tensor fused;
+  {
+    torch::NoGradGuard no_grad;
+    fused = net->FuseDinoFeatures(in.layers, {64, 96});
+    for (auto& b : net->named_buffers()) {
+      if (b.key().find("running_mean") != std::string::npos) b.value().copy_(torch::randn_like(b.value()) * 0.3);
+      if (b.key().find("running_var") != std::string::npos) b.value().copy_(torch::rand_like(b.value()) * 2 + 0.2);
+    }
+    for (auto& p : net->named_parameters()) {
+      if (p.key().find(".bn") == std::string::npos) continue;
+      if (p.key().find("weight") != std::string::npos) p.value().copy_(torch::rand_like(p.value()) + 0.5);
+      if (p.key().find("bias") != std::string::npos) p.value().copy_(torch::randn_like(p.value()) * 0.2);
+    }
+  }
+  auto unfolded = [&] { return net->ForwardFromFused(in.ga, in.scale, fused).detach(); };  // autograd on
+  auto folded = [&] {
+    torch::NoGradGuard no_grad;
+    return net->ForwardFromFused(in.ga, in.scale, fused);
+  };
+  auto relative = [](const at::Tensor& a, const at::Tensor& b) {
+    return MaxAbsDiff(a, b) / b.abs().max().item<double>();
+  };
+  const at::Tensor reference = unfolded();
+  EXPECT_LT(relative(folded(), reference), 1e-5);
+
+  // In place (as a checkpoint load does): the next inference folds the new statistics.
+  {
+    torch::NoGradGuard no_grad;
+    net->named_buffers()["encoder.big_blocks.0.0.bn1.running_var"].mul_(3.0);
+  }
+  const at::Tensor reference_b = unfolded();
+  ASSERT_GT(relative(reference_b, reference), 1e-4);
+  EXPECT_LT(relative(folded(), reference_b), 1e-5);
+
+  // Replaced storage (set_data, as module->to() and ToChannelsLast do): folded again as well.
+  {
+    torch::NoGradGuard no_grad;
+    at::Tensor w = net->named_parameters()["encoder.big_blocks.0.0.conv2.weight"];
+    w.set_data(w * 1.5);
+  }
+  const at::Tensor reference_c = unfolded();
+  ASSERT_GT(relative(reference_c, reference_b), 1e-4);
+  EXPECT_LT(relative(folded(), reference_c), 1e-5);
+}
+
+// The shifted-window relative-position bias equals grid_sample of the table at (query − key)/2, including keys
+// exactly on the border (p = ±1), several groups and a batch of 2; it declines sizes and positions it cannot do.
+TEST(RefinementNet, ShiftedWindowBiasEqualsGridSampleOfTheTable) {
+  torch::manual_seed(3);
+  const int64_t batch = 2, groups = 2, heads = 4, h = 9, w = 13, hk = 3, wk = 4;
+  const at::Tensor table = torch::randn({heads, 2 * h - 1, 2 * w - 1});
+  at::Tensor pos = torch::rand({batch * groups, hk, wk, 2}) * 2 - 1;
+  pos[0][0][0] = torch::tensor({-1.0f, -1.0f});
+  pos[1][2][3] = torch::tensor({1.0f, 1.0f});
+  pos[2][1][2] = torch::tensor({-1.0f, 1.0f});
+  const at::Tensor bias = refinement_detail::ShiftedWindowBias(table, pos, batch, groups, h, w);
+  ASSERT_TRUE(bias.defined());
+  ASSERT_EQ(bias.sizes().vec(), (std::vector<int64_t>{batch * heads, hk * wk, h * w}));
+
+  // Reference: grid_sample (bilinear, zeros, align_corners) at the displacement of every query/key pair.
+  const auto ys = torch::arange(h, torch::kFloat).div(h - 1).mul(2).sub(1);
+  const auto xs = torch::arange(w, torch::kFloat).div(w - 1).mul(2).sub(1);
+  const auto grid = torch::meshgrid({ys, xs}, "ij");
+  const at::Tensor query = torch::stack({grid[0], grid[1]}, -1).reshape({1, h * w, 1, 2});
+  const at::Tensor displacement = (query - pos.reshape({batch * groups, 1, hk * wk, 2})).mul(0.5);
+  const at::Tensor tables = table.unsqueeze(0).expand({batch, -1, -1, -1}).reshape(
+      {batch * groups, heads / groups, 2 * h - 1, 2 * w - 1});
+  const at::Tensor expected = at::grid_sampler(tables, displacement.flip({-1}), 0, 0, true)
+                                  .reshape({batch * heads, h * w, hk * wk})
+                                  .transpose(1, 2);
+  EXPECT_LT(MaxAbsDiff(bias, expected), 1e-5);
+
+  EXPECT_FALSE(refinement_detail::ShiftedWindowBias(table, pos, batch, groups, h + 1, w).defined());
+  at::Tensor outside = pos.clone();
+  outside[1][0][0][1] = 1.01f;
+  EXPECT_FALSE(refinement_detail::ShiftedWindowBias(table, outside, batch, groups, h, w).defined());
+}
+
 TEST(RefinementNet, DropPathIsStochasticInTrainAndIdentityInEval) {
   torch::set_num_threads(2);
   torch::manual_seed(7);

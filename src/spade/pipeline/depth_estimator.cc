@@ -82,9 +82,13 @@ DepthEstimator::DepthEstimator(const DepthEstimatorOptions& options) : impl_(std
   impl_->model->backbone()->to(dtype);
   impl_->model->refinement()->to(dtype);
   // oneDNN's bf16 convolutions skip a layout reorder per call on NHWC weights: the refinement network's stage 2
-  // took 598.5 instead of 694.6 ms (336x448, same process, median of 5). Float32 gained nothing (1049 vs 1051 ms)
-  // and DA V2 lost (205 vs 167 ms), so only this case.
-  if (impl_->device.is_cpu() && dtype == torch::kBFloat16) ToChannelsLast(*impl_->model->refinement());
+  // took 598.5 instead of 694.6 ms (336x448, same process, median of 5). With the ViT's linears on oneDNN
+  // (nn/device.h) DA V2's weights are NHWC too: two interleaved runs gave backbone + refinement 428 → 396 and
+  // 440 → 382 ms (a third, inside the full bench, showed no difference). Float32 gained nothing, so bf16 only.
+  if (impl_->device.is_cpu() && dtype == torch::kBFloat16) {
+    ToChannelsLast(*impl_->model->backbone());
+    ToChannelsLast(*impl_->model->refinement());
+  }
 }
 
 DepthEstimator::~DepthEstimator() = default;
