@@ -221,11 +221,13 @@ class ResBlockImpl : public Module {
   torch::nn::BatchNorm2d bn1_{nullptr}, bn2_{nullptr};
 
  private:
+  // conv's geometry with the folded weights. The block's convs are 3x3, stride 1, padding k/2 (as constructed);
+  // the padding is derived from the kernel because its option type differs between LibTorch versions.
   static at::Tensor ConvWith(const torch::nn::Conv2dImpl& conv, const FoldedConvBatchNorm& folded,
                              const at::Tensor& x) {
     const auto& o = conv.options;
-    return at::conv2d(x, folded.weight, folded.bias, *o.stride(), c10::get<torch::ExpandingArray<2>>(o.padding()),
-                      *o.dilation(), o.groups());
+    const std::vector<int64_t> padding = {(*o.kernel_size())[0] / 2, (*o.kernel_size())[1] / 2};
+    return at::conv2d(x, folded.weight, folded.bias, *o.stride(), padding, *o.dilation(), o.groups());
   }
   std::mutex fold_mutex_;
   FoldedConvBatchNorm folded1_, folded2_;
