@@ -138,7 +138,7 @@ at::Tensor ScaledDotProductAttention(const at::Tensor& q, const at::Tensor& k, c
   const int64_t rows = row_bytes * n <= kDirectScoreBytes
                            ? n
                            : std::max<int64_t>(1, kScoreBlockBytes / std::max<int64_t>(1, row_bytes));
-  if (q.dim() == 4 && q.device().is_cpu() && q.scalar_type() == at::kFloat && at::hasMKLDNN()) {
+  if (q.dim() == 4 && OneDnnOnCpu(q) && q.scalar_type() == at::kFloat) {  // bf16: the matmuls were as fast
     std::vector<at::Tensor> batch;
     const int64_t row_block = std::max<int64_t>(1, rows * q.size(0));  // the budget was for the whole batch
     for (int64_t b = 0; b < q.size(0); ++b) {

@@ -216,10 +216,10 @@ StereoSparseOptions StereoOptions(const py::kwargs& kwargs) {
       throw py::type_error(StrCat(
           "stereo_sparse() got an unexpected option '", key,
           "'; options: detector, matcher, max_features, sift_contrast_threshold, sift_edge_threshold, "
-          "sift_octave_layers, sift_sigma, binary_max_features, orb_pyramid_levels, ratio, band_ratio, cross_check, grid_cell_px, "
-          "grid_max_per_cell, epipolar_px, min_disparity_px, subpixel, subpixel_radius, subpixel_search_px, "
-          "subpixel_min_zncc, ransac, ransac_confidence, ransac_threshold_px, min_depth, max_depth, min_matches, "
-          "max_working_pixels, sift_detection_max_pixels"));
+          "sift_octave_layers, sift_sigma, binary_max_features, orb_pyramid_levels, ratio, band_ratio, cross_check, "
+          "grid_cell_px, grid_max_per_cell, epipolar_px, min_disparity_px, subpixel, subpixel_radius, "
+          "subpixel_search_px, subpixel_min_zncc, ransac, ransac_confidence, ransac_threshold_px, min_depth, "
+          "max_depth, min_matches, max_working_pixels, sift_detection_max_pixels"));
   }
   return o;
 }

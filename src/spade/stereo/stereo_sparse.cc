@@ -398,6 +398,12 @@ struct Stage {
   std::vector<double> depths;  // of every RANSAC survivor in front of the rig, for the hints
 };
 
+// Whether matches get the full-resolution ZNCC refinement: asked for, or features from a coarser level. The band's
+// margin (StereoFromFeaturePair) and the refinement itself (MatchAndFilter) must follow the same rule.
+bool RefinesDisparities(cv::Size size, const StereoSparseOptions& options) {
+  return options.subpixel || DetectionLevel(size, options) > 0;
+}
+
 Stage MatchAndFilter(const cv::Mat& grey_l, const cv::Mat& grey_r, const SiftFeatures& fl, const SiftFeatures& fr,
                      const StereoCalibration& cal, const StereoSparseOptions& options, bool band, double d_lo,
                      double d_hi) {
@@ -410,7 +416,7 @@ Stage MatchAndFilter(const cv::Mat& grey_l, const cv::Mat& grey_r, const SiftFea
   n.detection_level = DetectionLevel(grey_l.size(), options);
   const double level_rows = static_cast<double>(grey_l.rows) / (grey_l.rows >> n.detection_level);
   const double epipolar_px = options.epipolar_px * level_rows;
-  const bool refine = options.subpixel || n.detection_level > 0;
+  const bool refine = RefinesDisparities(grey_l.size(), options);
   Clock::time_point t = Clock::now();
   const std::vector<cv::DMatch> matches =
       band ? MatchRowBand(fl, fr, epipolar_px, d_lo, d_hi, options.band_ratio, options.cross_check, &n.ratio_test)
@@ -538,8 +544,7 @@ StereoSparseResult StereoFromFeaturePair(const cv::Mat& grey_l, const cv::Mat& g
   // The disparity band of the depth range, with a margin for the sub-pixel refinement (stereo_sparse.h).
   const bool band = options.matcher == StereoMatcher::kBand;
   const double fb = cal.focal_px * cal.baseline_m, width = cal.size.width;
-  const bool refine = options.subpixel || DetectionLevel(grey_l.size(), options) > 0;
-  const double margin = 1 + (refine ? options.subpixel_search_px : 0);
+  const double margin = 1 + (RefinesDisparities(grey_l.size(), options) ? options.subpixel_search_px : 0);
   const double d_lo = std::max(options.min_disparity_px, fb / options.max_depth_m - cal.doffs_px) - margin;
   const double d_hi = options.min_depth_m > 0 ? std::min(width, fb / options.min_depth_m - cal.doffs_px) + margin
                                               : width;
