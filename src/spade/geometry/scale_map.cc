@@ -1,7 +1,9 @@
 #include "spade/geometry/scale_map.h"
 
 #include <ATen/ATen.h>
+#include <ATen/Parallel.h>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -43,6 +45,107 @@ at::Tensor Validity(const ScaleMap& m, const ScaleMapOptions& o) {
   return valid;
 }
 
+// exp(−(dx² + dy²) / (2σs²)) of every window offset, row-major from (−R, −R), in float32 as the filter uses it.
+std::vector<float> SpatialWeights(const ScaleMapOptions& o) {
+  std::vector<float> weights;
+  const int64_t r = o.window_radius;
+  for (int64_t dy = -r; dy <= r; ++dy) {
+    for (int64_t dx = -r; dx <= r; ++dx) {
+      weights.push_back(static_cast<float>(
+          std::exp(-static_cast<double>(dx * dx + dy * dy) / (2.0 * o.sigma_spatial_px * o.sigma_spatial_px))));
+    }
+  }
+  return weights;
+}
+
+// The device-generic form: (2R+1)² shifted tensor operations over whole maps.
+at::Tensor FilterByShiftedMaps(const at::Tensor& eps, const at::Tensor& g, const at::Tensor& valid,
+                               const ScaleMapOptions& o) {
+  const int64_t r = o.window_radius, h = eps.size(2), w = eps.size(3);
+  const at::Tensor eps_pad = at::constant_pad_nd(eps, {r, r, r, r}, 1.0);
+  const at::Tensor valid_pad = at::constant_pad_nd(valid.to(at::kFloat), {r, r, r, r}, 0.0);
+  const at::Tensor g_pad = at::reflection_pad2d(g, {r, r, r, r});
+  const float two_sr2 = static_cast<float>(2.0 * o.sigma_range_inv * o.sigma_range_inv);
+  const std::vector<float> spatial = SpatialWeights(o);
+  at::Tensor num = at::zeros_like(eps);
+  at::Tensor den = at::zeros_like(eps);
+  size_t k = 0;
+  for (int64_t dy = -r; dy <= r; ++dy) {
+    for (int64_t dx = -r; dx <= r; ++dx, ++k) {
+      auto shifted = [&](const at::Tensor& t) { return t.narrow(2, r + dy, h).narrow(3, r + dx, w); };
+      const at::Tensor diff = shifted(g_pad) - g;
+      const at::Tensor weight = at::exp(-(diff * diff) / two_sr2) * spatial[k] * shifted(valid_pad);
+      num += weight * shifted(eps_pad);
+      den += weight;
+    }
+  }
+  const at::Tensor filtered = num / (den + o.weight_epsilon);
+  return at::where(at::lt(den, o.weight_epsilon), at::ones_like(filtered), filtered);
+}
+
+// The CPU form for sparse maps: per pixel over the window's valid neighbours only, rows in parallel; a window
+// without measurements costs a sliding count and no exp, where the shifted-map form evaluates every term of every
+// window. The same float32 terms, summed in the same (dy, dx) order (a skipped neighbour adds an exact 0 there);
+// exp may differ from ATen's vectorised one in the last bit. Its cost grows with the measurements, the shifted
+// maps' does not: at 336x448, 2 threads, 200 random measurements 7.8 → 0.5-0.8 ms, equal near 5 % of the pixels
+// (7.6 ms), 50 % 7.6 → 25-30 ms. Hence kMaxNeighbourFormFraction.
+at::Tensor FilterByValidNeighbours(const at::Tensor& eps_in, const at::Tensor& g_in, const at::Tensor& valid_in,
+                                   const ScaleMapOptions& o) {
+  const at::Tensor eps = eps_in.contiguous(), g = g_in.contiguous(), valid = valid_in.contiguous();
+  const int64_t r = o.window_radius, batch = eps.size(0), h = eps.size(2), w = eps.size(3);
+  const float two_sr2 = static_cast<float>(2.0 * o.sigma_range_inv * o.sigma_range_inv);
+  const float weight_epsilon = static_cast<float>(o.weight_epsilon);
+  const std::vector<float> spatial = SpatialWeights(o);
+  at::Tensor out = at::empty_like(eps);
+  const float* E = eps.data_ptr<float>();
+  const float* G = g.data_ptr<float>();
+  const bool* V = valid.data_ptr<bool>();
+  float* O = out.data_ptr<float>();
+  at::parallel_for(0, batch * h, 16, [&](int64_t begin, int64_t end) {
+    // Measurements per column within the window's rows, then per window by a sliding sum along the row: a
+    // pixel whose window holds none is 1 without looking at its neighbours.
+    std::vector<int> column_count(static_cast<size_t>(w));
+    for (int64_t row = begin; row < end; ++row) {
+      const int64_t b = row / h, y = row % h, base = b * h * w;
+      const int64_t y0 = std::max<int64_t>(0, y - r), y1 = std::min(h - 1, y + r);
+      std::fill(column_count.begin(), column_count.end(), 0);
+      for (int64_t qy = y0; qy <= y1; ++qy) {
+        const bool* v = V + base + qy * w;
+        for (int64_t x = 0; x < w; ++x) column_count[static_cast<size_t>(x)] += v[x];
+      }
+      int window_count = 0;
+      for (int64_t x = 0; x < std::min(r, w); ++x) window_count += column_count[static_cast<size_t>(x)];
+      for (int64_t x = 0; x < w; ++x) {
+        if (x + r < w) window_count += column_count[static_cast<size_t>(x + r)];
+        if (x - r - 1 >= 0) window_count -= column_count[static_cast<size_t>(x - r - 1)];
+        float* filtered = O + base + y * w + x;
+        if (window_count == 0) {
+          *filtered = 1.0f;
+          continue;
+        }
+        const float gp = G[base + y * w + x];
+        float num = 0.0f, den = 0.0f;
+        for (int64_t qy = y0; qy <= y1; ++qy) {
+          const int64_t k0 = (qy - y + r) * (2 * r + 1) + r;
+          for (int64_t dx = std::max(-r, -x); dx <= std::min(r, w - 1 - x); ++dx) {
+            const int64_t q = base + qy * w + x + dx;
+            if (!V[q]) continue;
+            const float diff = G[q] - gp;
+            const float weight = std::exp(-(diff * diff) / two_sr2) * spatial[static_cast<size_t>(k0 + dx)];
+            num += weight * E[q];
+            den += weight;
+          }
+        }
+        *filtered = den < weight_epsilon ? 1.0f : num / (den + weight_epsilon);
+      }
+    }
+  });
+  return out;
+}
+
+// Above this fraction of valid pixels the CPU filter uses the shifted-map form (see FilterByValidNeighbours).
+constexpr double kMaxNeighbourFormFraction = 0.05;
+
 }  // namespace
 
 ScaleMap SparseScaleMap(const at::Tensor& aligned_inv, const at::Tensor& sparse_m, const at::Tensor& relative,
@@ -66,29 +169,10 @@ at::Tensor JointBilateralFilter(const ScaleMap& scale_map, const at::Tensor& gui
   CheckFilterInputs(scale_map, guide_inv, o);
   const at::Tensor eps = scale_map.epsilon.to(at::kFloat);
   const at::Tensor g = guide_inv.to(eps.device(), at::kFloat);
-  const at::Tensor valid = Validity(scale_map, o).to(at::kFloat);
-  const int64_t r = o.window_radius, h = eps.size(2), w = eps.size(3);
-  const at::Tensor eps_pad = at::constant_pad_nd(eps, {r, r, r, r}, 1.0);
-  const at::Tensor valid_pad = at::constant_pad_nd(valid, {r, r, r, r}, 0.0);
-  const at::Tensor g_pad = at::reflection_pad2d(g, {r, r, r, r});
-  const float two_sr2 = static_cast<float>(2.0 * o.sigma_range_inv * o.sigma_range_inv);
-  at::Tensor num = at::zeros_like(eps);
-  at::Tensor den = at::zeros_like(eps);
-  for (int64_t dy = -r; dy <= r; ++dy) {
-    for (int64_t dx = -r; dx <= r; ++dx) {
-      auto shifted = [&](const at::Tensor& t) {
-        return t.narrow(2, r + dy, h).narrow(3, r + dx, w);
-      };
-      const float spatial =
-          static_cast<float>(std::exp(-static_cast<double>(dx * dx + dy * dy) / (2.0 * o.sigma_spatial_px * o.sigma_spatial_px)));
-      const at::Tensor diff = shifted(g_pad) - g;
-      const at::Tensor weight = at::exp(-(diff * diff) / two_sr2) * spatial * shifted(valid_pad);
-      num += weight * shifted(eps_pad);
-      den += weight;
-    }
-  }
-  const at::Tensor filtered = num / (den + o.weight_epsilon);
-  return at::where(at::lt(den, o.weight_epsilon), at::ones_like(filtered), filtered);
+  const at::Tensor valid = Validity(scale_map, o);
+  const bool sparse = eps.device().is_cpu() && valid.sum().item<double>() <=
+                                                   kMaxNeighbourFormFraction * static_cast<double>(valid.numel());
+  return sparse ? FilterByValidNeighbours(eps, g, valid, o) : FilterByShiftedMaps(eps, g, valid, o);
 }
 
 at::Tensor JointBilateralFilterReference(const ScaleMap& scale_map, const at::Tensor& guide_inv,

@@ -38,7 +38,9 @@ struct ScaleMap {
 ScaleMap SparseScaleMap(const at::Tensor& aligned_inv, const at::Tensor& sparse_m, const at::Tensor& relative,
                         const GlobalAlignmentOptions& range);
 
-// Vectorised JBF: (2R+1)² shifted tensor operations, no per-pixel loops. Returns ε~ [B, 1, H, W] float32.
+// The JBF; returns ε~ [B, 1, H, W] float32 on the inputs' device. Sparse maps on the CPU (at most 5 % valid
+// pixels) run per pixel over the valid neighbours only, so the cost grows with the measurements; dense ones and
+// other devices as (2R+1)² shifted tensor operations. Both are float32 with the same summation order.
 at::Tensor JointBilateralFilter(const ScaleMap& scale_map, const at::Tensor& guide_inv, const ScaleMapOptions& options);
 
 // The same filter written per pixel in double precision on the CPU (slow; for tests).

@@ -37,6 +37,36 @@ TEST(JointBilateralFilter, VectorisedMatchesPerPixelReference) {
             1e-5);
 }
 
+// The CPU filter has two forms: over valid neighbours only (sparse maps, <= 5 % valid) and shifted maps (dense
+// stereo points, a fully valid map). Both, with a zero radius, a non-contiguous guide and the ε == 1 convention,
+// must give the reference's values.
+TEST(JointBilateralFilter, SparseAndDenseMapsAndStridedGuideMatchReference) {
+  at::manual_seed(11);
+  for (const double fraction : {0.03, 0.6, 1.0}) {
+    const ScaleMap m = RandomScaleMap(1, 34, 29, fraction);
+    const at::Tensor guide = (at::rand({1, 1, 29, 34}) * 0.003 + 0.5).transpose(2, 3);  // strided [1, 1, 34, 29]
+    ASSERT_FALSE(guide.is_contiguous());
+    for (const int radius : {0, 2}) {
+      ScaleMapOptions o;
+      o.window_radius = radius;
+      const at::Tensor fast = JointBilateralFilter(m, guide, o);
+      EXPECT_LT((fast - JointBilateralFilterReference(m, guide, o)).abs().max().item<float>(), 1e-5)
+          << "fraction " << fraction << " radius " << radius;
+      EXPECT_GT(at::ne(fast, 1.0).sum().item<int64_t>(), 0);
+      if (radius == 0) {  // each pixel alone
+        EXPECT_LT((fast - m.epsilon).abs().max().item<float>(), 1e-6);
+      }
+    }
+    ScaleMapOptions released;
+    released.treat_one_as_empty = true;
+    EXPECT_LT((JointBilateralFilter(m, guide, released) - JointBilateralFilterReference(m, guide, released))
+                  .abs()
+                  .max()
+                  .item<float>(),
+              1e-5);
+  }
+}
+
 TEST(JointBilateralFilter, FlseaFixture) {
   SPADE_REQUIRE_SHARED();
   const at::Tensor ga = testing::LoadFixtureTensor("spade_ga_inv.npy");

@@ -88,7 +88,7 @@ at::Tensor VitBlockImpl::forward(const at::Tensor& x) {
                .transpose(1, 2)
                .reshape({b, n, c});
   auto h = x + LinearForward(*proj_, y).to(stream) * ls1_gamma_.to(stream);
-  return h + LinearForward(*fc2_, F::gelu(LinearForward(*fc1_, LayerNormFloat32(*norm2_, h).to(compute))))
+  return h + LinearForward(*fc2_, GeluInMemoryOrder(LinearForward(*fc1_, LayerNormFloat32(*norm2_, h).to(compute))))
                  .to(stream) * ls2_gamma_.to(stream);
 }
 

@@ -225,6 +225,25 @@ TEST(DeviceOps, AttentionEqualsTheExplicitProduct) {
   }
 }
 
+TEST(DeviceOps, GeluInMemoryOrderKeepsValuesAndLayout) {
+  torch::NoGradGuard no_grad;
+  torch::manual_seed(3);
+  for (const auto dtype : {torch::kFloat, torch::kBFloat16}) {
+    const at::Tensor nchw = (torch::randn({2, 12, 5, 7}) * 3).to(dtype);
+    const at::Tensor expected = at::gelu(nchw);  // contiguous: LibTorch's vectorised kernel
+    const at::Tensor channels_last = nchw.contiguous(at::MemoryFormat::ChannelsLast);
+    const at::Tensor permuted_rows = nchw.permute({0, 2, 3, 1}).contiguous().permute({0, 3, 1, 2});  // LayerNormProxy
+    for (const at::Tensor& x : {nchw, channels_last, permuted_rows}) {
+      const at::Tensor got = GeluInMemoryOrder(x);
+      EXPECT_EQ(got.strides().vec(), x.strides().vec());
+      EXPECT_TRUE(at::equal(got, expected)) << "strides " << x.strides();
+    }
+    // Not dense (every other column): no contiguous view exists, so LibTorch's GELU on the strides as given.
+    const at::Tensor sliced = nchw.slice(3, 0, 7, 2);
+    EXPECT_TRUE(at::equal(GeluInMemoryOrder(sliced), at::gelu(sliced)));
+  }
+}
+
 TEST(DepthAnything, RejectsBadInput) {
   DepthAnythingV2 model;
   EXPECT_THROW(model->forward(torch::zeros({1, 1, 28, 28})), Error);

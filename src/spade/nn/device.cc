@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cstdlib>
+#include <numeric>
 #include <vector>
 
 #include "spade/util/check.h"
@@ -121,6 +122,19 @@ at::Tensor LinearForward(torch::nn::LinearImpl& layer, const at::Tensor& x) {
   std::vector<int64_t> shape(x.sizes().begin(), x.sizes().end());
   shape.back() = out;
   return ImageAsRows(y).view(shape);
+}
+
+at::Tensor GeluInMemoryOrder(const at::Tensor& x) {
+  if (x.is_contiguous() || !x.is_non_overlapping_and_dense()) return at::gelu(x);
+  // The dimensions in decreasing stride order: that permutation of a dense tensor is contiguous.
+  std::vector<int64_t> order(static_cast<size_t>(x.dim()));
+  std::iota(order.begin(), order.end(), int64_t{0});
+  std::stable_sort(order.begin(), order.end(), [&](int64_t a, int64_t b) { return x.stride(a) > x.stride(b); });
+  const at::Tensor dense = x.permute(order);
+  if (!dense.is_contiguous()) return at::gelu(x);
+  std::vector<int64_t> inverse(order.size());
+  for (size_t i = 0; i < order.size(); ++i) inverse[static_cast<size_t>(order[i])] = static_cast<int64_t>(i);
+  return at::gelu(dense).permute(inverse);
 }
 
 at::Tensor ScaledDotProductAttention(const at::Tensor& q, const at::Tensor& k, const at::Tensor& v, double scale) {

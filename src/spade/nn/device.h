@@ -53,6 +53,14 @@ at::Tensor LayerNormFloat32(torch::nn::LayerNormImpl& norm, const at::Tensor& x)
 // Results agree with at::linear to float rounding (summation order differs). Elsewhere: at::linear.
 at::Tensor LinearForward(torch::nn::LinearImpl& layer, const at::Tensor& x);
 
+// Exact GELU, x·Φ(x) = x·(1 + erf(x/√2))/2, elementwise, the result in x's memory layout. A dense but
+// non-contiguous x (channels-last maps, the permuted LayerNorm outputs of the refinement network) is evaluated
+// through a contiguous view of the same memory: LibTorch 1.13's CPU GELU takes a scalar (unvectorised) path for
+// such strides, 7-11x slower (1x384x84x112 channels-last, 2 threads: bf16 10.2 → 0.9 ms, float32 7.3 → 1.1 ms).
+// The values are the vectorised kernel's, the same as for a contiguous tensor (the scalar path differs from it by
+// float rounding).
+at::Tensor GeluInMemoryOrder(const at::Tensor& x);
+
 // Attention softmax(q·kᵀ·scale)·v per batch element and head; q, k, v: [B, H, N, D] (any strides), returns
 // [B, H, N, D]. LibTorch >= 2.1: at::scaled_dot_product_attention (fused flash / memory-efficient kernels, no
 // N x M matrix kept). Older LibTorch: the explicit product with q scaled first (as the official code), taken a

@@ -250,7 +250,7 @@ class PatchProjImpl : public DownsampleImpl {
     norm4_ = register_module("4", LayerNormProxy(out, eps));
   }
   at::Tensor forward(const at::Tensor& x) override {
-    return norm4_(conv3_(torch::gelu(norm1_(conv0_(x)))));
+    return norm4_(conv3_(GeluInMemoryOrder(norm1_(conv0_(x)))));
   }
   torch::nn::Conv2d conv0_{nullptr}, conv3_{nullptr};
   LayerNormProxy norm1_{nullptr}, norm4_{nullptr};
@@ -280,7 +280,7 @@ class ConvMlpImpl : public Module {
   at::Tensor forward(const at::Tensor& x) {
     at::Tensor h = linear1_(x);
     h = h + dwc_(h);
-    return linear2_(torch::gelu(h));
+    return linear2_(GeluInMemoryOrder(h));
   }
   torch::nn::Conv2d linear1_{nullptr}, linear2_{nullptr}, dwc_{nullptr};
 };
@@ -312,7 +312,8 @@ class DeformableAttentionImpl : public Module {
                 "x", w, " (needs at least 2x2)");
     const at::Tensor q = proj_q_(x);
     // Groups folded into the batch; the offset network is shared by all groups.
-    at::Tensor offset = offset_out_(torch::gelu(offset_norm_(offset_dw_(q.reshape({b * groups_, cg, h, w})))));
+    at::Tensor offset =
+        offset_out_(GeluInMemoryOrder(offset_norm_(offset_dw_(q.reshape({b * groups_, cg, h, w})))));
     const int64_t hk = offset.size(2), wk = offset.size(3), ns = hk * wk;
     SPADE_CHECK(hk >= 2 && wk >= 2, "refinement network: input too small, stage ", stage_, " samples a ", hk, "x",
                 wk, " grid (needs at least 2x2)");
@@ -508,7 +509,21 @@ class EncoderImpl : public Module {
     }
   }
   std::vector<at::Tensor> forward(const at::Tensor& ga, const at::Tensor& scale, const at::Tensor& fused) {
-    at::Tensor x = conv1_(torch::cat({conv1_ga_(ga), conv1_scale_(scale), fused}, 1));
+    const std::vector<at::Tensor> parts = {conv1_ga_(ga), conv1_scale_(scale), fused};
+    at::Tensor x;
+    const auto layout = conv1_->conv_->weight.suggest_memory_format();
+    if (layout == at::MemoryFormat::ChannelsLast && !torch::GradMode::is_enabled()) {
+      // Concatenated straight into conv1's weight layout: torch::cat would return NCHW here (the single-channel
+      // embeddings come out of their convolutions NCHW), and conv1 then pays a reorder (64 channels at 336x448,
+      // bf16: 18.0 → 14.1 ms). cat_out has no autograd, hence only without it.
+      int64_t channels = 0;
+      for (const at::Tensor& p : parts) channels += p.size(1);
+      x = at::empty({ga.size(0), channels, ga.size(2), ga.size(3)}, fused.options().memory_format(layout));
+      at::cat_out(x, parts, 1);
+    } else {
+      x = torch::cat(parts, 1);
+    }
+    x = conv1_(x);
     std::vector<at::Tensor> outputs;
     for (auto& block : blocks_) {
       x = block->forward(x);
