@@ -3,7 +3,9 @@
 #include <ATen/Parallel.h>
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <array>
 #include <map>
 #include <mutex>
@@ -12,6 +14,7 @@
 #include <unordered_set>
 #include <utility>
 
+#include "spade/nn/cpu_kernels.h"
 #include "spade/nn/dav2.h"
 #include "spade/nn/device.h"
 #include "spade/util/check.h"
@@ -203,6 +206,7 @@ class ResBlockImpl : public Module {
     } else {
       f = bn2_(conv2_(torch::relu(bn1_(conv1_(x)))));
     }
+    if (inference && FusedCbamApplies(x, f)) return FusedCbam(x, f);
     auto fc = [&](const at::Tensor& t) { return fc2_(torch::relu(fc1_(t))); };
     // In inference the maxima come from amax, the same values without the indices that max() and
     // adaptive_max_pool2d compute for autograd (64x336x448 float32: 16 → 1.5 ms per channel maximum, 3.2 →
@@ -229,6 +233,82 @@ class ResBlockImpl : public Module {
     const std::vector<int64_t> padding = {(*o.kernel_size())[0] / 2, (*o.kernel_size())[1] / 2};
     return at::conv2d(x, folded.weight, folded.bias, *o.stride(), padding, *o.dilation(), o.groups());
   }
+  // The fused form below takes channels-last CPU maps (the bf16 network's layout) of the same shape.
+  static bool FusedCbamApplies(const at::Tensor& x, const at::Tensor& f) {
+    const auto type = f.scalar_type();
+    return f.device().is_cpu() && (type == at::kFloat || type == at::kBFloat16) && x.scalar_type() == type &&
+           x.device() == f.device() && x.sizes() == f.sizes() && f.is_contiguous(at::MemoryFormat::ChannelsLast) &&
+           x.is_contiguous(at::MemoryFormat::ChannelsLast);
+  }
+
+  // CBAM, residual sum and ReLU of an inference forward in three passes over f (channel statistics, the spatial
+  // statistics of the channel-gated map, the gated residual) instead of about eight: cpu_kernels.h. The same
+  // roundings as the unfused sequence above; the small steps (channel MLP, 7x7 spatial conv, sigmoids) stay
+  // LibTorch ops. The full-resolution block (64x336x448 bfloat16, 2 threads): its CBAM part 14.6 → 10.4 ms.
+  at::Tensor FusedCbam(const at::Tensor& x, const at::Tensor& f) {
+    const int64_t batch = f.size(0), channels = f.size(1), pixels = f.size(2) * f.size(3);
+    // Fixed pixel blocks, so that the channel sums do not depend on the thread count.
+    constexpr int64_t kBlockPixels = 2048;
+    const int64_t blocks = (pixels + kBlockPixels - 1) / kBlockPixels;
+    const auto float_options = f.options().dtype(at::kFloat);
+    at::Tensor sums = at::zeros({batch, blocks, channels}, float_options);
+    at::Tensor maxima = at::full({batch, blocks, channels}, -std::numeric_limits<float>::infinity(), float_options);
+    const bool bf16 = f.scalar_type() == at::kBFloat16;
+    auto bits = [](const at::Tensor& t) { return reinterpret_cast<uint16_t*>(t.data_ptr<at::BFloat16>()); };
+    at::parallel_for(0, batch * blocks, 1, [&](int64_t begin, int64_t end) {
+      for (int64_t task = begin; task < end; ++task) {
+        const int64_t b = task / blocks, first = (task % blocks) * kBlockPixels;
+        const int64_t last = std::min(pixels, first + kBlockPixels);
+        float* sum = sums.data_ptr<float>() + task * channels;
+        float* max = maxima.data_ptr<float>() + task * channels;
+        if (bf16) {
+          cpu::ChannelSumMax(bits(f) + b * pixels * channels, channels, first, last, sum, max);
+        } else {
+          cpu::ChannelSumMax(f.data_ptr<float>() + b * pixels * channels, channels, first, last, sum, max);
+        }
+      }
+    });
+    auto fc = [&](const at::Tensor& t) { return fc2_(torch::relu(fc1_(t))); };
+    const std::vector<int64_t> column = {batch, channels, 1, 1};
+    const at::Tensor mean = sums.sum(1).div_(static_cast<double>(pixels)).to(f.scalar_type()).view(column);
+    const at::Tensor max = maxima.amax(1).to(f.scalar_type()).view(column);
+    const at::Tensor scale = torch::sigmoid(fc(mean) + fc(max)).to(at::kFloat).contiguous();  // [B, C] gains
+    at::Tensor pooled =
+        at::empty({batch, 2, f.size(2), f.size(3)}, f.options().memory_format(at::MemoryFormat::ChannelsLast));
+    at::parallel_for(0, batch * pixels, kBlockPixels, [&](int64_t begin, int64_t end) {
+      for (int64_t start = begin; start < end;) {
+        const int64_t b = start / pixels, stop = std::min(end, (b + 1) * pixels);
+        const float* s = scale.data_ptr<float>() + b * channels;
+        const int64_t first = start - b * pixels, last = stop - b * pixels, offset = b * pixels;
+        if (bf16) {
+          cpu::GatedChannelMeanMax(bits(f) + offset * channels, s, channels, first, last, bits(pooled) + offset * 2);
+        } else {
+          cpu::GatedChannelMeanMax(f.data_ptr<float>() + offset * channels, s, channels, first, last,
+                                   pooled.data_ptr<float>() + offset * 2);
+        }
+        start = stop;
+      }
+    });
+    const at::Tensor gate = torch::sigmoid(spatial_(pooled)).to(at::kFloat).contiguous();  // [B, 1, H, W]
+    at::Tensor out = at::empty_like(x);
+    at::parallel_for(0, batch * pixels, kBlockPixels, [&](int64_t begin, int64_t end) {
+      for (int64_t start = begin; start < end;) {
+        const int64_t b = start / pixels, stop = std::min(end, (b + 1) * pixels);
+        const float* s = scale.data_ptr<float>() + b * channels;
+        const float* g = gate.data_ptr<float>() + b * pixels;
+        const int64_t first = start - b * pixels, last = stop - b * pixels, offset = b * pixels * channels;
+        if (bf16) {
+          cpu::GatedResidualRelu(bits(x) + offset, bits(f) + offset, s, g, channels, first, last, bits(out) + offset);
+        } else {
+          cpu::GatedResidualRelu(x.data_ptr<float>() + offset, f.data_ptr<float>() + offset, s, g, channels, first,
+                                 last, out.data_ptr<float>() + offset);
+        }
+        start = stop;
+      }
+    });
+    return out;
+  }
+
   std::mutex fold_mutex_;
   FoldedConvBatchNorm folded1_, folded2_;
 };

@@ -18,6 +18,7 @@
 #include "spade/checkpoint/load.h"
 #include "spade/geometry/tensor_convert.h"
 #include "spade/io/npy.h"
+#include "spade/nn/device.h"
 #include "spade/testing/testing.h"
 #include "spade/util/check.h"
 
@@ -348,6 +349,39 @@ TEST(RefinementNet, FoldedBatchNormGivesTheBatchNormResult) {
   const at::Tensor reference_c = unfolded();
   ASSERT_GT(relative(reference_c, reference_b), 1e-4);
   EXPECT_LT(relative(folded(), reference_c), 1e-5);
+}
+
+// With channels-last weights (the bf16 CPU network's layout) inference runs each block's CBAM fused
+// (nn/cpu_kernels.h); it must give the unfused forward's result (autograd on: BatchNorm and CBAM as separate
+// ops), in float32 to rounding and in bfloat16 to that precision. Batch 2 checks the per-element offsets.
+TEST(RefinementNet, ChannelsLastInferenceEqualsTheUnfusedForward) {
+  torch::set_num_threads(2);
+  torch::manual_seed(12);
+  RefinementOptions no_drop;
+  no_drop.drop_path_max = 0.0;
+  RefinementNet net(no_drop);
+  net->eval();
+  ToChannelsLast(*net);
+  const SmallInputs in = MakeInputs(2, 56, 84);
+  at::Tensor fused;
+  {
+    torch::NoGradGuard no_grad;
+    for (auto& b : net->named_buffers()) {
+      if (b.key().find("running_var") != std::string::npos) b.value().copy_(torch::rand_like(b.value()) * 2 + 0.2);
+    }
+    fused = net->FuseDinoFeatures(in.layers, {56, 84});
+  }
+  const at::Tensor reference = net->ForwardFromFused(in.ga, in.scale, fused).detach();
+  auto inference = [&](c10::ScalarType type) {
+    torch::NoGradGuard no_grad;
+    return net->ForwardFromFused(in.ga.to(type), in.scale.to(type), fused.to(type)).to(torch::kFloat);
+  };
+  const double range = reference.abs().max().item<double>();
+  EXPECT_LT(MaxAbsDiff(inference(torch::kFloat), reference) / range, 1e-5);
+  net->to(torch::kBFloat16);
+  ToChannelsLast(*net);
+  const at::Tensor bf16 = inference(torch::kBFloat16);
+  EXPECT_LT((bf16 - reference).abs().median().item<double>() / range, 1e-2);
 }
 
 // The shifted-window relative-position bias equals grid_sample of the table at (query − key)/2, including keys
