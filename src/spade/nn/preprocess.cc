@@ -1,5 +1,6 @@
 #include "spade/nn/preprocess.h"
 
+#include <ATen/Parallel.h>
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -55,6 +56,20 @@ std::vector<LinearTap> LinearTaps(int64_t in, int64_t out) {
     const int64_t i0 = static_cast<int64_t>(real);
     const int64_t offset = i0 < in - 1 ? 1 : 0;
     const float lambda1 = static_cast<float>(std::min(std::max(real - static_cast<double>(i0), 0.0), 1.0));
+    taps[static_cast<size_t>(d)] = {{i0, i0 + offset}, {1.0f - lambda1, lambda1}};
+  }
+  return taps;
+}
+
+// The same for align_corners = true: source coordinate (in − 1)/(out − 1)·d, the scale in float32 as LibTorch's.
+std::vector<LinearTap> AlignCornersTaps(int64_t in, int64_t out) {
+  const float scale = out > 1 ? static_cast<float>(in - 1) / static_cast<float>(out - 1) : 0.0f;
+  std::vector<LinearTap> taps(static_cast<size_t>(out));
+  for (int64_t d = 0; d < out; ++d) {
+    const float real = scale * static_cast<float>(d);
+    const int64_t i0 = static_cast<int64_t>(real);
+    const int64_t offset = i0 < in - 1 ? 1 : 0;
+    const float lambda1 = std::min(std::max(real - static_cast<float>(i0), 0.0f), 1.0f);
     taps[static_cast<size_t>(d)] = {{i0, i0 + offset}, {1.0f - lambda1, lambda1}};
   }
   return taps;
@@ -138,13 +153,30 @@ at::Tensor ResizeAlignCorners(const at::Tensor& map, ImageSize size) {
 void ResizeAlignCornersInto(const at::Tensor& map, ImageSize size, float* out) {
   SPADE_CHECK(map.numel() > 0 && map.dim() >= 2 && map.numel() == map.size(-1) * map.size(-2), "expected one map, got ",
               map.sizes());
-  const auto x = map.reshape({1, 1, map.size(-2), map.size(-1)}).to(torch::kFloat32);
-  auto target = torch::from_blob(out, {1, 1, size.height, size.width}, torch::kFloat32);
-  if (x.size(2) == size.height && x.size(3) == size.width) {
-    target.copy_(x);
-  } else {
-    at::upsample_bilinear2d_out(target, x, {size.height, size.width}, /*align_corners=*/true);
+  const auto x = map.reshape({1, 1, map.size(-2), map.size(-1)}).to(torch::kCPU, torch::kFloat32).contiguous();
+  const int64_t h = x.size(2), w = x.size(3);
+  if (h == size.height && w == size.width) {
+    torch::from_blob(out, {1, 1, h, w}, torch::kFloat32).copy_(x);
+    return;
   }
+  // LibTorch 1.13 runs a single-channel resize on one thread (it splits the work over channels); here output rows
+  // go to all of them. 336x448 → 608x968, 2 threads: 2.5 → 0.75 ms. LibTorch's taps and weights; its sums are
+  // ordered differently (agreement to a few float32 ulps).
+  const auto taps_y = AlignCornersTaps(h, size.height), taps_x = AlignCornersTaps(w, size.width);
+  const float* in = x.data_ptr<float>();
+  at::parallel_for(0, size.height, 16, [&](int64_t begin, int64_t end) {
+    for (int64_t y = begin; y < end; ++y) {
+      const LinearTap& ty = taps_y[static_cast<size_t>(y)];
+      const float* top = in + ty.index[0] * w;
+      const float* bottom = in + ty.index[1] * w;
+      float* row = out + y * size.width;
+      for (int64_t c = 0; c < size.width; ++c) {
+        const LinearTap& tx = taps_x[static_cast<size_t>(c)];
+        row[c] = ty.weight[0] * tx.weight[0] * top[tx.index[0]] + ty.weight[0] * tx.weight[1] * top[tx.index[1]] +
+                 ty.weight[1] * tx.weight[0] * bottom[tx.index[0]] + ty.weight[1] * tx.weight[1] * bottom[tx.index[1]];
+      }
+    }
+  });
 }
 
 }  // namespace spade

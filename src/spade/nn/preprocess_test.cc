@@ -61,5 +61,26 @@ TEST(Preprocess, MatchesTheTensorVersionInBothModes) {
   }
 }
 
+
+// The frame-size resize (its own row-parallel loop) gives LibTorch's bilinear align_corners result: up and down,
+// a single output row or column, the same size, a strided or reduced-precision input.
+TEST(ResizeAlignCornersInto, EqualsLibTorchBilinear) {
+  torch::manual_seed(5);
+  const at::Tensor map = torch::rand({1, 1, 37, 53}) * 10;
+  for (const ImageSize size : {ImageSize{100, 97}, ImageSize{20, 31}, ImageSize{1, 60}, ImageSize{45, 1},
+                               ImageSize{37, 53}}) {
+    for (const at::Tensor& input : {map, map.transpose(2, 3).contiguous().transpose(2, 3), map.to(torch::kBFloat16)}) {
+      std::vector<float> out(static_cast<size_t>(size.NumPixels()), -1.0f);
+      ResizeAlignCornersInto(input, size, out.data());
+      const at::Tensor expected =
+          at::upsample_bilinear2d(input.to(torch::kFloat), {size.height, size.width}, /*align_corners=*/true);
+      const at::Tensor got = torch::from_blob(out.data(), {1, 1, size.height, size.width}, torch::kFloat);
+      // The same taps and weights; the float32 sums are ordered differently (a few ulps).
+      EXPECT_LT((got - expected).abs().max().item<double>(), 5e-6 * expected.abs().max().item<double>())
+          << size.ToString() << " " << input.scalar_type() << " strides " << input.strides();
+    }
+  }
+}
+
 }  // namespace
 }  // namespace spade
