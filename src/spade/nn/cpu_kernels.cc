@@ -1,6 +1,7 @@
 #include "spade/nn/cpu_kernels.h"
 
 #include <algorithm>
+#include <cstring>
 #include <limits>
 
 // One version per instruction set, picked by the loader (GNU ifunc); the loops are written for the compiler's
@@ -20,12 +21,29 @@
 namespace spade::cpu {
 namespace {
 
+// Bit casts: __builtin_bit_cast (GCC >= 11, Clang >= 9) keeps the loops vectorisable; memcpy elsewhere.
+template <typename To, typename From>
+SPADE_INLINE To BitCast(From from) {
+#if defined(__has_builtin)
+#if __has_builtin(__builtin_bit_cast)
+#define SPADE_HAS_BIT_CAST 1
+#endif
+#endif
+#ifdef SPADE_HAS_BIT_CAST
+  return __builtin_bit_cast(To, from);
+#else
+  To to;
+  std::memcpy(&to, &from, sizeof to);
+  return to;
+#endif
+}
+
 SPADE_INLINE float ToFloat(float v) { return v; }
-SPADE_INLINE float ToFloat(uint16_t v) { return __builtin_bit_cast(float, static_cast<uint32_t>(v) << 16); }
+SPADE_INLINE float ToFloat(uint16_t v) { return BitCast<float>(static_cast<uint32_t>(v) << 16); }
 
 // float32 → bfloat16 bits, round to nearest even; NaN → the canonical quiet NaN (c10::BFloat16's rule).
 SPADE_INLINE uint16_t ToBFloat16(float v) {
-  const uint32_t bits = __builtin_bit_cast(uint32_t, v);
+  const uint32_t bits = BitCast<uint32_t>(v);
   const uint16_t rounded = static_cast<uint16_t>((bits + 0x7FFFu + ((bits >> 16) & 1u)) >> 16);
   return v != v ? uint16_t{0x7FC0} : rounded;
 }
