@@ -40,6 +40,12 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(yaml-cpp REQUIRED)
 find_package(Threads REQUIRED)
+# at::parallel_for is a header template: with an OpenMP LibTorch (ATen/Config.h: AT_PARALLEL_OPENMP) the loops
+# the project's own code hands it run on one thread unless that code is compiled with OpenMP too.
+option(SPADE_WITH_OPENMP "Compile the project's at::parallel_for loops with OpenMP (as LibTorch's own)" ON)
+if(SPADE_WITH_OPENMP)
+  find_package(OpenMP COMPONENTS CXX)
+endif()
 if(SPADE_WITH_OPENCV)
   find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d)
   find_package(OpenEXR CONFIG QUIET)

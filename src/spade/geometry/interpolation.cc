@@ -1,5 +1,7 @@
 #include "spade/geometry/interpolation.h"
 
+#include <ATen/Parallel.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -174,28 +176,37 @@ NearestSampleMap NearestSamples(const std::vector<SparseSample>& samples, int he
                 ") outside the ", height, "x", width, " raster");
     site[static_cast<size_t>(s.y) * width + s.x] = static_cast<int>(i);
   }
-  // Pass 1, down each column: squared distance to the nearest site row; pass 2, along each row.
-  std::vector<float> col_d(np), f(std::max(height, width)), d(std::max(height, width));
-  std::vector<int> col_row(np), arg(std::max(height, width)), v;
-  std::vector<float> z;
-  for (int x = 0; x < width; ++x) {
-    for (int y = 0; y < height; ++y) f[y] = site[static_cast<size_t>(y) * width + x] >= 0 ? 0.0f : inf;
-    DistanceTransform1D(f.data(), height, d.data(), arg.data(), v, z);
-    for (int y = 0; y < height; ++y) {
-      col_d[static_cast<size_t>(y) * width + x] = d[y];
-      col_row[static_cast<size_t>(y) * width + x] = arg[y];
+  // Pass 1, down each column: squared distance to the nearest site row; pass 2, along each row. Columns (then
+  // rows) are independent, so they are shared among threads, each with its own scratch.
+  std::vector<float> col_d(np);
+  std::vector<int> col_row(np);
+  const int longest = std::max(height, width);
+  at::parallel_for(0, width, 16, [&](int64_t begin, int64_t end) {
+    std::vector<float> f(longest), d(longest), z;
+    std::vector<int> arg(longest), v;
+    for (int x = static_cast<int>(begin); x < end; ++x) {
+      for (int y = 0; y < height; ++y) f[y] = site[static_cast<size_t>(y) * width + x] >= 0 ? 0.0f : inf;
+      DistanceTransform1D(f.data(), height, d.data(), arg.data(), v, z);
+      for (int y = 0; y < height; ++y) {
+        col_d[static_cast<size_t>(y) * width + x] = d[y];
+        col_row[static_cast<size_t>(y) * width + x] = arg[y];
+      }
     }
-  }
-  for (int y = 0; y < height; ++y) {
-    const size_t row = static_cast<size_t>(y) * width;
-    DistanceTransform1D(&col_d[row], width, d.data(), arg.data(), v, z);
-    for (int x = 0; x < width; ++x) {
-      if (arg[x] < 0) continue;
-      const int sy = col_row[row + arg[x]];
-      m.index[row + x] = site[static_cast<size_t>(sy) * width + arg[x]];
-      m.distance_px[row + x] = std::sqrt(d[x]);
+  });
+  at::parallel_for(0, height, 16, [&](int64_t begin, int64_t end) {
+    std::vector<float> d(longest), z;
+    std::vector<int> arg(longest), v;
+    for (int y = static_cast<int>(begin); y < end; ++y) {
+      const size_t row = static_cast<size_t>(y) * width;
+      DistanceTransform1D(&col_d[row], width, d.data(), arg.data(), v, z);
+      for (int x = 0; x < width; ++x) {
+        if (arg[x] < 0) continue;
+        const int sy = col_row[row + arg[x]];
+        m.index[row + x] = site[static_cast<size_t>(sy) * width + arg[x]];
+        m.distance_px[row + x] = std::sqrt(d[x]);
+      }
     }
-  }
+  });
   return m;
 }
 
@@ -209,26 +220,33 @@ SampleTriangulation TriangulateSamples(const std::vector<SparseSample>& samples,
   t.triangles = DelaunayTriangulate(t.points);
   t.pixel_triangle.assign(static_cast<size_t>(height) * width, -1);
   t.neighbours.assign(samples.size(), {});
-  for (size_t k = 0; k < t.triangles.size(); ++k) {
-    const Triangle& tr = t.triangles[k];
-    const IntPoint &a = t.points[tr.a], &b = t.points[tr.b], &c = t.points[tr.c];
-    if (SignedArea2(a, b, c) <= 0) continue;
+  for (const Triangle& tr : t.triangles) {
+    if (SignedArea2(t.points[tr.a], t.points[tr.b], t.points[tr.c]) <= 0) continue;
     for (auto [i, j] : {std::make_pair(tr.a, tr.b), std::make_pair(tr.b, tr.c), std::make_pair(tr.c, tr.a)}) {
       t.neighbours[i].push_back(j);
       t.neighbours[j].push_back(i);
     }
-    const std::int64_t x0 = std::max<std::int64_t>(0, std::min({a.x, b.x, c.x}));
-    const std::int64_t x1 = std::min<std::int64_t>(width - 1, std::max({a.x, b.x, c.x}));
-    const std::int64_t y0 = std::max<std::int64_t>(0, std::min({a.y, b.y, c.y}));
-    const std::int64_t y1 = std::min<std::int64_t>(height - 1, std::max({a.y, b.y, c.y}));
-    for (std::int64_t y = y0; y <= y1; ++y) {
-      for (std::int64_t x = x0; x <= x1; ++x) {
-        const IntPoint q{x, y};
-        if (SignedArea2(b, c, q) < 0 || SignedArea2(c, a, q) < 0 || SignedArea2(a, b, q) < 0) continue;
-        t.pixel_triangle[static_cast<size_t>(y) * width + x] = static_cast<int>(k);
+  }
+  // Pixel → triangle, a band of rows per thread: every band visits the triangles in the same order, so a pixel on
+  // a shared edge gets the same (last) triangle as in one pass.
+  at::parallel_for(0, height, 16, [&](int64_t band_begin, int64_t band_end) {
+    for (size_t k = 0; k < t.triangles.size(); ++k) {
+      const Triangle& tr = t.triangles[k];
+      const IntPoint &a = t.points[tr.a], &b = t.points[tr.b], &c = t.points[tr.c];
+      if (SignedArea2(a, b, c) <= 0) continue;
+      const std::int64_t x0 = std::max<std::int64_t>(0, std::min({a.x, b.x, c.x}));
+      const std::int64_t x1 = std::min<std::int64_t>(width - 1, std::max({a.x, b.x, c.x}));
+      const std::int64_t y0 = std::max<std::int64_t>(band_begin, std::min({a.y, b.y, c.y}));
+      const std::int64_t y1 = std::min<std::int64_t>(band_end - 1, std::max({a.y, b.y, c.y}));
+      for (std::int64_t y = y0; y <= y1; ++y) {
+        for (std::int64_t x = x0; x <= x1; ++x) {
+          const IntPoint q{x, y};
+          if (SignedArea2(b, c, q) < 0 || SignedArea2(c, a, q) < 0 || SignedArea2(a, b, q) < 0) continue;
+          t.pixel_triangle[static_cast<size_t>(y) * width + x] = static_cast<int>(k);
+        }
       }
     }
-  }
+  });
   for (auto& n : t.neighbours) {
     std::sort(n.begin(), n.end());
     n.erase(std::unique(n.begin(), n.end()), n.end());
@@ -243,20 +261,22 @@ std::vector<float> InterpolateOnTriangulation(const SampleTriangulation& tri, co
   const size_t np = tri.pixel_triangle.size();
   SPADE_CHECK(nearest.index.size() == np, "InterpolateOnTriangulation: nearest-sample map of another size");
   std::vector<float> out(np, 0.0f);
-  for (size_t i = 0; i < np; ++i) {
-    const int k = tri.pixel_triangle[i];
-    if (k < 0) {
-      if (nearest.index[i] >= 0) out[i] = values[nearest.index[i]];
-      continue;
+  at::parallel_for(0, static_cast<int64_t>(np), 4096, [&](int64_t begin, int64_t end) {
+    for (size_t i = static_cast<size_t>(begin); i < static_cast<size_t>(end); ++i) {
+      const int k = tri.pixel_triangle[i];
+      if (k < 0) {
+        if (nearest.index[i] >= 0) out[i] = values[nearest.index[i]];
+        continue;
+      }
+      const Triangle& t = tri.triangles[k];
+      const IntPoint &a = tri.points[t.a], &b = tri.points[t.b], &c = tri.points[t.c];
+      const IntPoint q{static_cast<std::int64_t>(i % tri.width), static_cast<std::int64_t>(i / tri.width)};
+      const double area = static_cast<double>(SignedArea2(a, b, c));
+      const double la = static_cast<double>(SignedArea2(b, c, q)), lb = static_cast<double>(SignedArea2(c, a, q)),
+                   lc = static_cast<double>(SignedArea2(a, b, q));
+      out[i] = static_cast<float>((la * values[t.a] + lb * values[t.b] + lc * values[t.c]) / area);
     }
-    const Triangle& t = tri.triangles[k];
-    const IntPoint &a = tri.points[t.a], &b = tri.points[t.b], &c = tri.points[t.c];
-    const IntPoint q{static_cast<std::int64_t>(i % tri.width), static_cast<std::int64_t>(i / tri.width)};
-    const double area = static_cast<double>(SignedArea2(a, b, c));
-    const double la = static_cast<double>(SignedArea2(b, c, q)), lb = static_cast<double>(SignedArea2(c, a, q)),
-                 lc = static_cast<double>(SignedArea2(a, b, q));
-    out[i] = static_cast<float>((la * values[t.a] + lb * values[t.b] + lc * values[t.c]) / area);
-  }
+  });
   return out;
 }
 

@@ -295,16 +295,22 @@ TEST(RefinementNet, BatchNormUsesBatchStatisticsInTrainAndRunningStatisticsInEva
   EXPECT_GT(MaxAbsDiff(train_a, eval_a), 1e-4);
 }
 
-// Inference (eval, no autograd) folds each BatchNorm into its convolution; eval mode with autograd on runs the
-// BatchNorms. Both must agree for non-trivial statistics, and the fold must follow weights that change in place
-// (loading) or are replaced (module->to, ToChannelsLast use set_data).
-TEST(RefinementNet, FoldedBatchNormGivesTheBatchNormResult) {
+// A default-architecture network with random weights (seed) in eval mode, drop path off, 2 threads.
+RefinementNet EvalNetWithoutDropPath(uint64_t seed) {
   torch::set_num_threads(2);
-  torch::manual_seed(11);
+  torch::manual_seed(seed);
   RefinementOptions no_drop;
   no_drop.drop_path_max = 0.0;
   RefinementNet net(no_drop);
   net->eval();
+  return net;
+}
+
+// Inference (eval, no autograd) folds each BatchNorm into its convolution; eval mode with autograd on runs the
+// BatchNorms. Both must agree for non-trivial statistics, and the fold must follow weights that change in place
+// (loading) or are replaced (module->to, ToChannelsLast use set_data).
+TEST(RefinementNet, FoldedBatchNormGivesTheBatchNormResult) {
+  RefinementNet net = EvalNetWithoutDropPath(11);
   const SmallInputs in = MakeInputs(1, 64, 96);
   at::Tensor fused;
   {
@@ -355,12 +361,7 @@ TEST(RefinementNet, FoldedBatchNormGivesTheBatchNormResult) {
 // (nn/cpu_kernels.h); it must give the unfused forward's result (autograd on: BatchNorm and CBAM as separate
 // ops), in float32 to rounding and in bfloat16 to that precision. Batch 2 checks the per-element offsets.
 TEST(RefinementNet, ChannelsLastInferenceEqualsTheUnfusedForward) {
-  torch::set_num_threads(2);
-  torch::manual_seed(12);
-  RefinementOptions no_drop;
-  no_drop.drop_path_max = 0.0;
-  RefinementNet net(no_drop);
-  net->eval();
+  RefinementNet net = EvalNetWithoutDropPath(12);
   ToChannelsLast(*net);
   const SmallInputs in = MakeInputs(2, 56, 84);
   at::Tensor fused;
