@@ -45,7 +45,8 @@ rc=$?
 tail -3 "$RESULTS/configure.log"
 [ $rc -eq 0 ] || { echo "configure failed (rc $rc): see $RESULTS/configure.log"; tail -30 "$RESULTS/configure.log"; exit 3; }
 
-TESTS=(nn_dav2_test nn_spade_model_test nn_refinement_test geometry_alignment_test geometry_scale_map_test
+TESTS=(nn_dav2_test nn_spade_model_test nn_refinement_test nn_cpu_kernels_test nn_preprocess_test
+       geometry_alignment_test geometry_scale_map_test
        geometry_sparse_raster_test pipeline_streaming_test)
 step "build (${TESTS[*]} spade; $JOBS jobs)"
 timeout 270 cmake --build "$BUILD" -j "$JOBS" --target "${TESTS[@]}" spade >"$RESULTS/build.log" 2>&1
