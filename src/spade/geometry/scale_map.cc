@@ -87,8 +87,9 @@ at::Tensor FilterByShiftedMaps(const at::Tensor& eps, const at::Tensor& g, const
 // without measurements costs a sliding count and no exp, where the shifted-map form evaluates every term of every
 // window. The same float32 terms, summed in the same (dy, dx) order (a skipped neighbour adds an exact 0 there);
 // exp may differ from ATen's vectorised one in the last bit. Its cost grows with the measurements, the shifted
-// maps' does not: at 336x448, 2 threads, 200 random measurements 7.8 → 0.5-0.8 ms, equal near 5 % of the pixels
-// (7.6 ms), 50 % 7.6 → 25-30 ms. Hence kMaxNeighbourFormFraction.
+// maps' does not. 336x448, random measurements: on one thread 200 of them 7.8 → 0.5-0.8 ms, equal near 5 % of the
+// pixels (7.6 ms), 50 % 7.6 → 25-30 ms; on 2 threads 200 → 0.4 ms, 5 % 2.8 against 7.6 ms. The bound
+// (kMaxNeighbourFormFraction) is set for one thread, so that the neighbour form never loses.
 at::Tensor FilterByValidNeighbours(const at::Tensor& eps_in, const at::Tensor& g_in, const at::Tensor& valid_in,
                                    const ScaleMapOptions& o) {
   const at::Tensor eps = eps_in.contiguous(), g = g_in.contiguous(), valid = valid_in.contiguous();

@@ -22,13 +22,13 @@ namespace spade::cpu {
 namespace {
 
 // Bit casts: __builtin_bit_cast (GCC >= 11, Clang >= 9) keeps the loops vectorisable; memcpy elsewhere.
-template <typename To, typename From>
-SPADE_INLINE To BitCast(From from) {
 #if defined(__has_builtin)
 #if __has_builtin(__builtin_bit_cast)
 #define SPADE_HAS_BIT_CAST 1
 #endif
 #endif
+template <typename To, typename From>
+SPADE_INLINE To BitCast(From from) {
 #ifdef SPADE_HAS_BIT_CAST
   return __builtin_bit_cast(To, from);
 #else

@@ -160,7 +160,7 @@ void ResizeAlignCornersInto(const at::Tensor& map, ImageSize size, float* out) {
     return;
   }
   // LibTorch 1.13 runs a single-channel resize on one thread (it splits the work over channels); here output rows
-  // go to all of them. 336x448 → 608x968, 2 threads: 2.5 → 0.75 ms. LibTorch's taps and weights; its sums are
+  // go to all of them. 336x448 → 608x968, 2 threads: 2.5 → 0.4 ms. LibTorch's taps and weights; its sums are
   // ordered differently (agreement to a few float32 ulps).
   const auto taps_y = AlignCornersTaps(h, size.height), taps_x = AlignCornersTaps(w, size.width);
   const float* in = x.data_ptr<float>();

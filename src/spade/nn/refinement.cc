@@ -207,13 +207,13 @@ class ResBlockImpl : public Module {
       f = bn2_(conv2_(torch::relu(bn1_(conv1_(x)))));
     }
     if (inference && FusedCbamApplies(x, f)) return FusedCbam(x, f);
-    auto fc = [&](const at::Tensor& t) { return fc2_(torch::relu(fc1_(t))); };
     // In inference the maxima come from amax, the same values without the indices that max() and
     // adaptive_max_pool2d compute for autograd (64x336x448 float32: 16 → 1.5 ms per channel maximum, 3.2 →
     // 0.4 ms per spatial one), and the last sum and ReLU run in place on one buffer (addcmul).
     const at::Tensor spatial_max =
         inference ? f.amax({2, 3}, true) : std::get<0>(at::adaptive_max_pool2d(f, {1, 1}));
-    const at::Tensor channel = torch::sigmoid(fc(at::adaptive_avg_pool2d(f, {1, 1})) + fc(spatial_max));
+    const at::Tensor channel =
+        torch::sigmoid(ChannelMlp(at::adaptive_avg_pool2d(f, {1, 1})) + ChannelMlp(spatial_max));
     f = channel * f;
     const at::Tensor channel_max = inference ? f.amax(1, true) : std::get<0>(f.max(1, true));
     const at::Tensor pooled = torch::cat({f.mean(1, true), channel_max}, 1);
@@ -233,6 +233,22 @@ class ResBlockImpl : public Module {
     const std::vector<int64_t> padding = {(*o.kernel_size())[0] / 2, (*o.kernel_size())[1] / 2};
     return at::conv2d(x, folded.weight, folded.bias, *o.stride(), padding, *o.dilation(), o.groups());
   }
+  // CBAM's channel attention MLP: 1x1 conv C → C/ratio, ReLU, 1x1 conv back to C.
+  at::Tensor ChannelMlp(const at::Tensor& pooled) { return fc2_(torch::relu(fc1_(pooled))); }
+
+  // fn(b, first, last) over pixel ranges [first, last) of batch element b covering batch x pixels, in parallel
+  // (a range never crosses batch elements).
+  template <typename Fn>
+  static void ForEachPixelRange(int64_t batch, int64_t pixels, int64_t grain, const Fn& fn) {
+    at::parallel_for(0, batch * pixels, grain, [&](int64_t begin, int64_t end) {
+      for (int64_t start = begin; start < end;) {
+        const int64_t b = start / pixels, stop = std::min(end, (b + 1) * pixels);
+        fn(b, start - b * pixels, stop - b * pixels);
+        start = stop;
+      }
+    });
+  }
+
   // The fused form below takes channels-last CPU maps (the bf16 network's layout) of the same shape.
   static bool FusedCbamApplies(const at::Tensor& x, const at::Tensor& f) {
     const auto type = f.scalar_type();
@@ -244,7 +260,7 @@ class ResBlockImpl : public Module {
   // CBAM, residual sum and ReLU of an inference forward in three passes over f (channel statistics, the spatial
   // statistics of the channel-gated map, the gated residual) instead of about eight: cpu_kernels.h. The same
   // roundings as the unfused sequence above; the small steps (channel MLP, 7x7 spatial conv, sigmoids) stay
-  // LibTorch ops. The full-resolution block (64x336x448 bfloat16, 2 threads): its CBAM part 14.6 → 10.4 ms.
+  // LibTorch ops. The full-resolution block (64x336x448 bfloat16, 2 threads): its CBAM part 14.6 → 6.9 ms.
   at::Tensor FusedCbam(const at::Tensor& x, const at::Tensor& f) {
     const int64_t batch = f.size(0), channels = f.size(1), pixels = f.size(2) * f.size(3);
     // Fixed pixel blocks, so that the channel sums do not depend on the thread count.
@@ -268,42 +284,34 @@ class ResBlockImpl : public Module {
         }
       }
     });
-    auto fc = [&](const at::Tensor& t) { return fc2_(torch::relu(fc1_(t))); };
     const std::vector<int64_t> column = {batch, channels, 1, 1};
     const at::Tensor mean = sums.sum(1).div_(static_cast<double>(pixels)).to(f.scalar_type()).view(column);
     const at::Tensor max = maxima.amax(1).to(f.scalar_type()).view(column);
-    const at::Tensor scale = torch::sigmoid(fc(mean) + fc(max)).to(at::kFloat).contiguous();  // [B, C] gains
+    // scale: [B, C, 1, 1] channel gains; gate (below): [B, 1, H, W] spatial gains; both float32.
+    const at::Tensor scale = torch::sigmoid(ChannelMlp(mean) + ChannelMlp(max)).to(at::kFloat).contiguous();
     at::Tensor pooled =
         at::empty({batch, 2, f.size(2), f.size(3)}, f.options().memory_format(at::MemoryFormat::ChannelsLast));
-    at::parallel_for(0, batch * pixels, kBlockPixels, [&](int64_t begin, int64_t end) {
-      for (int64_t start = begin; start < end;) {
-        const int64_t b = start / pixels, stop = std::min(end, (b + 1) * pixels);
-        const float* s = scale.data_ptr<float>() + b * channels;
-        const int64_t first = start - b * pixels, last = stop - b * pixels, offset = b * pixels;
-        if (bf16) {
-          cpu::GatedChannelMeanMax(bits(f) + offset * channels, s, channels, first, last, bits(pooled) + offset * 2);
-        } else {
-          cpu::GatedChannelMeanMax(f.data_ptr<float>() + offset * channels, s, channels, first, last,
-                                   pooled.data_ptr<float>() + offset * 2);
-        }
-        start = stop;
+    ForEachPixelRange(batch, pixels, kBlockPixels, [&](int64_t b, int64_t first, int64_t last) {
+      const float* s = scale.data_ptr<float>() + b * channels;
+      const int64_t offset = b * pixels;
+      if (bf16) {
+        cpu::GatedChannelMeanMax(bits(f) + offset * channels, s, channels, first, last, bits(pooled) + offset * 2);
+      } else {
+        cpu::GatedChannelMeanMax(f.data_ptr<float>() + offset * channels, s, channels, first, last,
+                                 pooled.data_ptr<float>() + offset * 2);
       }
     });
     const at::Tensor gate = torch::sigmoid(spatial_(pooled)).to(at::kFloat).contiguous();  // [B, 1, H, W]
     at::Tensor out = at::empty_like(x);
-    at::parallel_for(0, batch * pixels, kBlockPixels, [&](int64_t begin, int64_t end) {
-      for (int64_t start = begin; start < end;) {
-        const int64_t b = start / pixels, stop = std::min(end, (b + 1) * pixels);
-        const float* s = scale.data_ptr<float>() + b * channels;
-        const float* g = gate.data_ptr<float>() + b * pixels;
-        const int64_t first = start - b * pixels, last = stop - b * pixels, offset = b * pixels * channels;
-        if (bf16) {
-          cpu::GatedResidualRelu(bits(x) + offset, bits(f) + offset, s, g, channels, first, last, bits(out) + offset);
-        } else {
-          cpu::GatedResidualRelu(x.data_ptr<float>() + offset, f.data_ptr<float>() + offset, s, g, channels, first,
-                                 last, out.data_ptr<float>() + offset);
-        }
-        start = stop;
+    ForEachPixelRange(batch, pixels, kBlockPixels, [&](int64_t b, int64_t first, int64_t last) {
+      const float* s = scale.data_ptr<float>() + b * channels;
+      const float* g = gate.data_ptr<float>() + b * pixels;
+      const int64_t offset = b * pixels * channels;
+      if (bf16) {
+        cpu::GatedResidualRelu(bits(x) + offset, bits(f) + offset, s, g, channels, first, last, bits(out) + offset);
+      } else {
+        cpu::GatedResidualRelu(x.data_ptr<float>() + offset, f.data_ptr<float>() + offset, s, g, channels, first,
+                               last, out.data_ptr<float>() + offset);
       }
     });
     return out;
