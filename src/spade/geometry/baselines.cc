@@ -46,21 +46,16 @@ at::Tensor PerElement(const at::Tensor& sparse_m, Fn fn) {
   return out.to(sparse_m.device());
 }
 
+// Nearest-sample value per pixel through the exact distance transform (interpolation.h), O(H·W) rather than
+// O(H·W·N): dense stereo inputs have thousands of samples.
 void NearestFill(const std::vector<Sample>& s, float* out, int h, int w, double max_distance) {
-  const double max_d2 = max_distance > 0 ? max_distance * max_distance : std::numeric_limits<double>::infinity();
-  for (int y = 0; y < h; ++y) {
-    for (int x = 0; x < w; ++x) {
-      long long best = std::numeric_limits<long long>::max();
-      float value = 0.0f;
-      for (const Sample& p : s) {
-        const long long dx = p.x - x, dy = p.y - y, d2 = dx * dx + dy * dy;
-        if (d2 < best) {
-          best = d2;
-          value = p.depth_m;
-        }
-      }
-      out[static_cast<size_t>(y) * w + x] = static_cast<double>(best) <= max_d2 ? value : 0.0f;
-    }
+  const NearestSampleMap nearest = NearestSamples(s, h, w);
+  const double limit2 = max_distance > 0 ? max_distance * max_distance : std::numeric_limits<double>::infinity();
+  for (size_t i = 0; i < nearest.index.size(); ++i) {
+    const int k = nearest.index[i];
+    // Squared pixel distances are integers: rounding undoes the float square root exactly.
+    const double d2 = std::round(static_cast<double>(nearest.distance_px[i]) * nearest.distance_px[i]);
+    out[i] = k >= 0 && d2 <= limit2 ? s[k].depth_m : 0.0f;
   }
 }
 }  // namespace
@@ -77,29 +72,17 @@ at::Tensor DelaunayLinearDepth(const at::Tensor& sparse_m, const DelaunayInterpo
   options.Check();
   CheckSparse(sparse_m);
   return PerElement(sparse_m, [&](const std::vector<Sample>& s, float* out, int h, int w, int64_t) {
-    if (options.nearest_outside_hull) NearestFill(s, out, h, w, 0);
-    std::vector<IntPoint> pts;
-    pts.reserve(s.size());
-    for (const Sample& p : s) pts.push_back({p.x, p.y});
-    for (const Triangle& t : DelaunayTriangulate(pts)) {
-      const IntPoint &a = pts[t.a], &b = pts[t.b], &c = pts[t.c];
-      const std::int64_t area = SignedArea2(a, b, c);  // > 0
-      if (area <= 0) continue;
-      const std::int64_t x0 = std::min({a.x, b.x, c.x}), x1 = std::max({a.x, b.x, c.x});
-      const std::int64_t y0 = std::min({a.y, b.y, c.y}), y1 = std::max({a.y, b.y, c.y});
-      for (std::int64_t y = y0; y <= y1; ++y) {
-        for (std::int64_t x = x0; x <= x1; ++x) {
-          const IntPoint q{x, y};
-          const std::int64_t la = SignedArea2(b, c, q), lb = SignedArea2(c, a, q), lc = SignedArea2(a, b, q);
-          if (la < 0 || lb < 0 || lc < 0) continue;
-          const double value =
-              (static_cast<double>(la) * s[t.a].depth_m + static_cast<double>(lb) * s[t.b].depth_m +
-               static_cast<double>(lc) * s[t.c].depth_m) /
-              static_cast<double>(area);
-          out[y * w + x] = static_cast<float>(value);
-        }
-      }
+    const SampleTriangulation tri = TriangulateSamples(s, h, w);
+    std::vector<float> depth_m(s.size());
+    for (size_t i = 0; i < s.size(); ++i) depth_m[i] = s[i].depth_m;
+    NearestSampleMap nearest;
+    if (options.nearest_outside_hull) {
+      nearest = NearestSamples(s, h, w);
+    } else {
+      nearest.index.assign(tri.pixel_triangle.size(), -1);  // no fill outside the hull
     }
+    const std::vector<float> dense = InterpolateOnTriangulation(tri, nearest, depth_m);
+    std::copy(dense.begin(), dense.end(), out);
   });
 }
 

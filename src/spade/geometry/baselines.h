@@ -17,8 +17,8 @@
 
 namespace spade {
 
-// Nearest neighbour: each pixel takes the depth of the sample at the smallest Euclidean distance (ties: the
-// first sample in row-major order). Sample pixels keep their own value.
+// Nearest neighbour: each pixel p takes the depth of the sample s minimising ‖p − s‖₂ (exact Euclidean distance
+// transform, O(H·W) whatever the number of samples; ties go to either sample). Sample pixels keep their own value.
 struct NearestNeighbourOptions {
   double max_distance_px = 0;  // > 0: pixels farther than this from every sample stay 0 (empty); 0 = no limit
   void Check() const;

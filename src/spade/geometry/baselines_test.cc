@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 
 #include "spade/util/check.h"
 
@@ -117,6 +118,41 @@ TEST(NearestNeighbour, SamplesKeepTheirValue) {
   const at::Tensor batch = NearestNeighbourDepth(at::cat({one, at::zeros_like(one)}), {});
   EXPECT_EQ(batch[0].min().item<float>(), 3.0f);
   EXPECT_EQ(batch[1].max().item<float>(), 0.0f);
+}
+
+TEST(NearestNeighbour, EveryPixelTakesASampleAtTheSmallestDistance) {
+  // Brute force over all samples, with many samples (the dense-stereo case) and a distance limit on the diagonal.
+  const int64_t h = 45, w = 61;
+  const at::Tensor sparse = SampleField(Plane(h, w) + at::rand({1, 1, h, w}), 300, 5);
+  NearestNeighbourOptions limited;
+  limited.max_distance_px = std::sqrt(8.0);  // exactly 2 px along both axes
+  const at::Tensor out = NearestNeighbourDepth(sparse, {});
+  const at::Tensor out_limited = NearestNeighbourDepth(sparse, limited);
+  const at::Tensor s = sparse.contiguous(), o = out.contiguous(), ol = out_limited.contiguous();
+  const float *sp = s.data_ptr<float>(), *op = o.data_ptr<float>(), *lp = ol.data_ptr<float>();
+  int64_t mismatches = 0, limit_errors = 0;
+  for (int64_t y = 0; y < h; ++y) {
+    for (int64_t x = 0; x < w; ++x) {
+      const float got = op[y * w + x];
+      int64_t best = -1;
+      bool value_at_best = false;
+      for (int64_t i = 0; i < h * w; ++i) {
+        if (sp[i] <= 0) continue;
+        const int64_t dx = i % w - x, dy = i / w - y, d2 = dx * dx + dy * dy;
+        if (best < 0 || d2 < best) {
+          best = d2;
+          value_at_best = false;
+        }
+        if (d2 == best && sp[i] == got) value_at_best = true;
+      }
+      mismatches += !value_at_best;
+      const float limited_value = lp[y * w + x];
+      const bool kept = limited_value > 0;
+      limit_errors += kept != (best <= 8) || (kept && limited_value != got);
+    }
+  }
+  EXPECT_EQ(mismatches, 0);
+  EXPECT_EQ(limit_errors, 0);
 }
 
 TEST(GuidedPropagation, RespectsAColourEdgeBetterThanNearest) {
