@@ -17,6 +17,15 @@ double Ms(Clock::time_point from, Clock::time_point to) {
   return std::chrono::duration<double, std::milli>(to - from).count();
 }
 
+FrameEstimateFunction WithFrameId(EstimateFunction f) {
+  if (!f) return {};
+  return [f = std::move(f)](int64_t, const ImageU8& rgb, const SparsePoints& sparse) { return f(rgb, sparse); };
+}
+FrameStereoSparseFunction WithFrameId(StereoSparseFunction f) {
+  if (!f) return {};
+  return [f = std::move(f)](int64_t, const ImageU8& left, const ImageU8& right) { return f(left, right); };
+}
+
 }  // namespace
 
 OverflowPolicy ParseOverflowPolicy(const std::string& name) {
@@ -51,6 +60,9 @@ struct Pipeline::Slot {
 };
 
 Pipeline::Pipeline(const StreamingOptions& options, EstimateFunction estimate, StereoSparseFunction stereo)
+    : Pipeline(options, WithFrameId(std::move(estimate)), WithFrameId(std::move(stereo))) {}
+
+Pipeline::Pipeline(const StreamingOptions& options, FrameEstimateFunction estimate, FrameStereoSparseFunction stereo)
     : options_(options), estimate_(std::move(estimate)), stereo_(std::move(stereo)) {
   options_.Check();
   SPADE_CHECK(static_cast<bool>(estimate_), "Pipeline: no estimate function");
@@ -138,7 +150,7 @@ void Pipeline::StereoWorker() {
     lock.unlock();
     const auto start = Clock::now();
     try {
-      slot->sparse = stereo_(slot->image, slot->right);
+      slot->sparse = stereo_(slot->id, slot->image, slot->right);
     } catch (const std::exception& e) {
       slot->error = "stereo: " + OneLineErrorMessage(e, "the stereo stage");
     }
@@ -176,7 +188,7 @@ void Pipeline::NetworkWorker() {
       r.error = slot->error;
     } else {
       try {
-        r.estimate = estimate_(slot->image, slot->sparse);
+        r.estimate = estimate_(slot->id, slot->image, slot->sparse);
         r.ok = true;
       } catch (const std::exception& e) {
         r.error = "network: " + OneLineErrorMessage(e, "the network stage");

@@ -36,6 +36,13 @@ namespace spade {
 using StereoSparseFunction = std::function<SparsePoints(const ImageU8& left, const ImageU8& right)>;
 // Metric depth from an image and its sparse points (DepthEstimator::Estimate); throws spade::Error on failure.
 using EstimateFunction = std::function<DepthEstimate(const ImageU8& rgb, const SparsePoints& sparse)>;
+// The same with the frame's id (what Push returned), for callers that keep per-frame data of their own (a ROS
+// node's header and camera): the id is given before the push returns, so register the data under the id the
+// push will return (ids are 0, 1, 2, ... in push order) before pushing.
+using FrameStereoSparseFunction =
+    std::function<SparsePoints(int64_t frame_id, const ImageU8& left, const ImageU8& right)>;
+using FrameEstimateFunction =
+    std::function<DepthEstimate(int64_t frame_id, const ImageU8& rgb, const SparsePoints& sparse)>;
 
 enum class OverflowPolicy {
   kDropOldest,  // a push into a full queue discards the oldest frame not yet taken by the network (one whose
@@ -77,6 +84,7 @@ class Pipeline {
  public:
   // `stereo` may be empty when only PushWithSparse is used. Starts the worker and network threads.
   Pipeline(const StreamingOptions& options, EstimateFunction estimate, StereoSparseFunction stereo = {});
+  Pipeline(const StreamingOptions& options, FrameEstimateFunction estimate, FrameStereoSparseFunction stereo);
   ~Pipeline();  // Close(/*drain=*/false): waits only for the frames already being worked on
   Pipeline(const Pipeline&) = delete;
   Pipeline& operator=(const Pipeline&) = delete;
@@ -108,8 +116,8 @@ class Pipeline {
   long long LiveSlots() const;  // queued frames not dropped (caller holds mutex_)
 
   StreamingOptions options_;
-  EstimateFunction estimate_;
-  StereoSparseFunction stereo_;
+  FrameEstimateFunction estimate_;
+  FrameStereoSparseFunction stereo_;
 
   mutable std::mutex mutex_;
   std::condition_variable work_cv_;     // stereo workers: a frame needs sparse points, or closing

@@ -55,6 +55,39 @@ std::vector<StreamResult> Drain(Pipeline& p) {
   return out;
 }
 
+TEST(StreamingPipeline, FrameFunctionsGetTheIdPushReturned) {
+  // Stereo on several workers (out of order) and mixed pushes: each function call sees its own frame's id.
+  StreamingOptions o;
+  o.queue_capacity = 64;
+  o.stereo_threads = 3;
+  std::atomic<int> stereo_mismatches{0}, estimate_mismatches{0};
+  const StereoSparseFunction stereo = FakeStereo();
+  FrameStereoSparseFunction frame_stereo = [&](int64_t id, const ImageU8& left, const ImageU8& right) {
+    if (TagOf(left) != id + 1) ++stereo_mismatches;
+    return stereo(left, right);
+  };
+  FrameEstimateFunction frame_estimate = [&](int64_t id, const ImageU8& rgb, const SparsePoints&) {
+    if (TagOf(rgb) != id + 1) ++estimate_mismatches;
+    DepthEstimate e;
+    e.alignment.points_used = static_cast<int>(id);
+    return e;
+  };
+  Pipeline p(o, frame_estimate, frame_stereo);
+  for (int i = 1; i <= 20; ++i) {
+    const int64_t id = i % 3 == 0 ? p.PushWithSparse(Tagged(i), Points(2)) : p.PushStereo(Tagged(i), Tagged(2));
+    EXPECT_EQ(id, i - 1);
+  }
+  p.Close();
+  const auto results = Drain(p);
+  ASSERT_EQ(results.size(), 20u);
+  for (const StreamResult& r : results) {
+    ASSERT_TRUE(r.ok) << r.error;
+    EXPECT_EQ(r.estimate.alignment.points_used, r.frame_id);
+  }
+  EXPECT_EQ(stereo_mismatches.load(), 0);
+  EXPECT_EQ(estimate_mismatches.load(), 0);
+}
+
 TEST(StreamingPipeline, StereoFramesComeOutInPushOrderWithTimings) {
   StreamingOptions o;
   o.queue_capacity = 64;

@@ -204,14 +204,11 @@ void DepthNodeOptions::Check() const {
   SPADE_CHECK(max_stamp_difference_s >= 0, "max_stamp_difference must be >= 0 s, got ", max_stamp_difference_s);
 }
 
-// A frame between push and result. The Pipeline hands its stereo and estimate functions only the images, so a
-// frame is found there by its left image's buffer: Pipeline::PushStereo / PushWithSparse move the image into the
-// frame's slot and pass that same object to both functions, so the buffer address identifies the frame while
-// it is alive (an address reused after a frame was dropped is re-registered by the new push first).
+// A frame between push and result, registered under its pipeline frame id before the push (the pipeline's
+// functions get that id) and forgotten once its result, or a later one, has been reported.
 struct DepthNodeCore::Meta {
   int64_t id = -1;
   FrameHeader header;
-  const uint8_t* buffer = nullptr;
   std::shared_ptr<const StereoRectifier> rig;  // stereo frames
   std::optional<Intrinsics> camera;
   SparsePoints sparse;  // set by the estimate function: what the estimator got
@@ -245,8 +242,8 @@ DepthNodeCore::DepthNodeCore(const DepthNodeOptions& options) : options_(options
   notes_.push_back(StrCat("estimator: ", estimator_->WeightsSummary(), "; stage 2 ",
                           Stage2Description(estimator_->stage2()), "; ", est.device, " ", PrecisionName(est.precision)));
 
-  EstimateFunction estimate = [this](const ImageU8& rgb, const SparsePoints& sparse) {
-    std::shared_ptr<Meta> meta = FindByBuffer(rgb.data.data());
+  FrameEstimateFunction estimate = [this](int64_t frame_id, const ImageU8& rgb, const SparsePoints& sparse) {
+    std::shared_ptr<Meta> meta = Find(frame_id);
     SPADE_CHECK(meta != nullptr, "spade_ros: internal error: frame not registered");
     {
       std::lock_guard<std::mutex> lock(mutex_);
@@ -254,8 +251,8 @@ DepthNodeCore::DepthNodeCore(const DepthNodeOptions& options) : options_(options
     }
     return estimator_->Estimate(rgb, sparse);
   };
-  StereoSparseFunction stereo = [this](const ImageU8& left, const ImageU8& right) {
-    std::shared_ptr<Meta> meta = FindByBuffer(left.data.data());
+  FrameStereoSparseFunction stereo = [this](int64_t frame_id, const ImageU8& left, const ImageU8& right) {
+    std::shared_ptr<Meta> meta = Find(frame_id);
     SPADE_CHECK(meta != nullptr && meta->rig != nullptr, "spade_ros: internal error: stereo frame not registered");
     StereoSparseResult s = ComputeStereoSparse(left, right, *meta->rig, options_.stereo);
     SPADE_CHECK(!s.too_few_matches, "stereo: ", s.message);
@@ -270,11 +267,9 @@ DepthNodeCore::~DepthNodeCore() {
 
 std::string DepthNodeCore::WeightsSummary() const { return estimator_->WeightsSummary(); }
 
-std::shared_ptr<DepthNodeCore::Meta> DepthNodeCore::FindByBuffer(const uint8_t* buffer) {
+std::shared_ptr<DepthNodeCore::Meta> DepthNodeCore::Find(int64_t frame_id) {
   std::lock_guard<std::mutex> lock(mutex_);
-  auto it = by_buffer_.find(buffer);
-  if (it == by_buffer_.end()) return nullptr;
-  auto f = frames_.find(it->second);
+  auto f = frames_.find(frame_id);
   return f == frames_.end() ? nullptr : f->second;
 }
 
@@ -285,20 +280,16 @@ void DepthNodeCore::CountRejected(const std::string& kind, const std::string& me
   counters_.last_error = kind + ": " + message;
 }
 
-int64_t DepthNodeCore::Register(std::shared_ptr<Meta> meta, const uint8_t* buffer) {
-  // Caller holds push_mutex_: ids are given in push order, so the next id is the number of pushes so far.
-  std::lock_guard<std::mutex> lock(mutex_);
-  meta->id = counters_.pushed;
-  meta->buffer = buffer;
-  frames_[meta->id] = meta;
-  by_buffer_[buffer] = meta->id;
-  return meta->id;
-}
-
-int64_t DepthNodeCore::RegisterAndPush(std::shared_ptr<Meta> meta, const uint8_t* buffer,
-                                       const std::function<int64_t()>& push) {
+int64_t DepthNodeCore::RegisterAndPush(std::shared_ptr<Meta> meta, const std::function<int64_t()>& push) {
   std::lock_guard<std::mutex> push_lock(push_mutex_);
-  const int64_t id = Register(std::move(meta), buffer);
+  int64_t id = -1;
+  {
+    // The pipeline numbers pushes 0, 1, 2, ...: the next id is the number of pushes so far.
+    std::lock_guard<std::mutex> lock(mutex_);
+    id = counters_.pushed;
+    meta->id = id;
+    frames_[id] = std::move(meta);
+  }
   const int64_t got = push();
   SPADE_CHECK(got == id, "spade_ros: internal error: frame id ", got, " != ", id);
   std::lock_guard<std::mutex> lock(mutex_);
@@ -343,8 +334,7 @@ int64_t DepthNodeCore::PushStereo(const FrameHeader& header, ImageU8 left, Image
     meta->header = header;
     meta->rig = rig;
     meta->camera = rig->rectified().LeftIntrinsics();
-    const uint8_t* buffer = left.data.data();
-    return RegisterAndPush(meta, buffer, [&] { return pipeline_->PushStereo(std::move(left), std::move(right)); });
+    return RegisterAndPush(meta, [&] { return pipeline_->PushStereo(std::move(left), std::move(right)); });
   } catch (const DepthNodeInputError& e) {
     CountRejected(e.kind(), e.what());
     throw;
@@ -368,8 +358,7 @@ int64_t DepthNodeCore::PushImage(const FrameHeader& header, ImageU8 image, Spars
     auto meta = std::make_shared<Meta>();
     meta->header = header;
     meta->camera = camera;
-    const uint8_t* buffer = image.data.data();
-    return RegisterAndPush(meta, buffer, [&] { return pipeline_->PushWithSparse(std::move(image), std::move(sparse)); });
+    return RegisterAndPush(meta, [&] { return pipeline_->PushWithSparse(std::move(image), std::move(sparse)); });
   } catch (const DepthNodeInputError& e) {
     CountRejected(e.kind(), e.what());
     throw;
@@ -395,8 +384,6 @@ std::optional<DepthNodeOutput> DepthNodeCore::Next() {
       out.camera = m->camera;
       out.sparse = std::move(m->sparse);
     }
-    auto b = by_buffer_.find(m->buffer);
-    if (b != by_buffer_.end() && b->second == m->id) by_buffer_.erase(b);
     it = frames_.erase(it);
   }
   if (r->ok) {

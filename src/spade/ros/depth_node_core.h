@@ -178,11 +178,10 @@ class DepthNodeCore {
 
  private:
   struct Meta;
-  std::shared_ptr<Meta> FindByBuffer(const uint8_t* buffer);
-  int64_t Register(std::shared_ptr<Meta> meta, const uint8_t* buffer);
+  std::shared_ptr<Meta> Find(int64_t frame_id);
   // Registers the frame under the id the pipeline is about to give it, then `push` (the pipeline call) under the
   // push lock, so ids and registrations stay in step.
-  int64_t RegisterAndPush(std::shared_ptr<Meta> meta, const uint8_t* buffer, const std::function<int64_t()>& push);
+  int64_t RegisterAndPush(std::shared_ptr<Meta> meta, const std::function<int64_t()>& push);
 
   DepthNodeOptions options_;
   std::vector<std::string> notes_;
@@ -191,7 +190,6 @@ class DepthNodeCore {
 
   mutable std::mutex mutex_;  // guards everything below
   std::map<int64_t, std::shared_ptr<Meta>> frames_;           // pushed, not yet reported
-  std::map<const uint8_t*, int64_t> by_buffer_;                // left image buffer → frame id (see .cc)
   std::mutex push_mutex_;                                      // one push at a time: id order = register order
   CameraInfoData rig_left_, rig_right_;                        // the camera_info the cached rig was built from
   std::shared_ptr<const StereoRectifier> rig_;
