@@ -10,6 +10,7 @@
 #include "spade/config.h"
 #include "spade/exe/cli.h"
 #include "spade/exe/run_functions.h"
+#include "spade/io/image_header.h"
 #include "spade/nn/device.h"
 #include "spade/pipeline/benchmark.h"
 #include "spade/util/atomic_file.h"
@@ -59,7 +60,9 @@ int RunBench(int argc, char** argv) {
   app.add_option("--device", est.device, "cpu, cuda or cuda:N")->capture_default_str();
   app.add_option("--precision", precision, "network precision: fp32, bf16 (CPU and CUDA), fp16 (CUDA only)")
       ->capture_default_str();
-  app.add_option("--threads", est.num_threads, "CPU threads for LibTorch (default: all cores)")->capture_default_str();
+  app.add_option("--threads", est.num_threads, "CPU threads for LibTorch (default: all cores)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   app.add_option("--size", size, "network input HEIGHTxWIDTH, pixels")->capture_default_str();
   app.add_option("--frame", frame, "camera frame HEIGHTxWIDTH the images are resized to, pixels")
       ->capture_default_str();
