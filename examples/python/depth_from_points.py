@@ -8,9 +8,12 @@ sigma.tiff (per-pixel standard deviation, metres) in the current folder.
 """
 import sys
 
-import numpy as np
+if len(sys.argv) not in (3, 5, 7):
+    sys.exit(__doc__)
 
-import spade
+import numpy as np  # noqa: E402 (usage first, even without the module on the path)
+
+import spade  # noqa: E402
 
 image, csv = sys.argv[1], sys.argv[2]
 rgb = spade.read_image(image)                                           # HxWx3 uint8 RGB

@@ -14,6 +14,21 @@ namespace spade {
 
 namespace {
 
+// The refinement network registers shared modules under two names (refinement.h: encoder.patch_proj is also
+// encoder.big_blocks.0.1, encoder.down_projs.i also encoder.big_blocks.(i+1).(1|2)). A .pt file stores them once;
+// formats without shared storage (safetensors) store a copy, which is still the same parameter.
+bool IsSharedModuleCopy(const std::string& key, const at::Tensor& t, const std::string& earlier_key,
+                        const at::Tensor& earlier) {
+  const auto in_block = [](const std::string& k) { return StartsWith(k, "scale_map_learner.encoder.big_blocks."); };
+  const auto in_projection = [](const std::string& k) {
+    return StartsWith(k, "scale_map_learner.encoder.patch_proj.") ||
+           StartsWith(k, "scale_map_learner.encoder.down_projs.");
+  };
+  // Either order: a .pt keeps the module order, safetensors sorts the names.
+  return ((in_block(key) && in_projection(earlier_key)) || (in_projection(key) && in_block(earlier_key))) &&
+         t.sizes() == earlier.sizes() && t.scalar_type() == earlier.scalar_type() && at::equal(t, earlier);
+}
+
 bool IsBufferKey(const std::string& key) {
   return EndsWith(key, ".running_mean") || EndsWith(key, ".running_var") || EndsWith(key, "num_batches_tracked");
 }
@@ -37,7 +52,8 @@ CheckpointSummary SummarizeStateDict(const StateDict& dict, const KnownModelSize
     ts.shape = t.sizes().vec();
     ts.numel = t.numel();
     for (size_t j = 0; j < i; ++j)
-      if (SameView(t, dict.items[j].second)) {
+      if (SameView(t, dict.items[j].second) ||
+          IsSharedModuleCopy(key, t, dict.items[j].first, dict.items[j].second)) {
         ts.alias_of = dict.items[j].first;
         break;
       }

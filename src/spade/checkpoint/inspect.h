@@ -23,7 +23,8 @@ struct TensorSummary {
   std::string dtype;            // "float32", ...
   std::vector<int64_t> shape;
   int64_t numel = 0;
-  std::string alias_of;         // earlier key viewing the same memory, "" if none
+  std::string alias_of;         // earlier key viewing the same memory (or, for the refinement network's shared
+                                // modules, an equal copy: safetensors), "" if none
 };
 
 struct CheckpointSummary {

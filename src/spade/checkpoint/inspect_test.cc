@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+
 #include "spade/checkpoint/hashinit.h"
 #include "spade/checkpoint/safetensors.h"
 #include "spade/checkpoint/torch_checkpoint.h"
@@ -32,6 +34,18 @@ TEST(Inspect, RecognisesSpadeDaV2AndRefinementOnly) {
       found_alias = true;
     }
   EXPECT_TRUE(found_alias);
+  // Without shared storage (a safetensors file stores copies, names sorted): the same model, the same counts.
+  StateDict copies;
+  for (const auto& [k, t] : spade.items) copies.Add(k, t.clone());
+  std::sort(copies.items.begin(), copies.items.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  const CheckpointSummary c = SummarizeStateDict(copies);
+  EXPECT_EQ(c.model, s.model);
+  EXPECT_EQ(c.num_aliases, 17);
+  EXPECT_EQ(c.refinement_parameters, 29356547);
+  // A copy that differs is not the shared parameter: no longer the known model.
+  for (auto& [k, t] : copies.items)
+    if (k == "scale_map_learner.encoder.big_blocks.0.1.0.weight") t = t + 1;
+  EXPECT_EQ(SummarizeStateDict(copies).model, "unknown");
 
   StateDict dav2, refinement;
   for (const auto& [k, t] : spade.items) (StartsWith(k, "scale_map_learner.") ? refinement : dav2).Add(k, t);

@@ -34,6 +34,20 @@ TEST(SparsePoints, CleanCountsEveryRejection) {
   EXPECT_NE(r.Summary(p.frame).find("outside the 10x10 frame"), std::string::npos);
 }
 
+TEST(SparsePoints, FrameFitToTheImage) {
+  std::string message;
+  EXPECT_EQ(FitFrameToImage({240, 320}, {608, 968}, &message), FrameFit::kFits);  // FLSea: 1.19x
+  EXPECT_EQ(message, "");
+  EXPECT_EQ(FitFrameToImage({608, 968}, {608, 968}, nullptr), FrameFit::kFits);
+  EXPECT_EQ(FitFrameToImage({968, 608}, {608, 968}, &message), FrameFit::kTransposed);
+  EXPECT_NE(message.find("968x608 map on the 608x968 image"), std::string::npos) << message;
+  EXPECT_EQ(FitFrameToImage({320, 240}, {240, 320}, nullptr), FrameFit::kTransposed);   // 1.78x, still caught
+  EXPECT_EQ(FitFrameToImage({100, 100}, {102, 100}, nullptr), FrameFit::kFits);        // square: never transposed
+  EXPECT_EQ(FitFrameToImage({240, 480}, {240, 320}, &message), FrameFit::kStretched);  // 1.5x
+  EXPECT_NE(message.find("stretched"), std::string::npos) << message;
+  EXPECT_EQ(FitFrameToImage({40, 400}, {240, 320}, nullptr), FrameFit::kIncompatible);  // 7.5x
+}
+
 TEST(Intrinsics, ScalingKeepsProjectionConsistent) {
   Intrinsics k;
   k.fx = 500;

@@ -1,6 +1,8 @@
 #include "spade/core/sparse_points.h"
 
+#include <algorithm>
 #include <cmath>
+#include <iomanip>
 #include <set>
 #include <sstream>
 #include <tuple>
@@ -53,6 +55,38 @@ SparsePoints CleanSparsePoints(const SparsePoints& points, SparseRejections* rej
   }
   if (rejections != nullptr) *rejections = local;
   return out;
+}
+
+namespace {
+std::string ThreeDigits(double v) {
+  std::ostringstream s;
+  s << std::setprecision(3) << v;
+  return s.str();
+}
+}  // namespace
+
+FrameFit FitFrameToImage(ImageSize frame, ImageSize image, std::string* message, const std::string& what) {
+  const double frame_aspect = static_cast<double>(frame.height) / frame.width;
+  const double image_aspect = static_cast<double>(image.height) / image.width;
+  const double factor = std::max(frame_aspect / image_aspect, image_aspect / frame_aspect);
+  const double transposed_factor = std::max(frame_aspect * image_aspect, 1.0 / (frame_aspect * image_aspect));
+  const std::string seen = "the " + frame.ToString() + " " + what + " on the " + image.ToString() + " image";
+  FrameFit fit = FrameFit::kFits;
+  std::string text;
+  if (factor > 1.25 && transposed_factor <= 1.03) {
+    fit = FrameFit::kTransposed;
+    text = seen + ": its height and width are the image's swapped (transposed " + what + "?)";
+  } else if (factor > 2.0) {
+    fit = FrameFit::kIncompatible;
+    text = seen + ": aspect ratios " + ThreeDigits(frame_aspect) + " and " + ThreeDigits(image_aspect) +
+           " (height / width) differ " + ThreeDigits(factor) + "x, not the image's frame";
+  } else if (factor > 1.25) {
+    fit = FrameFit::kStretched;
+    text = seen + ": aspect ratios " + ThreeDigits(frame_aspect) + " and " + ThreeDigits(image_aspect) +
+           " (height / width) differ " + ThreeDigits(factor) + "x, so the points are stretched unevenly";
+  }
+  if (message != nullptr) *message = text;
+  return fit;
 }
 
 }  // namespace spade

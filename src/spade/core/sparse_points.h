@@ -44,4 +44,16 @@ struct SparseRejections {
 // in their original order; counts every dropped point in *rejections (may be null).
 SparsePoints CleanSparsePoints(const SparsePoints& points, SparseRejections* rejections);
 
+// How points in their own frame (a sparse depth map of size `frame`) fit an image they are scaled onto: the
+// aspect ratios a = H/W of both and the factor f = max(a_frame/a_image, a_image/a_frame).
+enum class FrameFit {
+  kFits,          // f <= 1.25 (FLSea: 240x320 maps for 608x968 images, f = 1.19)
+  kStretched,     // 1.25 < f <= 2: anisotropic scaling; plausible, worth a warning
+  kTransposed,    // the frame is the image's size transposed (within 3 %), for a non-square image: a mistake
+  kIncompatible,  // f > 2: not this image's frame
+};
+// `message` (may be null) gets what was seen, e.g. "the 968x608 map on the 608x968 image: its height and width
+// are the image's swapped (transposed map?)"; `what` names the frame's owner ("map", "calibration").
+FrameFit FitFrameToImage(ImageSize frame, ImageSize image, std::string* message, const std::string& what = "map");
+
 }  // namespace spade

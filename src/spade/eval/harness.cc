@@ -21,6 +21,7 @@
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
 #include "spade/util/error_message.h"
+#include "spade/util/statistics.h"
 
 namespace spade {
 
@@ -42,6 +43,10 @@ void EvalOptions::Check() const {
   SPADE_CHECK(sampling.points == 0 || sampling.pattern.empty(),
               "EvalOptions.sampling: give either a point count or a pattern, not both");
   if (!sampling.pattern.empty()) CheckPatternName(sampling.pattern);
+  // Without intrinsics every frame would be skipped and the run score nothing; a sweep keeps its other patterns.
+  SPADE_CHECK(sampling.pattern != "laser" || !intrinsics_path.empty(),
+              "EvalOptions.intrinsics_path: the laser pattern places its two spots with the camera intrinsics: ",
+              "give them (--intrinsics)");
   SPADE_CHECK(sweep.empty() || sweep == "points" || sweep == "patterns", "EvalOptions.sweep must be '', 'points' or ",
               "'patterns', got '", sweep, "'");
   if (sweep == "points") {
@@ -93,6 +98,57 @@ long long CountGtInRange(const DepthMap& gt, double lo, double hi) {
   return n;
 }
 
+// Predictions read from files whose median over the frames of median prediction / median ground truth lies
+// beyond this factor either way are in another unit than metres (millimetres: about 1000); real depth errors are
+// far smaller.
+constexpr double kSuspectUnitRatio = 100;
+
+// Median prediction / median ground truth over the pixels valid in both (the prediction at the ground truth's
+// size, as scored); 0 when there is none.
+double MedianDepthRatio(const DepthMap& prediction, const DepthMap& gt) {
+  const ImageF scored = ScoredPrediction(prediction, gt.size);
+  std::vector<double> predicted, truth;
+  for (size_t i = 0; i < gt.depth_m.size(); ++i) {
+    const float p = scored.data[i];
+    if (!gt.valid[i] || !std::isfinite(p) || p <= 0) continue;
+    predicted.push_back(p);
+    truth.push_back(gt.depth_m[i]);
+  }
+  if (truth.empty()) return 0.0;
+  const double gt_median = Median(std::move(truth));
+  return gt_median > 0 ? Median(std::move(predicted)) / gt_median : 0.0;
+}
+
+std::string Significant(double v, int digits) {
+  std::ostringstream s;
+  s << std::setprecision(digits) << v;
+  return s.str();
+}
+
+// 10^power written out, as a user types it: "1000", "0.001".
+std::string PowerOfTen(int power) {
+  if (power >= 0) return "1" + std::string(power, '0');
+  return "0." + std::string(-power - 1, '0') + "1";
+}
+
+// A warning, or "", for the "files" predictions of `pred_dir` given the per-frame ratios of MedianDepthRatio.
+std::string PredictionUnitWarning(const std::string& pred_dir, std::vector<double> ratios) {
+  ratios.erase(std::remove(ratios.begin(), ratios.end(), 0.0), ratios.end());
+  if (ratios.empty()) return "";
+  const size_t frames = ratios.size();
+  const double ratio = Median(std::move(ratios));
+  if (ratio <= kSuspectUnitRatio && ratio >= 1 / kSuspectUnitRatio) return "";
+  const int power = static_cast<int>(std::lround(std::log10(ratio)));  // predictions ≈ 10^power × metres
+  const std::string seen = StrCat("(median prediction / ground truth = ", Significant(ratio, 4), " over ", frames,
+                                  frames == 1 ? " frame)" : " frames)");
+  if (power == 3) {
+    return StrCat(pred_dir, ": predictions look like millimetres ", seen, ": use --pred-unit mm (16-bit files) or ",
+                  "--pred-scale ", PowerOfTen(-power), " (float files)");
+  }
+  return StrCat(pred_dir, ": predictions are not in metres ", seen, ": check their unit (--pred-unit) or scale ",
+                "them, e.g. --pred-scale ", PowerOfTen(-power));
+}
+
 }  // namespace
 
 EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback& progress) {
@@ -132,6 +188,7 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
   };
   std::string frame_warning;  // the first frame's sparse-frame warning
   long long frame_warnings = 0;
+  std::vector<std::vector<double>> unit_ratios(result.runs.size());  // per run: MedianDepthRatio per frame ("files")
 
   long long done = 0;
   for (const FrameEntry& entry : entries) {
@@ -190,8 +247,10 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
           reason = "no sparse point in " + Range(options.sparse_min_m, options.sparse_max_m) + " (of " +
                    std::to_string(sampled.size()) + ")";
         }
-        for (auto& method : methods) {
-          EvalRun& run = result.runs[run_index++];
+        for (size_t method_index = 0; method_index < methods.size(); ++method_index) {
+          DepthMethod* method = methods[method_index].get();
+          const size_t this_run = run_index++;
+          EvalRun& run = result.runs[this_run];
           if (!reason.empty()) {
             run.skipped.push_back({entry.id, reason});
             continue;
@@ -204,6 +263,9 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
             DepthMap sigma;
             const DepthMap pred = method->PredictWithConfidence(frame, &sigma);
             run.predict_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            if (options.methods[method_index].name == "files") {
+              unit_ratios[this_run].push_back(MedianDepthRatio(pred, frame.gt));
+            }
             FrameMetrics metrics;
             FrameConfidence confidence;
             confidence.id = entry.id;
@@ -233,6 +295,15 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
     result.warnings.push_back(frame_warnings == 1 ? frame_warning
                                                   : StrCat(frame_warning, " (and the same on ", frame_warnings - 1,
                                                            " more of the ", entries.size(), " frames)"));
+  }
+  // Once per method: every sampling of a sweep reads the same prediction files.
+  std::vector<bool> unit_warned(methods.size(), false);
+  for (size_t i = 0; i < result.runs.size(); ++i) {
+    const size_t method_index = i % methods.size();
+    if (unit_warned[method_index]) continue;
+    const std::string w = PredictionUnitWarning(options.methods[method_index].pred_dir, unit_ratios[i]);
+    if (!w.empty()) result.warnings.push_back(w);
+    unit_warned[method_index] = !w.empty();
   }
   for (EvalRun& run : result.runs) {
     run.summary = AverageOverFrames(run.frames, options.metrics);

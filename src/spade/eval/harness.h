@@ -89,8 +89,10 @@ struct EvalRun {
 
 struct EvalResult {
   long long frames_listed = 0;            // frames read from the list (after max_frames)
-  // Inputs that look wrong but were used (sparse coordinates that do not fit their frame: SparseFrameWarning),
-  // once per kind: the first frame's message and how many frames had it.
+  // Inputs that look wrong but were used, once per kind: sparse coordinates that do not fit their frame
+  // (SparseFrameWarning: the first frame's message and how many frames had it); "files" predictions not in metres
+  // (once per method: the median over its evaluated frames of median prediction / median ground truth, valid
+  // pixels of each, is above 100 or below 0.01, e.g. millimetres read as metres).
   std::vector<std::string> warnings;
   std::vector<EvalRun> runs;              // samplings outer, methods inner
   std::vector<std::string> files_written;  // paths written to out_dir

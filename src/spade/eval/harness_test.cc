@@ -10,6 +10,7 @@
 #include "spade/eval/sampling.h"
 #include "spade/eval/sweep_plot.h"
 #include "spade/io/depth_io.h"
+#include "spade/io/frame_list.h"
 #include "spade/io/sparse_io.h"
 #include "spade/testing/testing.h"
 #include "spade/util/atomic_file.h"
@@ -152,6 +153,70 @@ TEST(Harness, FilesMethodReproducesTheMethodItRead) {
   EXPECT_NE(missing.runs[0].failed[0].reason.find("no prediction for frame"), std::string::npos)
       << missing.runs[0].failed[0].reason;
   EXPECT_NE(missing.runs[0].failed[0].reason.find(pred_dir), std::string::npos) << missing.runs[0].failed[0].reason;
+  EXPECT_NE(missing.runs[0].failed[0].reason.find("_depth.npy"), std::string::npos) << missing.runs[0].failed[0].reason;
+  EXPECT_TRUE(read.warnings.empty()) << read.warnings[0];  // metres: nothing to say about the unit
+}
+
+// `spade infer --list --out-dir` writes <id>_depth.<ext>: "files" reads those too, <id>.<ext> first when both exist.
+TEST(Harness, FilesMethodFindsWhatInferWrites) {
+  const std::string dir = testing::TempDir() + "/infer_out";
+  CreateDirectories(dir);
+  const std::string infer_named = dir + "/f_depth.npy";
+  WriteFloatMapNpy(infer_named, ImageSize{2, 2}, std::vector<float>(4, 1.0f));
+  EXPECT_EQ(FindPredictionFile(dir, "f"), infer_named);
+  WriteFloatMapNpy(dir + "/f.tif", ImageSize{2, 2}, std::vector<float>(4, 1.0f));
+  EXPECT_EQ(FindPredictionFile(dir, "f"), dir + "/f.tif");
+  WriteFloatMapNpy(dir + "/g_depth.npy", ImageSize{2, 2}, std::vector<float>(4, 1.0f));
+  WriteFloatMapNpy(dir + "/g_depth.pfm", ImageSize{2, 2}, std::vector<float>(4, 1.0f));
+  testing::ExpectErrorContaining([&] { FindPredictionFile(dir, "g"); }, {"several predictions for frame g"});
+  testing::ExpectErrorContaining([&] { FindPredictionFile(dir, "h"); },
+                                 {dir, "no prediction for frame h", "h.npy/.tif/.tiff/.png/.pfm/.exr",
+                                  "h_depth.npy/.tif/.tiff/.png/.pfm/.exr"});
+}
+
+// Predictions in millimetres read as metres score nonsense (MAE in the thousands of metres): one warning per
+// method, naming the fix, whatever the number of frames or samplings.
+TEST(Harness, FilesMethodWarnsOnceAboutPredictionsInMillimetres) {
+  SPADE_REQUIRE_SHARED();
+  const std::string tmp = testing::TempDir();
+  const std::string pred_dir = tmp + "/pred_m";
+  CreateDirectories(pred_dir);
+  RegisterTestMethods(pred_dir);
+  EvalOptions o = FlseaOptions("test_nn_record");
+  o.max_frames = 3;
+  RunEvaluation(o);
+  const std::string mm_dir = tmp + "/pred_mm";
+  CreateDirectories(mm_dir);
+  for (const FrameEntry& e : ReadFrameList(o.list)) {
+    if (!FileExists(pred_dir + "/" + e.id + ".npy")) continue;
+    const DepthMap metres = ReadDepth(pred_dir + "/" + e.id + ".npy");
+    std::vector<float> mm = metres.depth_m;
+    for (float& d : mm) d *= 1000;
+    WriteFloatMapNpy(mm_dir + "/" + e.id + ".npy", metres.size, mm);
+  }
+  EvalOptions f = FlseaOptions("files");
+  f.max_frames = 3;
+  f.sweep = "points";
+  f.sweep_points = {100, 50};
+  f.methods[0].pred_dir = mm_dir;
+  const EvalResult r = RunEvaluation(f);
+  ASSERT_EQ(r.runs.size(), 2u);
+  EXPECT_EQ(r.runs[0].frames.size(), 3u);
+  ASSERT_EQ(r.warnings.size(), 1u);
+  EXPECT_NE(r.warnings[0].find(mm_dir + ": predictions look like millimetres (median prediction / ground truth = "),
+            std::string::npos)
+      << r.warnings[0];
+  EXPECT_NE(r.warnings[0].find("use --pred-unit mm (16-bit files) or --pred-scale 0.001"), std::string::npos)
+      << r.warnings[0];
+  // Read with the scale it names: metres again, nothing to say.
+  f.methods[0].pred_read.scale = 0.001f;
+  EXPECT_TRUE(RunEvaluation(f).warnings.empty());
+  // Far too small (kilometres): the power of ten that would fix it.
+  f.methods[0].pred_read.scale = 1e-6f;
+  const EvalResult km = RunEvaluation(f);
+  ASSERT_EQ(km.warnings.size(), 1u);
+  EXPECT_NE(km.warnings[0].find("predictions are not in metres"), std::string::npos) << km.warnings[0];
+  EXPECT_NE(km.warnings[0].find("--pred-scale 1000"), std::string::npos) << km.warnings[0];
 }
 
 TEST(Harness, SkippedFramesRecordTheirReason) {
@@ -417,6 +482,7 @@ TEST(Harness, MethodsWithSigmaGetConfidenceScoresAndOthersNone) {
 }
 
 TEST(Harness, OptionsCheckNamesTheField) {
+  RegisterTestMethods(testing::TempDir());  // the options name test_nn, which Check looks up
   EvalOptions o;
   auto message = [](const EvalOptions& opt) {
     try {
@@ -442,6 +508,23 @@ TEST(Harness, OptionsCheckNamesTheField) {
   MethodOptions unknown;
   unknown.name = "no_such_method";
   EXPECT_THROW(MakeDepthMethod(unknown), Error);
+  // An unknown name is the options' mistake, found before any frame is read (and a command's progress starts).
+  o.sampling.pattern = "";
+  o.methods = {unknown};
+  EXPECT_NE(message(o).find("unknown method 'no_such_method'; available: "), std::string::npos) << message(o);
+  EXPECT_NE(message(o).find("files"), std::string::npos) << message(o);
+  // The laser pattern without intrinsics would skip every frame: refused, naming the option.
+  o.methods[0].name = "test_nn";
+  o.sampling.pattern = "laser";
+  EXPECT_NE(message(o).find("EvalOptions.intrinsics_path"), std::string::npos) << message(o);
+  EXPECT_NE(message(o).find("--intrinsics"), std::string::npos) << message(o);
+  o.intrinsics_path = "K.txt";
+  EXPECT_EQ(message(o), "");
+  // A sweep keeps its other patterns; only its laser run is skipped.
+  o.sampling.pattern = "";
+  o.intrinsics_path = "";
+  o.sweep = "patterns";
+  EXPECT_EQ(message(o), "");
 }
 
 }  // namespace

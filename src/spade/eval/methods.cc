@@ -14,12 +14,38 @@ void RegisterBuiltinBaselines(std::map<std::string, DepthMethodFactory>& factori
 void RegisterNetworkMethods(std::map<std::string, DepthMethodFactory>& factories);
 }  // namespace internal
 
+namespace {
+
+// "files, ga, ..." for messages that list the choices.
+std::string RegisteredNames() {
+  std::string names;
+  for (const std::string& n : RegisteredDepthMethods()) names += (names.empty() ? "" : ", ") + n;
+  return names;
+}
+
+bool IsRegistered(const std::string& name) {
+  const std::vector<std::string> names = RegisteredDepthMethods();
+  return std::find(names.begin(), names.end(), name) != names.end();
+}
+
+// The extensions "files" tries, in order; its messages list them from here.
+constexpr const char* kPredictionExtensions[] = {".npy", ".tif", ".tiff", ".png", ".pfm", ".exr"};
+// `spade infer --list --out-dir` names its outputs <id>_depth<ext>: "files" finds those too.
+constexpr char kInferDepthSuffix[] = "_depth";
+
+// "<stem>.npy/.tif/.tiff/.png/.pfm/.exr".
+std::string PredictionNames(const std::string& stem) {
+  std::string names = stem;
+  for (const char* ext : kPredictionExtensions) names += (names.size() == stem.size() ? "" : "/") + std::string(ext);
+  return names;
+}
+
+}  // namespace
+
 void MethodOptions::Check() const {
-  SPADE_CHECK(!name.empty(), "MethodOptions.name is empty: choose a method (", [] {
-    std::string names;
-    for (const std::string& n : RegisteredDepthMethods()) names += (names.empty() ? "" : ", ") + n;
-    return names;
-  }(), ")");
+  SPADE_CHECK(!name.empty(), "MethodOptions.name is empty: choose a method (", RegisteredNames(), ")");
+  // Checked here, not only when the method is made, so that a command refuses a misspelt name before it starts.
+  SPADE_CHECK(IsRegistered(name), "unknown method '", name, "'; available: ", RegisteredNames());
   SPADE_CHECK(network_size.height > 0 && network_size.width > 0, "MethodOptions.network_size must be positive, got ",
               network_size.ToString());
   if (name == "files") {
@@ -30,17 +56,19 @@ void MethodOptions::Check() const {
 }
 
 std::string FindPredictionFile(const std::string& pred_dir, const std::string& id) {
-  static const char* const kExtensions[] = {".npy", ".tif", ".tiff", ".png", ".pfm", ".exr"};
-  std::vector<std::string> found;
-  for (const char* ext : kExtensions) {
-    const std::string path = pred_dir + "/" + id + ext;
-    if (FileExists(path)) found.push_back(path);
+  const std::string infer_stem = id + kInferDepthSuffix;
+  for (const std::string& stem : {id, infer_stem}) {  // <id>.<ext> first: it wins over <id>_depth.<ext>
+    std::vector<std::string> found;
+    for (const char* ext : kPredictionExtensions) {
+      const std::string path = pred_dir + "/" + stem + ext;
+      if (FileExists(path)) found.push_back(path);
+    }
+    SPADE_CHECK(found.size() <= 1, pred_dir, ": several predictions for frame ", id, " (", found[0], ", ", found[1],
+                "); keep one");
+    if (!found.empty()) return found[0];
   }
-  SPADE_CHECK(!found.empty(), pred_dir, ": no prediction for frame ", id, " (looked for ", id,
-              ".npy/.tif/.tiff/.png/.pfm/.exr)");
-  SPADE_CHECK(found.size() == 1, pred_dir, ": several predictions for frame ", id, " (", found[0], ", ", found[1],
-              "); keep one");
-  return found[0];
+  SPADE_THROW(pred_dir, ": no prediction for frame ", id, " (looked for ", PredictionNames(id), " and, as `spade ",
+              "infer --out-dir` names them, ", PredictionNames(infer_stem), ")");
 }
 
 namespace {
@@ -108,11 +136,7 @@ std::unique_ptr<DepthMethod> MakeDepthMethod(const MethodOptions& options) {
     auto it = r.factories.find(options.name);
     if (it != r.factories.end()) factory = it->second;
   }
-  if (!factory) {
-    std::string names;
-    for (const std::string& n : RegisteredDepthMethods()) names += (names.empty() ? "" : ", ") + n;
-    SPADE_THROW("unknown method '", options.name, "'; available: ", names);
-  }
+  SPADE_CHECK(static_cast<bool>(factory), "unknown method '", options.name, "'; available: ", RegisteredNames());
   std::unique_ptr<DepthMethod> method = factory(options);
   SPADE_CHECK(method != nullptr, "the factory of method '", options.name, "' returned nothing");
   return method;

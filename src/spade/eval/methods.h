@@ -59,10 +59,10 @@ struct MethodOptions {
   Precision precision = Precision::kFloat32;  // network methods: fp32, bf16 (CPUs with AVX-512 BF16), fp16 (CUDA)
   int num_threads = 0;               // network methods: > 0 sets LibTorch's CPU threads (process-wide)
   ImageSize network_size{336, 448};  // network methods: input size (height x width, pixels)
-  std::string pred_dir;              // files: folder with one depth file per frame, named <id>.<ext>
+  std::string pred_dir;              // files: folder with one depth file per frame, <id>.<ext> or <id>_depth.<ext>
   DepthReadOptions pred_read;        // files: unit convention (16-bit PNGs need mm or kitti; float = metres)
 
-  // Throws naming the bad field (empty name; "files" without pred_dir; ...).
+  // Throws naming the bad field (empty or unregistered name; "files" without pred_dir; ...).
   void Check() const;
 };
 
@@ -77,10 +77,12 @@ std::unique_ptr<DepthMethod> MakeDepthMethod(const MethodOptions& options);
 std::vector<std::string> RegisteredDepthMethods();
 
 // The "files" method on its own (also reachable as MakeDepthMethod with name "files"): reads
-// <pred_dir>/<id>.<ext> for the first existing ext of .npy, .tif, .tiff, .png, .pfm, .exr (several existing is
-// an error: ambiguous), with ReadDepth and `pred_read`.
+// <pred_dir>/<id>.<ext> for the existing ext of .npy, .tif, .tiff, .png, .pfm, .exr, or, when there is none,
+// <pred_dir>/<id>_depth.<ext> (what `spade infer --list --out-dir` writes), with ReadDepth and `pred_read`.
+// Several extensions existing for the chosen name is an error (ambiguous).
 std::unique_ptr<DepthMethod> MakeFilesMethod(const MethodOptions& options);
-// The path "files" would read for this frame id; throws naming the folder when none or several exist.
+// The path "files" would read for this frame id; throws naming the folder and the names looked for when none
+// exists, or the files when several do.
 std::string FindPredictionFile(const std::string& pred_dir, const std::string& id);
 
 }  // namespace spade

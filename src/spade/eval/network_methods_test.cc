@@ -123,11 +123,9 @@ TEST(NetworkMethods, LaserPatternUsesTheLaserAlignment) {
   for (const auto& s : run.skipped) EXPECT_FALSE(s.reason.empty());
   for (long long n : run.frame_points) EXPECT_EQ(n, 2);
   std::printf("laser pattern: %zu frames used, %zu skipped\n", run.frames.size(), run.skipped.size());
-  // Without intrinsics every frame is skipped with the reason.
+  // Without intrinsics every frame would be skipped: refused before any frame is read, naming the option.
   o.intrinsics_path.clear();
-  const EvalResult none = RunEvaluation(o);
-  ASSERT_EQ(none.runs[0].skipped.size(), 15u);
-  EXPECT_NE(none.runs[0].skipped[0].reason.find("intrinsics"), std::string::npos);
+  testing::ExpectErrorContaining([&] { RunEvaluation(o); }, {"laser pattern", "--intrinsics"});
 }
 
 }  // namespace

@@ -48,7 +48,9 @@ int RunDemo(int argc, char** argv) {
   app.add_flag("--synthetic-only", only_synthetic, "skip the Motorcycle case (no python3-skimage needed)");
   app.add_option("--seed", o.synthetic.seed, "seed of the synthetic scene")->capture_default_str();
   app.add_option("--device", o.device, "network device: cpu, cuda or cuda:N")->capture_default_str();
-  app.add_option("--threads", o.num_threads, "CPU threads for LibTorch (0 = its default)")->capture_default_str();
+  app.add_option("--threads", o.num_threads, "CPU threads for LibTorch (0 = its default)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   SPADE_PARSE_COMMAND_LINE(app, argc, argv);
   o.use_weights = !no_weights;
   o.run_motorcycle = !only_synthetic;

@@ -56,7 +56,9 @@ int RunEval(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--size", network_size, "network input / baseline working size HEIGHTxWIDTH (pixels)")
       ->capture_default_str();
-  app.add_option("--pred", method.pred_dir, "method files: folder with one depth file per frame, <id>.<ext>");
+  app.add_option("--pred", method.pred_dir,
+                 "method files: folder with one depth file per frame, <id>.<ext> or, as spade infer --out-dir "
+                 "writes them, <id>_depth.<ext> (ext: npy, tif, tiff, png, pfm or exr)");
   app.add_option("--pred-unit", pred_encoding,
                  "method files: unit of integer files: mm, kitti (1/256 m), m16 (whole m); float files are metres")
       ->capture_default_str();
@@ -67,7 +69,8 @@ int RunEval(int argc, char** argv) {
   auto* points = app.add_option("--points", options.sampling.points,
                                 "keep a random subset of N sparse points per frame (seeded by the frame id; 0 = all)");
   auto* pattern = app.add_option("--pattern", options.sampling.pattern,
-                                 "replace the sparse points by a pattern drawn from GT: grid, sonar, dvl, laser");
+                                 "replace the sparse points by a pattern drawn from GT: grid, sonar, dvl or laser "
+                                 "(with --intrinsics)");
   points->excludes(pattern);
   app.add_option("--sweep", options.sweep, "sweep 'points' (200,100,50,10) or 'patterns' (grid,sonar,dvl,laser)")
       ->excludes(points)

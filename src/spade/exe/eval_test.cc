@@ -48,5 +48,62 @@ TEST(EvalCommand, FilesMethodScoresInfinityAsTheRangeCap) {
   EXPECT_EQ(ranges.at("10").at("pixels").get<long long>(), 16);
 }
 
+// The synthetic 4x4 frame of the tests below: list.txt (f.png, gt.npy of 2 m, s.csv) in `dir`.
+void WriteTinyFrame(const std::string& dir) {
+  const ImageSize size{4, 4};
+  WriteRgbImage(dir + "/f.png", ImageU8(size, 3, 100));
+  WriteFloatMapNpy(dir + "/gt.npy", size, std::vector<float>(16, 2.0f));
+  WriteBytesAtomically(dir + "/s.csv", "row,column,depth\n1.5,1.5,2.0\n2.5,2.5,2.0\n");
+  WriteBytesAtomically(dir + "/list.txt", "f.png gt.npy s.csv\n");
+}
+
+// `spade infer --list --out-dir` writes <id>_depth.npy: `--method files --pred` on that folder reads it. With
+// predictions in millimetres the run still scores them but warns once, naming the fix.
+TEST(EvalCommand, FilesMethodReadsInferOutputsAndWarnsAboutMillimetres) {
+  const std::string dir = testing::TempDir();
+  WriteTinyFrame(dir);
+  CreateDirectories(dir + "/infer_out");
+  WriteFloatMapNpy(dir + "/infer_out/f_depth.npy", ImageSize{4, 4}, std::vector<float>(16, 2.0f));
+  const std::string eval = "eval --list " + dir + "/list.txt --method files --sparse-frame 4x4 --out " + dir + "/out";
+  testing::CommandResult r = RunSpade(eval + " --pred " + dir + "/infer_out");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_EQ(r.output.find("millimetres"), std::string::npos) << r.output;
+  nlohmann::json j = nlohmann::json::parse(ReadFileToString(dir + "/out/metrics.json"));
+  EXPECT_EQ(j.at("runs").at(0).at("frames_used"), 1) << j.dump();
+  EXPECT_NEAR(j.at("runs").at(0).at("ranges").at("10").at("mae").get<double>(), 0.0, 1e-6);
+
+  CreateDirectories(dir + "/mm");
+  WriteFloatMapNpy(dir + "/mm/f.npy", ImageSize{4, 4}, std::vector<float>(16, 2006.0f));
+  r = RunSpade(eval + " --pred " + dir + "/mm");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("predictions look like millimetres (median prediction / ground truth = 1003 over 1 "
+                          "frame): use --pred-unit mm (16-bit files) or --pred-scale 0.001"),
+            std::string::npos)
+      << r.output;
+  r = RunSpade(eval + " --pred " + dir + "/mm --pred-scale 0.001");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_EQ(r.output.find("millimetres"), std::string::npos) << r.output;
+
+  r = RunSpade(eval + " --pred " + dir + "/nothing_here_yet --help");
+  EXPECT_NE(r.output.find("<id>_depth.<ext>"), std::string::npos) << r.output;
+}
+
+// Mistakes in the options are refused before any frame is read or the progress bar starts.
+TEST(EvalCommand, BadMethodOrLaserWithoutIntrinsicsFailsBeforeAnyFrame) {
+  const std::string dir = testing::TempDir();
+  WriteTinyFrame(dir);
+  const std::string eval = "eval --list " + dir + "/list.txt --sparse-frame 4x4 --out " + dir + "/out";
+  testing::CommandResult r = RunSpade(eval + " --method foo");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("unknown method 'foo'; available: "), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("0/1"), std::string::npos) << r.output;  // no progress bar drawn
+  r = RunSpade(eval + " --method nn --pattern laser");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("laser pattern"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("--intrinsics"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("0/1"), std::string::npos) << r.output;
+  EXPECT_FALSE(FileExists(dir + "/out/metrics.json"));
+}
+
 }  // namespace
 }  // namespace spade

@@ -31,8 +31,13 @@ constexpr long long kStopAfterIdenticalFailures = 3;
 void PrintFrameSummary(const std::string& name, const FrameResult& r) {
   const auto& a = r.estimate.alignment;
   if (r.estimate.stage2 == Stage2Method::kEdgeAwareCompletion) {  // no alignment ran
-    std::printf("%s: %s, %lld sparse pixels at the working size\n", name.c_str(),
-                SparseReadSummary(r.sparse_report, r.sparse_rejections).c_str(), r.estimate.sparse_pixels);
+    const GlobalAlignmentOptions range;
+    const std::string rejected = a.rejected_range == 0 ? "" : StrCat(" (", a.rejected_range, " outside (",
+                                                                     range.min_depth_m, ", ", range.max_depth_m,
+                                                                     ") m, not used)");
+    std::printf("%s: %s, %lld sparse pixels at the working size%s\n", name.c_str(),
+                SparseReadSummary(r.sparse_report, r.sparse_rejections).c_str(), r.estimate.sparse_pixels,
+                rejected.c_str());
     return;
   }
   std::printf("%s: %s, %lld used by alignment, mode %s (scale %.5g, shift %.5g 1/m)%s%s\n", name.c_str(),
@@ -128,7 +133,9 @@ int RunInfer(int argc, char** argv) {
   app.add_option("--device", est.device, "cpu, cuda or cuda:N")->capture_default_str();
   app.add_option("--precision", precision, "network precision: fp32, bf16 (CPU and CUDA), fp16 (CUDA)")
       ->capture_default_str();
-  app.add_option("--threads", est.num_threads, "CPU threads (0 = LibTorch default)")->capture_default_str();
+  app.add_option("--threads", est.num_threads, "CPU threads (0 = LibTorch default)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   bool weight_free = false;
   app.add_flag("--weight-free", weight_free,
                "no networks: the sparse points completed with the image as guide (edge-aware, docs/weight-free.md); "
@@ -166,6 +173,8 @@ int RunInfer(int argc, char** argv) {
     inputs = ReadFrameInputs(job);
   } else {
     SPADE_CHECK(!out_dir.empty(), "--list needs --out-dir");
+    SPADE_CHECK(IsDepthFileExtension(depth_ext), "--out-ext '", depth_ext,
+                "': use .npy, .tiff, .tif, .png, .pfm or .exr (with the dot)");
     job.CheckOptions();
     frames = ReadFrameList(list, root);
     const MissingListFiles missing = FindMissingListFiles(frames, list, root, ListField::kUnused, ListField::kRequired);
@@ -205,7 +214,7 @@ int RunInfer(int argc, char** argv) {
   LogInfo(estimator.WeightsSummary());
   if (list.empty()) {
     const FrameResult r = ProcessFrame(job, estimator, std::move(inputs));
-    PrintFrameSummary(job.image_path, r);
+    PrintFrameSummary(job.sparse_path, r);
     std::printf("stage 2: %s; %.1f ms\n", Stage2Description(r.estimate.stage2), r.estimate.timings.total_ms);
     std::fflush(stdout);
     for (const FrameWarning& w : r.warnings) LogWarning(w.message);

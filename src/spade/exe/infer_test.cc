@@ -5,6 +5,7 @@
 
 #include <cstdio>
 #include <string>
+#include <vector>
 
 #include "spade/checkpoint/hashinit.h"
 #include "spade/checkpoint/torch_checkpoint.h"
@@ -132,6 +133,47 @@ TEST(InferCommand, MissingWeightsAndBadFrameAreExplained) {
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_NE(r.output.find(f.csv), std::string::npos) << r.output;
   EXPECT_FALSE(FileExists(out + "/d.npy"));
+}
+
+// Two outputs on one file, an output on an input, or a transposed sparse map are refused before anything runs
+// (the writers would silently leave only the last file or destroy the input; the map would be stretched).
+TEST(InferCommand, ConflictingPathsAndATransposedSparseMapAreRefused) {
+  SPADE_REQUIRE_SHARED();
+  const Files& f = SharedFiles();
+  const std::string out = testing::TempDir();
+  const std::string image = out + "/image.tiff";
+  WriteBytesAtomically(image, ReadFileToString(f.image));
+  const std::string base = "infer --weight-free --image " + image + " --sparse " + f.csv + " --sparse-frame 240x320 ";
+  RunResult r = RunSpade(base + "--out " + out + "/same.npy --confidence " + out + "/./same.npy");
+  EXPECT_NE(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("--confidence and --out name the same file"), std::string::npos) << r.output;
+  EXPECT_FALSE(FileExists(out + "/same.npy"));
+  r = RunSpade(base + "--out " + out + "/d.npy --confidence " + out + "/s.npy --color " + out + "/s_color.png");
+  EXPECT_NE(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("--confidence's colour view and --color name the same file"), std::string::npos)
+      << r.output;
+  r = RunSpade(base + "--out " + image);
+  EXPECT_NE(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("is the input --image"), std::string::npos) << r.output;
+  EXPECT_EQ(ReadFileToString(image), ReadFileToString(f.image));  // untouched
+  // A sparse depth map transposed with respect to the image is refused, not stretched onto it.
+  std::vector<float> map(968 * 608, 0.0f);
+  map[100 * 608 + 200] = 2.0f;
+  WriteNpyFloat32(out + "/map_t.npy", {968, 608}, map.data());
+  r = RunSpade("infer --weight-free --image " + image + " --sparse " + out + "/map_t.npy --out " + out + "/m.npy");
+  EXPECT_NE(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("the 968x608 map on the 608x968 image: its height and width are the image's swapped"),
+            std::string::npos) << r.output;
+  EXPECT_FALSE(FileExists(out + "/m.npy"));
+  // Intrinsics calibrated at the image's size with width and height swapped: refused for the point cloud.
+  WriteBytesAtomically(out + "/K.txt", "800 0 484\n0 800 304\n0 0 1\n608 968\n");
+  r = RunSpade(base + "--out " + out + "/k.npy --ply " + out + "/k.ply --intrinsics " + out + "/K.txt");
+  EXPECT_NE(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("the 968x608 calibration on the 608x968 image"), std::string::npos) << r.output;
+  EXPECT_FALSE(FileExists(out + "/k.ply"));
+  // Distinct paths run.
+  r = RunSpade(base + "--out " + out + "/d.npy --confidence " + out + "/s.npy --color " + out + "/d_color.png");
+  EXPECT_EQ(r.exit_code, 0) << r.output;
 }
 
 // FLSea's 240x320 CSVs read against their 608x968 images (the default frame, in list mode as for one frame): a

@@ -41,6 +41,14 @@ void PrintResult(const std::string& name, const StereoSparseResult& r) {
               r.timings.filter_ms, r.too_few_matches ? "; " : "", r.message.c_str());
 }
 
+// The library checks the sizes too, but only the command knows the files.
+void CheckPairSizes(const std::string& left_path, const ImageU8& left, const std::string& right_path,
+                    const ImageU8& right) {
+  SPADE_CHECK(left.size == right.size, "the left image ", left_path, " is ", left.size.ToString(),
+              " but the right image ", right_path, " is ", right.size.ToString(),
+              ": a rectified pair has one size");
+}
+
 }  // namespace
 
 int RunStereo(int argc, char** argv) {
@@ -125,6 +133,8 @@ int RunStereo(int argc, char** argv) {
     SPADE_CHECK(!left.empty() && !right.empty() && !out.empty(), "need --left, --right and --out (or --left-dir ...)");
   }
   SPADE_CHECK(calib.empty() != (focal == 0 && baseline == 0), "give either --calib or --focal and --baseline");
+  SPADE_CHECK(!calib.empty() || baseline != 0, "--focal needs --baseline (the stereo baseline B, metres)");
+  SPADE_CHECK(!calib.empty() || focal != 0, "--baseline needs --focal (the rectified focal length f, pixels)");
   o.Check();
 
   // The image size is needed for a rectified rig given on the command line: take it from the first left image.
@@ -149,7 +159,9 @@ int RunStereo(int argc, char** argv) {
   std::printf("calibration: %s\n", rig.rectified().Summary().c_str());
 
   if (!folder) {
-    const StereoSparseResult r = ComputeStereoSparse(ReadRgbImage(left, image_read), ReadRgbImage(right, image_read), rig, o);
+    const ImageU8 left_image = ReadRgbImage(left, image_read), right_image = ReadRgbImage(right, image_read);
+    CheckPairSizes(left, left_image, right, right_image);
+    const StereoSparseResult r = ComputeStereoSparse(left_image, right_image, rig, o);
     PrintResult(left, r);
     if (r.too_few_matches) {
       std::fprintf(stderr, "spade stereo: %s; %s not written\n", r.message.c_str(), out.c_str());
@@ -160,7 +172,7 @@ int RunStereo(int argc, char** argv) {
                 r.points.frame.ToString().c_str());
     if (!overlay.empty()) {
       ImageU8 l, rr;
-      rig.Rectify(ReadRgbImage(left, image_read), ReadRgbImage(right, image_read), &l, &rr);
+      rig.Rectify(left_image, right_image, &l, &rr);
       WriteRgbImage(overlay, DrawSparseOverlay(l, r.points));
       std::printf("wrote %s\n", overlay.c_str());
     }
@@ -182,6 +194,7 @@ int RunStereo(int argc, char** argv) {
         [&] {
           const ImageU8 li = ReadRgbImage(pair.left_path, image_read);
           const ImageU8 ri = ReadRgbImage(pair.right_path, image_read);
+          CheckPairSizes(pair.left_path, li, pair.right_path, ri);
           const StereoSparseResult res = ComputeStereoSparse(li, ri, rig, o);
           if (!res.notice.empty() && !noticed) {  // the rig's pairs share one size: said once
             std::fprintf(stderr, "\n%s\n", res.notice.c_str());

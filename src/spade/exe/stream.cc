@@ -75,7 +75,9 @@ int RunStream(int argc, char** argv) {
                  "given or found: random weights (speed only)");
   app.add_option("--device", est.device, "cpu, cuda or cuda:N")->capture_default_str();
   app.add_option("--precision", precision, "fp32, bf16, fp16 (CUDA)")->capture_default_str();
-  app.add_option("--threads", est.num_threads, "CPU threads for LibTorch (default: all cores)")->capture_default_str();
+  app.add_option("--threads", est.num_threads, "CPU threads for LibTorch (default: all cores)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   app.add_option("--queue", so.queue_capacity, "frames waiting for the network at most")->capture_default_str();
   app.add_option("--policy", policy, "full queue: block (process every frame) or drop-oldest (real time)")
       ->capture_default_str();

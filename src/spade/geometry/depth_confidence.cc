@@ -35,9 +35,10 @@ std::vector<float> SupportConfidence(const std::vector<SparseSample>& samples, c
   const size_t np = static_cast<size_t>(h) * w;
   SPADE_CHECK(prediction_m.size() == np && nearest.index.size() == np && tri.points.size() == samples.size(),
               "confidence: prediction, triangulation and nearest-sample map of different sizes");
-  std::vector<float> sigma(np, 0.0f);
   const size_t n = samples.size();
-  if (n == 0) return sigma;
+  // No sample: nothing supports any depth (a network's output is then not metric): σ unknown.
+  if (n == 0) return std::vector<float>(np, std::numeric_limits<float>::infinity());
+  std::vector<float> sigma(np, 0.0f);
   const auto valid = [](float d) { return std::isfinite(d) && d > 0; };
 
   std::vector<float> y(n);

@@ -41,7 +41,8 @@ struct SupportConfidenceOptions {
 SupportConfidenceOptions ConfidenceOptionsFor(const std::string& method);
 
 // prediction_m: H·W metres (values ≤ 0 or non-finite: invalid, σ = 0 there). Returns σ, H·W metres (0 where the
-// prediction is invalid, or everywhere when there is no sample).
+// prediction is invalid; +inf everywhere when there is no sample: no support, σ unknown, which the estimator and
+// the evaluation report as invalid σ).
 std::vector<float> SupportConfidence(const std::vector<SparseSample>& samples, const SampleTriangulation& tri,
                                      const NearestSampleMap& nearest, const std::vector<float>& prediction_m,
                                      const SupportConfidenceOptions& options);

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 
 #include "spade/util/check.h"
 
@@ -43,7 +44,7 @@ TEST(DepthConfidence, ShapeUnitsAndMonotoneInDistanceToSupport) {
 
 TEST(DepthConfidence, NoSamplesAndBadOptions) {
   const std::vector<float> none = SupportConfidence(std::vector<float>(20, 0.0f), 4, 5, std::vector<float>(20, 1.0f), {});
-  for (float s : none) EXPECT_EQ(s, 0.0f);
+  for (float s : none) EXPECT_EQ(s, std::numeric_limits<float>::infinity());  // unknown, never "certain"
   SupportConfidenceOptions bad;
   bad.gain = -1;
   EXPECT_THROW(bad.Check(), Error);

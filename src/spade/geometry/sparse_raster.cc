@@ -24,7 +24,8 @@ at::Tensor RasterizeSparse(const SparsePoints& points, ImageSize target, RasterS
     const double rv = static_cast<double>(p.v) * target.height / points.frame.height;
     const double cu = static_cast<double>(p.u) * target.width / points.frame.width;
     const double rt = std::trunc(rv), ct = std::trunc(cu);
-    if (rt < 0 || ct < 0 || rt >= target.height || ct >= target.width) {
+    // A negative coordinate is outside the frame, though int() would truncate one in (−1, 0) onto row/column 0.
+    if (rv < 0 || cu < 0 || rt >= target.height || ct >= target.width) {
       ++s.dropped_outside;
       continue;
     }

@@ -1,8 +1,8 @@
 // Rasterisation of sparse metric points into a dense map, exactly as the SPADE authors' data loader (SPEC §2).
 //
 // For each point in order: (row, col) = (int(v·H'/H), int(u·W'/W)), products in double, int() truncating toward
-// zero (so coordinates in (−1, 0) land in row/column 0, as in the reference), where HxW is the points' frame and
-// H'xW' the target; points outside the target are dropped; a later point overwrites an earlier one at the same
+// zero, where HxW is the points' frame and H'xW' the target; points outside the frame or the target are dropped
+// (also those in (−1, 0), which int() alone would keep); a later point overwrites an earlier one at the same
 // pixel. Points with a non-finite coordinate or a depth that is not finite and > 0 are dropped too (0 marks an
 // empty pixel). Tensor-valued: the output feeds global alignment directly.
 #pragma once

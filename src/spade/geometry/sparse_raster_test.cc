@@ -37,7 +37,8 @@ TEST(SparseRaster, TruncatesOverwritesAndDrops) {
   pts.frame = {4, 4};
   pts.points = {{1.9f, 0.99f, 2.0f},   // (v 0.99 → row 1, u 1.9 → col 3) after x2 scaling
                 {1.6f, 0.51f, 3.0f},   // same pixel: overwrites
-                {-0.2f, 0.0f, 4.0f},   // u·2 = −0.4 truncates toward zero → column 0, kept (as Python int())
+                {0.2f, 0.0f, 4.0f},    // u·2 = 0.4 → column 0
+                {-0.2f, 0.0f, 6.0f},   // u < 0: outside the frame, dropped (int() alone would put it in column 0)
                 {4.0f, 1.0f, 5.0f},    // u·2 = 8 → column 8 outside the 8-wide target
                 {1.0f, 1.0f, 0.0f},    // depth 0: dropped (0 marks empty)
                 {NAN, 1.0f, 1.0f}};
@@ -49,7 +50,7 @@ TEST(SparseRaster, TruncatesOverwritesAndDrops) {
   EXPECT_EQ(at::ne(r, 0).sum().item<int64_t>(), 2);
   EXPECT_EQ(s.written, 3);
   EXPECT_EQ(s.overwritten, 1);
-  EXPECT_EQ(s.dropped_outside, 1);
+  EXPECT_EQ(s.dropped_outside, 2);
   EXPECT_EQ(s.dropped_invalid, 2);
 }
 

@@ -227,6 +227,13 @@ DepthMap ReadDepth(const std::string& path, const DepthReadOptions& options, Dep
   return depth;
 }
 
+bool IsDepthFileExtension(const std::string& extension) {
+  for (const char* known : {".tif", ".tiff", ".png", ".npy", ".pfm", ".exr"}) {
+    if (extension == known) return true;
+  }
+  return false;
+}
+
 void WriteDepth(const std::string& path, const DepthMap& depth, DepthEncoding encoding) {
   const std::string ext = FileExtension(path);
   SPADE_CHECK(!depth.size.Empty() && depth.depth_m.size() == static_cast<size_t>(depth.size.NumPixels()) &&

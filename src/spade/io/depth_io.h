@@ -78,6 +78,9 @@ DepthMap ReadDepth(const std::string& path, const DepthReadOptions& options = {}
 // integer encoding.
 void WriteDepth(const std::string& path, const DepthMap& depth, DepthEncoding encoding = DepthEncoding::kAuto);
 
+// The extensions ReadDepth and WriteDepth know, with the dot: ".tif", ".tiff", ".png", ".npy", ".pfm", ".exr".
+bool IsDepthFileExtension(const std::string& extension);
+
 // Writes an H×W float32 .npy (relative depth, inverse depth, scale maps), values as given.
 void WriteFloatMapNpy(const std::string& path, ImageSize size, const std::vector<float>& values);
 // Writes inverse depth (1/m when metric, unitless when relative) as an H×W float32 .npy.

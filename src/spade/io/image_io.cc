@@ -36,7 +36,7 @@ ImageU8 ReadRgbImage(const std::string& path, const ImageReadOptions& options) {
   SPADE_CHECK(!bytes.empty(), path, ": empty file, not an image");
   const ImageHeader header = ReadImageHeader(bytes, path, options);
   SPADE_CHECK(header.format != "EXR" && header.format != "PFM", path, ": is a float ", header.format,
-              " image, not a colour image (a depth map? pass it with --sparse, not --image)");
+              " image, not a colour image (a depth map? give it as the sparse depth input: --sparse, points=)");
   const bool jpeg = IsJpeg(bytes);
   if (jpeg) SPADE_CHECK(JpegHasEndMarker(bytes), path, ": truncated JPEG (no end-of-image marker)");
   const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
@@ -45,8 +45,9 @@ ImageU8 ReadRgbImage(const std::string& path, const ImageReadOptions& options) {
   cv::Mat m = cv::imdecode(buffer, jpeg ? cv::IMREAD_COLOR : cv::IMREAD_UNCHANGED);
   SPADE_CHECK(!m.empty(), path, ": not a readable image (", header.Describe(), ": corrupt or truncated)");
   const int depth = m.depth();
-  SPADE_CHECK(depth == CV_8U || depth == CV_16U, path, ": is a ", depth == CV_32F || depth == CV_64F ? "float" : "non-8/16-bit",
-              " image with ", m.channels(), " channel(s), not a colour image (a depth map? pass it with --sparse, not --image)");
+  SPADE_CHECK(depth == CV_8U || depth == CV_16U, path, ": is a ",
+              depth == CV_32F || depth == CV_64F ? "float" : "non-8/16-bit", " image with ", m.channels(),
+              " channel(s), not a colour image (a depth map? give it as the sparse depth input: --sparse, points=)");
   if (depth == CV_16U) m.convertTo(m, CV_8U, 255.0 / 65535.0);  // convertTo rounds and saturates
   // The conversion writes straight into the returned image: no third full-resolution copy.
   ImageU8 image({m.rows, m.cols}, 3);

@@ -161,7 +161,7 @@ TEST(ImageIo, HeaderCheckPassesGenuineFilesAndAppliesTheLimit) {
   // A float depth map given as a colour image says which flag it belongs to.
   const std::string pfm = dir + "/depth.pfm";
   testing::WriteRaw(pfm, "Pf\n2 1\n-1\n" + std::string(8, '\0'));
-  testing::ExpectErrorContaining([&] { ReadRgbImage(pfm); }, {pfm, "float PFM", "--sparse, not --image"});
+  testing::ExpectErrorContaining([&] { ReadRgbImage(pfm); }, {pfm, "float PFM", "sparse depth input"});
   testing::ExpectErrorContaining([&] { ReadRgbImage(dir); }, {dir, "is a folder, not a file"});
 }
 

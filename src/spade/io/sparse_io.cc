@@ -7,7 +7,9 @@
 #include <cstdio>
 #include <cstdlib>
 #include <iomanip>
+#include <set>
 #include <sstream>
+#include <utility>
 
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
@@ -33,11 +35,20 @@ constexpr long long kMinPointsForCornerTest = 20;
 // No frame is suggested for coordinates beyond this many pixels (not a camera frame; garbage or another unit).
 constexpr int kLargestSuggestedSide = 1 << 16;
 constexpr double kCornerFraction = 0.5;
+// The UTF-8 byte-order mark Excel's "CSV UTF-8" and some Windows editors put before the first line.
+constexpr char kUtf8ByteOrderMark[] = "\xEF\xBB\xBF";
 
 std::string Number(double v) {
   std::ostringstream s;
   s << std::setprecision(4) << v;
   return s.str();
+}
+
+// "--sparse-frame 240x320" or, for the Python module, "frame=(240, 320)".
+std::string FrameHint(const SparseReadReport& report, ImageSize frame) {
+  if (report.hints == SparseReadReport::HintSyntax::kPython)
+    return StrCat("frame=(", frame.height, ", ", frame.width, ")");
+  return "--sparse-frame " + frame.ToString();
 }
 
 // strtod on the whole (trimmed) field; accepts nan/inf so they are counted as non-finite, not unparsable.
@@ -53,6 +64,15 @@ bool ParseField(const std::string& field, float* value) {
 
 std::vector<std::string> SplitFields(const std::string& line, bool comma) {
   return comma ? Split(line, ',') : SplitWhitespace(line);
+}
+
+// Kept points at the same (u, v) as an earlier kept point: exact duplicates are already gone, so each has another
+// depth than that point, and rasterising keeps only the last of them.
+long long CountConflictingDepths(const SparsePoints& points) {
+  std::set<std::pair<float, float>> seen;
+  long long conflicting = 0;
+  for (const SparsePoint& p : points.points) conflicting += !seen.insert({p.u, p.v}).second;
+  return conflicting;
 }
 
 SparsePoints ReadSparseImage(const std::string& path, const SparseReadOptions& options,
@@ -94,7 +114,8 @@ SparsePoints ReadSparsePoints(const std::string& path, ImageSize frame, const Sp
 
   SPADE_CHECK(!frame.Empty(), path, ": sparse text points need the pixel frame they refer to (e.g. 240x320 for ",
               "FLSea), got ", frame.ToString());
-  const std::string text = ReadFileToString(path);
+  std::string text = ReadFileToString(path);
+  if (text.rfind(kUtf8ByteOrderMark, 0) == 0) text.erase(0, sizeof(kUtf8ByteOrderMark) - 1);
   SPADE_CHECK(!text.empty(), path, ": empty file, no sparse points");
   SPADE_CHECK(text.find('\0') == std::string::npos, path,
               ": binary file, not a text point list (sparse depth images need a .png/.tif/.npy/.pfm/.exr name)");
@@ -113,9 +134,9 @@ SparsePoints ReadSparsePoints(const std::string& path, ImageSize frame, const Sp
   long long line_number = 0;
   while (std::getline(lines, line)) {
     ++line_number;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    const std::string trimmed = Trim(line);
-    if (trimmed.empty() || trimmed[0] == '#') continue;
+    // '#' starts a comment, on a line of its own or after the fields ("120.5,200.25,3.1  # from the DVL").
+    const std::string trimmed = Trim(line.substr(0, line.find('#')));
+    if (trimmed.empty()) continue;
     if (first) {
       first = false;
       comma = trimmed.find(',') != std::string::npos;
@@ -161,6 +182,7 @@ SparsePoints ReadSparsePoints(const std::string& path, ImageSize frame, const Sp
   SparseRejections rejected;
   SparsePoints points = CleanSparsePoints(raw, &rejected);
   local.kept = static_cast<long long>(points.size());
+  local.conflicting_depths = CountConflictingDepths(points);
   if (rejections != nullptr) *rejections = rejected;
   if (report != nullptr) *report = local;
   if (points.points.empty()) {
@@ -179,8 +201,13 @@ std::string SparseReadSummary(const SparseReadReport& report, const SparseReject
                      colon == std::string::npos ? std::string() : dropped.substr(colon + 1) + ",", " ",
                      report.unparsable, " unparsable");
   }
-  return StrCat(report.rows, report.text ? " rows read, " : " non-empty pixels read, ", report.kept, " kept (",
-                dropped, ")");
+  std::string summary = StrCat(report.rows, report.text ? " rows read, " : " non-empty pixels read, ", report.kept,
+                               " kept (", dropped, ")");
+  if (report.conflicting_depths > 0) {
+    summary += StrCat("; ", report.conflicting_depths,
+                      " share their coordinates with an earlier point of another depth (the last one is used)");
+  }
+  return summary;
 }
 
 bool IsSparseDepthImagePath(const std::string& path) { return IsDepthImageExtension(FileExtension(path)); }
@@ -217,15 +244,15 @@ std::string SparseFrameWarning(const SparseReadReport& report, const SparseRejec
     }
     return StrCat(rejections.outside_frame, " of ", report.finite_coordinates, " points lie outside the ", frame,
                   " frame they were read in (", extent, "): their coordinates refer to a larger frame; give it, ",
-                  "e.g. --sparse-frame ", SuggestSparseFrame(report.max_v, report.max_u, image).ToString());
+                  "e.g. ", FrameHint(report, SuggestSparseFrame(report.max_v, report.max_u, image)));
   }
   if (report.finite_coordinates >= kMinPointsForCornerTest && report.max_v < kCornerFraction * report.frame.height &&
       report.max_u < kCornerFraction * report.frame.width) {
     const auto percent = [](double part, int whole) { return Number(std::round(100.0 * (part + 1) / whole)); };
     return StrCat("all ", report.finite_coordinates, " points lie in the top-left ", percent(report.max_v, report.frame.height),
                   "% x ", percent(report.max_u, report.frame.width), "% of the ", frame, " frame they were read in (",
-                  extent, "): their coordinates probably refer to a smaller frame; give it, e.g. --sparse-frame ",
-                  SuggestSparseFrame(report.max_v, report.max_u, image, report.frame).ToString());
+                  extent, "): their coordinates probably refer to a smaller frame; give it, e.g. ",
+                  FrameHint(report, SuggestSparseFrame(report.max_v, report.max_u, image, report.frame)));
   }
   return "";
 }
@@ -235,6 +262,8 @@ namespace {
 // What a depth beyond one end of the valid range most likely means, given how the file was read.
 std::string UnitHint(const SparseReadReport& report, bool above) {
   const DepthEncoding e = report.encoding;
+  if (report.hints == SparseReadReport::HintSyntax::kPython)
+    return above ? "millimetres? give metres (points[:, 2] / 1000)" : "the depths must be metres";
   if (report.text) {
     switch (e) {
       case DepthEncoding::kMillimetresU16:

@@ -7,7 +7,8 @@
 //   and CRLF line ends are fine.
 //   Whitespace-separated text with the same header ("row column depth", TartanAir) or without a header, in
 //   which case the columns are row, column, depth in that order.
-//   Blank lines and lines starting with '#' are skipped.
+//   A UTF-8 byte-order mark (Excel's "CSV UTF-8") is skipped; '#' starts a comment, on a line of its own or
+//   after the fields ("120.5,200.25,3.1  # from the DVL"); blank lines are skipped.
 // Depth images (.png, .tif, .tiff, .npy, .pfm, .exr, any format ReadDepth takes): every valid pixel (r, c) is a
 // point at its centre (u = c + 0.5, v = r + 0.5) in the image's own frame; 0 = empty.
 // Coordinates use core's corner-origin pixel frame (sparse_points.h): u = column, v = row, in pixels of `frame`.
@@ -37,6 +38,9 @@ struct SparseReadReport {
   long long rows = 0;        // data lines (text) or non-empty pixels (image) before cleaning
   long long unparsable = 0;  // text lines that are not three numbers (counted, dropped)
   long long kept = 0;        // points returned
+  // Kept points at exactly the same (u, v) as an earlier kept point but with another depth (exact duplicates are
+  // dropped): kept, and rasterising lets the last one win, so the summary says how many.
+  long long conflicting_depths = 0;
   bool text = false;         // a text file: coordinates in the caller's frame (false: a depth image's own frame)
   ImageSize frame;           // the frame the coordinates were checked against
   DepthEncoding encoding = DepthEncoding::kAuto;  // the unit convention the depths were read with
@@ -44,9 +48,15 @@ struct SparseReadReport {
   // and column (u), pixels; -1 when there is none (and for depth images).
   long long finite_coordinates = 0;
   float max_v = -1, max_u = -1;
+  // How the warnings below name the fix: command-line options (--sparse-frame 240x320) or the Python module's
+  // arguments (frame=(240, 320)), for points given as an array there.
+  enum class HintSyntax { kCommandLine, kPython };
+  HintSyntax hints = HintSyntax::kCommandLine;
 };
 
 // "458 rows read, 398 kept (60 dropped: 60 duplicates)"; for a depth image "... non-empty pixels read ...".
+// With conflicting depths it goes on "; 12 share their coordinates with an earlier point of another depth (the
+// last one is used)".
 std::string SparseReadSummary(const SparseReadReport& report, const SparseRejections& rejections);
 
 // Whether ReadSparsePoints reads `path` as a sparse depth image (by extension) rather than as text.

@@ -55,6 +55,62 @@ TEST(SparseIo, HeaderVariantsSpacesAndCrlf) {
   EXPECT_FLOAT_EQ(p.points[0].depth_m, 2.0f);
 }
 
+// Excel's "CSV UTF-8" starts with a byte-order mark: skipped, so the header parses (it used to be refused as
+// "header '\ufeffrow,column,depth' must name a row").
+TEST(SparseIo, Utf8ByteOrderMarkIsSkipped) {
+  const std::string path = testing::TempDir() + "/excel.csv";
+  WriteRaw(path, "\xEF\xBB\xBFrow,column,depth\r\n25.5,71.25,1.5\r\n");
+  SparseReadReport report;
+  const SparsePoints p = ReadSparsePoints(path, kFrame, {}, nullptr, &report);
+  ASSERT_EQ(p.size(), 1u);
+  EXPECT_FLOAT_EQ(p.points[0].v, 25.5f);
+  EXPECT_FLOAT_EQ(p.points[0].u, 71.25f);
+  EXPECT_EQ(report.format, "csv with header");
+  EXPECT_EQ(report.unparsable, 0);
+}
+
+// '#' after the fields starts a comment too: the point is read, not counted unparsable.
+TEST(SparseIo, InlineCommentsAreIgnored) {
+  const std::string dir = testing::TempDir();
+  WriteRaw(dir + "/notes.csv", "row,column,depth  # metres\n120.5,200.25,3.1  # from the DVL\n# a full line\n"
+                               "10,20,2#no space\n");
+  SparseReadReport report;
+  SparsePoints p = ReadSparsePoints(dir + "/notes.csv", kFrame, {}, nullptr, &report);
+  ASSERT_EQ(p.size(), 2u);
+  EXPECT_FLOAT_EQ(p.points[0].v, 120.5f);
+  EXPECT_FLOAT_EQ(p.points[0].u, 200.25f);
+  EXPECT_FLOAT_EQ(p.points[0].depth_m, 3.1f);
+  EXPECT_FLOAT_EQ(p.points[1].depth_m, 2.0f);
+  EXPECT_EQ(report.rows, 2);
+  EXPECT_EQ(report.unparsable, 0);
+  WriteRaw(dir + "/notes.txt", "7 8 9 # whitespace text\n");
+  p = ReadSparsePoints(dir + "/notes.txt", kFrame);
+  ASSERT_EQ(p.size(), 1u);
+  EXPECT_FLOAT_EQ(p.points[0].depth_m, 9.0f);
+}
+
+// Points at the same coordinates with another depth are kept (the raster keeps the last), but counted and said.
+TEST(SparseIo, ConflictingDepthsAtTheSameCoordinatesAreCountedInTheSummary) {
+  const std::string path = testing::TempDir() + "/conflicts.csv";
+  WriteRaw(path,
+           "row,column,depth\n"
+           "1,1,2\n"
+           "1,1,2\n"    // exact duplicate: dropped, not a conflict
+           "1,1,3\n"    // conflicts with the first
+           "1,1,4\n"    // conflicts again
+           "1,1.5,4\n"  // other coordinates (same pixel, but not the same point)
+           "5,5,1\n");
+  SparseRejections rejections;
+  SparseReadReport report;
+  const SparsePoints p = ReadSparsePoints(path, kFrame, {}, &rejections, &report);
+  EXPECT_EQ(p.size(), 5u);
+  EXPECT_EQ(rejections.duplicates, 1);
+  EXPECT_EQ(report.conflicting_depths, 2);
+  EXPECT_EQ(SparseReadSummary(report, rejections),
+            "6 rows read, 5 kept (1 dropped: 1 duplicates); 2 share their coordinates with an earlier point of "
+            "another depth (the last one is used)");
+}
+
 TEST(SparseIo, WhitespaceTextWithAndWithoutHeader) {
   const std::string dir = testing::TempDir();
   SparseReadReport report;

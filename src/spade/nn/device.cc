@@ -25,7 +25,7 @@ c10::Device ParseDevice(const std::string& name) {
   SPADE_CHECK(device.is_cpu() || device.is_cuda(), "unsupported device '", name, "' (use cpu, cuda or cuda:N)");
   if (device.is_cuda()) {
     SPADE_CHECK(CudaAvailable(), "device '", name,
-                "' requested but this LibTorch build or machine has no CUDA; use --device cpu");
+                "' requested but this LibTorch build or machine has no CUDA; use the cpu device");
   }
   return device;
 }

@@ -10,6 +10,7 @@ namespace spade {
 void PreprocessOptions::Check() const {
   SPADE_CHECK(official_input_size > 0, "PreprocessOptions.official_input_size must be positive");
   SPADE_CHECK(multiple_of > 0, "PreprocessOptions.multiple_of must be positive");
+  SPADE_CHECK(official_max_side_factor >= 1, "PreprocessOptions.official_max_side_factor must be >= 1");
   SPADE_CHECK(!fixed_size.Empty(), "PreprocessOptions.fixed_size must be positive, got ", fixed_size.ToString());
   for (double s : normalization.std) SPADE_CHECK(s > 0, "ImageNormalization.std must be positive");
 }
@@ -34,9 +35,17 @@ ImageSize OfficialNetworkSize(ImageSize image, int input_size, int multiple_of) 
 }
 
 ImageSize NetworkInputSize(ImageSize image, const PreprocessOptions& options) {
-  return options.mode == PreprocessMode::kOfficial
-             ? OfficialNetworkSize(image, options.official_input_size, options.multiple_of)
-             : options.fixed_size;
+  if (options.mode != PreprocessMode::kOfficial) return options.fixed_size;
+  SPADE_CHECK(!image.Empty(), "image is empty");
+  // The longer side after the aspect-kept scaling, in double: in int it can overflow for extreme images.
+  const double scale = std::max(static_cast<double>(options.official_input_size) / image.height,
+                                static_cast<double>(options.official_input_size) / image.width);
+  const double longer = scale * std::max(image.height, image.width);
+  const long long longest = static_cast<long long>(options.official_max_side_factor) * options.official_input_size;
+  SPADE_CHECK(longer <= longest, "a ", image.ToString(), " image would enter the network ", std::llround(longer),
+              " pixels long (aspect kept, both sides >= ", options.official_input_size,
+              "), beyond the longest side handled (", longest, " pixels): crop it, or use a fixed network size");
+  return OfficialNetworkSize(image, options.official_input_size, options.multiple_of);
 }
 
 }  // namespace spade

@@ -23,6 +23,9 @@ struct PreprocessOptions {
   PreprocessMode mode = PreprocessMode::kFixed;
   int official_input_size = 518;   // kOfficial: lower bound of both sides, pixels
   int multiple_of = 14;            // kOfficial: each side a multiple of the ViT patch
+  // kOfficial: the longer side at most this times official_input_size. The aspect-kept resize makes an 8x2000
+  // image 518x129500 (85 000 patches: attention over them needs terabytes); such an image is refused instead.
+  int official_max_side_factor = 8;
   ImageSize fixed_size{336, 448};  // kFixed: network input size (SPADE)
   ImageNormalization normalization;
 
@@ -33,7 +36,8 @@ struct PreprocessOptions {
 // of 14, or rounded up when that falls below S. 608x968 → 518x826.
 ImageSize OfficialNetworkSize(ImageSize image, int input_size, int multiple_of);
 
-// The network input size for `image` under `options`.
+// The network input size for `image` under `options`; throws when the official path's size would exceed
+// official_max_side_factor · official_input_size on its longer side (an extreme aspect ratio).
 ImageSize NetworkInputSize(ImageSize image, const PreprocessOptions& options);
 
 }  // namespace spade

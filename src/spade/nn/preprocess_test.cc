@@ -7,8 +7,10 @@
 #include <torch/torch.h>
 
 #include <random>
+#include <string>
 
 #include "spade/geometry/tensor_convert.h"
+#include "spade/util/check.h"
 
 namespace spade {
 namespace {
@@ -61,6 +63,24 @@ TEST(Preprocess, MatchesTheTensorVersionInBothModes) {
   }
 }
 
+TEST(Preprocess, OfficialSizeRefusesExtremeAspectRatios) {
+  PreprocessOptions options;
+  options.mode = PreprocessMode::kOfficial;
+  EXPECT_EQ(NetworkInputSize({608, 968}, options), (ImageSize{518, 826}));
+  EXPECT_EQ(NetworkInputSize({500, 4000}, options), (ImageSize{518, 4144}));  // 8:1, the longest handled
+  // 8x2000 would become 518x129500; 1x50 000 000 would overflow int.
+  for (const ImageSize extreme : {ImageSize{8, 2000}, ImageSize{2000, 8}, ImageSize{1, 50000000}}) {
+    try {
+      NetworkInputSize(extreme, options);
+      ADD_FAILURE() << extreme.ToString() << " accepted";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("beyond the longest side handled (4144 pixels)"), std::string::npos)
+          << e.what();
+    }
+  }
+  options.mode = PreprocessMode::kFixed;  // the fixed size takes any image
+  EXPECT_EQ(NetworkInputSize({8, 2000}, options), options.fixed_size);
+}
 
 // The frame-size resize (its own row-parallel loop) gives LibTorch's bilinear align_corners result: up and down,
 // a single output row or column, the same size, a strided or reduced-precision input.

@@ -166,6 +166,7 @@ std::vector<DepthEstimate> EstimateWeightFree(const std::vector<ImageU8>& rgb, c
   const ImageSize net_size = pre.fixed_size;
   const EdgeAwareCompletionOptions completion;
   const SupportConfidenceOptions confidence = ConfidenceOptionsFor(Stage2Name(Stage2Method::kEdgeAwareCompletion));
+  const GlobalAlignmentOptions range;
   for (size_t i = 0; i < rgb.size(); ++i) {
     const auto start = Clock::now();
     const auto ms = [](Clock::time_point a, Clock::time_point b) {
@@ -173,12 +174,27 @@ std::vector<DepthEstimate> EstimateWeightFree(const std::vector<ImageU8>& rgb, c
     };
     DepthEstimate& e = estimates[i];
     SPADE_CHECK(!rgb[i].Empty(), "DepthEstimator: batch element ", i, " has an empty image");
+    // The network path's valid range (SPEC §3) here too: one depth in millimetres, or a 1e30 from a broken
+    // driver, would otherwise spread over its neighbourhood, and both modes use the same points.
+    SparsePoints in_range;
+    in_range.frame = sparse[i].frame;
+    for (const SparsePoint& p : sparse[i].points) {
+      if (!(p.depth_m > range.min_depth_m && p.depth_m < range.max_depth_m) && std::isfinite(p.depth_m) &&
+          p.depth_m > 0) {
+        ++e.alignment.rejected_range;
+      } else {
+        in_range.points.push_back(p);  // non-finite and non-positive depths: counted by the rasteriser
+      }
+    }
     RasterStats raster;
-    const std::vector<float> sparse_m = TensorValues(RasterizeSparse(sparse[i], net_size, &raster));
+    const std::vector<float> sparse_m = TensorValues(RasterizeSparse(in_range, net_size, &raster));
     e.sparse_pixels = raster.written - raster.overwritten;
     e.sparse_dropped = raster.dropped_outside + raster.dropped_invalid;
-    SPADE_CHECK(e.sparse_pixels > 0, "weight-free depth needs at least one valid sparse point inside the image; got ",
-                sparse[i].size(), " points, ", e.sparse_dropped, " outside the frame or invalid");
+    SPADE_CHECK(e.sparse_pixels > 0, "weight-free depth needs at least one sparse point inside the image with a "
+                "depth in (", range.min_depth_m, ", ", range.max_depth_m, ") m",
+                rgb.size() > 1 ? StrCat(" (batch element ", i, ")") : std::string(), "; got ", sparse[i].size(),
+                " points: ", e.sparse_dropped, " outside the frame or invalid, ", e.alignment.rejected_range,
+                " outside the depth range");
     const ImageF guide = GuideImage(rgb[i], net_size);
     const auto prepared = Clock::now();
     const EdgeAwareCompletion c = CompleteDepthEdgeAware(sparse_m, guide, completion);
@@ -218,6 +234,13 @@ std::vector<DepthEstimate> DepthEstimator::EstimateBatch(const std::vector<Image
               " sparse point sets");
   SPADE_CHECK(frames.empty() || frames.size() == rgb.size(), "DepthEstimator: ", rgb.size(), " images but ",
               frames.size(), " frame options");
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const ImageSize o = frames[i].output_size;
+    if (o.height == 0 && o.width == 0) continue;  // the image's size
+    SPADE_CHECK(!o.Empty() && o.NumPixels() <= FrameOptions::kMaxOutputPixels, "DepthEstimator: output size ",
+                o.ToString(), rgb.size() > 1 ? StrCat(" (batch element ", i, ")") : std::string(),
+                " must be positive and at most ", FrameOptions::kMaxOutputPixels, " pixels");
+  }
   if (impl_->options.weight_free) return EstimateWeightFree(rgb, sparse, frames, impl_->options.preprocess);
   torch::NoGradGuard no_grad;
   auto& model = impl_->model;

@@ -36,7 +36,8 @@ struct DepthEstimatorOptions {
   std::string hashinit_table;  // key table (shared/fixtures/spade_keys.tsv): the deterministic hashinit weights
   bool random_weights = false;  // LibTorch's default initialisation (seeded by the caller): speed only
   // No networks and no weights: the sparse points completed with the image as guide at the network size
-  // (geometry/edge_aware_completion.h, stage 2 "edge-aware"; docs/weight-free.md). Excludes the weight options.
+  // (geometry/edge_aware_completion.h, stage 2 "edge-aware"; docs/weight-free.md), only those with a depth in the
+  // alignment's valid range (GlobalAlignmentOptions: 0.1 < d < 12 m), as the network path. Excludes the weights.
   bool weight_free = false;
   std::string device = "cpu";  // "cpu" or "cuda[:N]" (when LibTorch has CUDA)
   Precision precision = Precision::kFloat32;  // networks' precision; alignment and filtering stay float32
@@ -68,6 +69,7 @@ struct StageTimings {
 // Per-frame inputs besides the image and its points.
 struct FrameOptions {
   ImageSize output_size;  // size of the returned depth map; 0x0 = the image's size
+  static constexpr long long kMaxOutputPixels = 1LL << 30;  // 4 GiB per float map: beyond it, surely a mistake
   // Set: the sparse points are the two spots of a laser scaler (SPEC §3) and stage 1 aligns by the laser
   // formula with this camera (intrinsics of the input image, pixels) instead of least squares.
   std::optional<Intrinsics> laser_camera;

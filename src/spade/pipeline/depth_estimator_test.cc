@@ -143,6 +143,21 @@ TEST(DepthEstimator, Stage2ChoiceAndOutputSize) {
   EXPECT_STREQ(Stage2Description(Stage2Method::kRefinement), "refinement network");
 }
 
+// No usable point: the depth is not metric (degenerate alignment), so σ must not claim any certainty.
+TEST(DepthEstimator, NoUsablePointLeavesConfidenceUnknown) {
+  DepthEstimator& estimator = SharedEstimator();
+  const BenchmarkInput a = SyntheticBenchmarkInput({120, 160}, 40, 1);
+  SparsePoints none;
+  none.frame = a.left.size;
+  const DepthEstimate e = estimator.Estimate(a.left, none);
+  EXPECT_EQ(e.alignment.mode, AlignmentMode::kDegenerate);
+  EXPECT_EQ(e.depth.size, a.left.size);
+  EXPECT_EQ(e.sigma.size, a.left.size);
+  EXPECT_EQ(e.sigma.NumValid(), 0);
+  // With points, σ is there (the control).
+  EXPECT_GT(estimator.Estimate(a.left, a.sparse).sigma.NumValid(), a.left.size.NumPixels() / 2);
+}
+
 // Two laser spots and a camera: stage 1 takes the laser formula (mode kLaser, t = 0) instead of least squares.
 TEST(DepthEstimator, LaserCameraSelectsTheLaserAlignment) {
   DepthEstimator& estimator = SharedEstimator();
@@ -230,6 +245,18 @@ TEST(DepthEstimator, WeightFreeModeNeedsNoWeightsAndReturnsConfidence) {
   outside.frame = {120, 160};
   outside.points.push_back({-50.0f, -50.0f, 2.0f});
   EXPECT_THROW(estimator.Estimate(in.left, outside), Error);
+  // Depths outside the valid range (a millimetre slip, a broken driver's 1e30) are not used, as by the
+  // network's alignment: the output is that of the points without them.
+  SparsePoints with_outliers = in.sparse;
+  with_outliers.points.push_back({80.5f, 60.5f, 1500.0f});
+  with_outliers.points.push_back({20.5f, 100.5f, 1e30f});
+  with_outliers.points.push_back({140.5f, 10.5f, 0.05f});
+  const DepthEstimate w = estimator.Estimate(in.left, with_outliers);
+  EXPECT_EQ(w.alignment.rejected_range, 3);
+  EXPECT_EQ(w.depth.depth_m, e.depth.depth_m);
+  SparsePoints all_far = in.sparse;
+  for (SparsePoint& p : all_far.points) p.depth_m *= 1000;  // millimetres
+  EXPECT_THROW(estimator.Estimate(in.left, all_far), Error);
   // weight_free excludes weights, and stage 2 'edge-aware' is only the weight_free mode.
   o.random_weights = true;
   EXPECT_THROW(o.Check(), Error);

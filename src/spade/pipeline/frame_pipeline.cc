@@ -1,6 +1,11 @@
 #include "spade/pipeline/frame_pipeline.h"
 
+#include <algorithm>
 #include <cstdio>
+#include <filesystem>
+#include <system_error>
+#include <utility>
+#include <vector>
 
 #include "spade/geometry/alignment_options.h"
 #include "spade/io/colorize.h"
@@ -28,7 +33,45 @@ void FrameJob::Check() const {
   SPADE_CHECK(sparse_frame.Empty() || !IsSparseDepthImagePath(sparse_path), sparse_path,
               ": a sparse depth image holds its points in its own frame; --sparse-frame ", sparse_frame.ToString(),
               " applies to text point files only: drop it");
+  CheckDistinctPaths();
   CheckOptions();
+}
+
+namespace {
+
+// One spelling per file: absolute, "." and ".." resolved, symbolic links of its existing part followed.
+std::string SameFileKey(const std::string& path) {
+  std::error_code error;
+  const std::filesystem::path canonical = std::filesystem::weakly_canonical(path, error);
+  return error ? std::filesystem::absolute(path).lexically_normal().string() : canonical.string();
+}
+
+}  // namespace
+
+void FrameJob::CheckDistinctPaths() const {
+  // Outputs are written one after the other: two of them on one path leave only the last, and an output on an
+  // input destroys it, both without an error from the writers.
+  const std::vector<std::pair<const char*, std::string>> outputs = {
+      {"--out", depth_out},
+      {"--net-out", network_out},
+      {"--color", color_out},
+      {"--confidence", confidence_out},
+      {"--confidence's colour view", confidence_out.empty() ? "" : ConfidenceColorPath(confidence_out)},
+      {"--ply", ply_out}};
+  const std::vector<std::pair<const char*, std::string>> inputs = {
+      {"--image", image_path}, {"--sparse", sparse_path}, {"--intrinsics", intrinsics_path}};
+  for (size_t i = 0; i < outputs.size(); ++i) {
+    if (outputs[i].second.empty()) continue;
+    const std::string key = SameFileKey(outputs[i].second);
+    for (size_t j = 0; j < i; ++j) {
+      SPADE_CHECK(outputs[j].second.empty() || SameFileKey(outputs[j].second) != key, outputs[i].first, " and ",
+                  outputs[j].first, " name the same file ", outputs[i].second, ": give each output its own path");
+    }
+    for (const auto& [name, input] : inputs) {
+      SPADE_CHECK(input.empty() || SameFileKey(input) != key, outputs[i].first, " ", outputs[i].second,
+                  " is the input ", name, ": writing it would destroy the input; choose another output path");
+    }
+  }
 }
 
 void FrameJob::CheckOptions() const {
@@ -57,9 +100,31 @@ FrameInputs ReadFrameInputs(const FrameJob& job) {
   in.rgb = ReadRgbImage(job.image_path, job.image_read);
   const ImageSize frame = job.sparse_frame.Empty() ? in.rgb.size : job.sparse_frame;
   in.sparse = ReadSparsePoints(job.sparse_path, frame, job.sparse_read, &in.sparse_rejections, &in.sparse_report);
-  if (!job.ply_out.empty()) in.intrinsics = ReadIntrinsics(job.intrinsics_path);
+  if (!job.ply_out.empty()) {
+    in.intrinsics = ReadIntrinsics(job.intrinsics_path);
+    // The calibration is rescaled to the image (Intrinsics::ScaledTo): fine for a resized image, wrong for one
+    // calibrated with width and height swapped; and the cloud is a pinhole back-projection.
+    std::string seen;
+    const Intrinsics& k = in.intrinsics;
+    const FrameFit fit = k.size.Empty() ? FrameFit::kFits : FitFrameToImage(k.size, in.rgb.size, &seen, "calibration");
+    SPADE_CHECK(fit == FrameFit::kFits || fit == FrameFit::kStretched, job.intrinsics_path, ": ", seen,
+                ": give the intrinsics of this camera (the point cloud would be distorted)");
+    if (fit == FrameFit::kStretched) in.warnings.push_back({"intrinsics", job.intrinsics_path + ": " + seen});
+    if (std::any_of(k.distortion.begin(), k.distortion.end(), [](double d) { return d != 0; })) {
+      in.warnings.push_back({"intrinsics", StrCat(job.intrinsics_path, ": its ", k.distortion.size(),
+                                                  " distortion coefficients are not applied: the point cloud "
+                                                  "assumes an undistorted (rectified) image")});
+    }
+  }
 
   // Sanity of the points: their frame and their unit (the alignment's valid range, SPEC §3).
+  if (!in.sparse_report.text) {  // a sparse depth map: its own frame, scaled onto the image
+    std::string seen;
+    const FrameFit fit = FitFrameToImage(in.sparse.frame, in.rgb.size, &seen);
+    SPADE_CHECK(fit == FrameFit::kFits || fit == FrameFit::kStretched, job.sparse_path, ": ", seen,
+                ": give a sparse depth map of the image's frame (", job.image_path, ")");
+    if (fit == FrameFit::kStretched) in.warnings.push_back({"sparse-frame", job.sparse_path + ": " + seen});
+  }
   if (const std::string w = SparseFrameWarning(in.sparse_report, in.sparse_rejections, in.rgb.size); !w.empty()) {
     in.warnings.push_back({"sparse-frame", job.sparse_path + ": " + w});
   }

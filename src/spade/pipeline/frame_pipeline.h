@@ -38,6 +38,9 @@ struct FrameJob {
   // frame's paths (for a list of frames, checked once).
   void Check() const;
   void CheckOptions() const;
+  // No two outputs on one file (ConfidenceColorPath included), and no output on an input (same file through
+  // another spelling or a symbolic link too).
+  void CheckDistinctPaths() const;
 };
 
 // The colour view written beside a confidence file: "sigma.tiff" → "sigma_color.png".
@@ -45,7 +48,8 @@ std::string ConfidenceColorPath(const std::string& confidence_out);
 
 // Something about the frame's inputs that is probably wrong but did not stop it.
 struct FrameWarning {
-  std::string kind;     // "sparse-frame" (coordinates that do not fit the frame), "sparse-range" (units)
+  std::string kind;     // "sparse-frame" (coordinates that do not fit the frame), "sparse-range" (units),
+                        // "intrinsics" (a stretched calibration, distortion not applied)
   std::string message;  // names the sparse file, what was seen and the likely fix
 };
 

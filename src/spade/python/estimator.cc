@@ -2,6 +2,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <mutex>
@@ -10,6 +11,8 @@
 #include <utility>
 #include <vector>
 
+#include "spade/geometry/alignment_options.h"
+#include "spade/io/sparse_io.h"
 #include "spade/pipeline/depth_estimator.h"
 #include "spade/python/bindings.h"
 #include "spade/python/numpy_util.h"
@@ -30,7 +33,7 @@ struct PyDepthEstimator {
 struct PyEstimate {
   py::object depth;            // HxW float32, metres, NaN invalid
   py::object sigma;            // HxW float32, metres, NaN invalid; None when empty
-  py::object network_inverse;  // network-size float32, 1/m (None without networks)
+  py::object network_inverse;  // network-size float32, 1/m (weight-free: the completion's, at its working size)
   py::object relative;         // network-size float32, relative inverse depth (None without networks)
   AlignmentResult alignment;
   std::string stage2;
@@ -104,10 +107,41 @@ std::unique_ptr<PyDepthEstimator> MakeEstimator(const py::object& weights, const
   return out;
 }
 
+// The command line's sanity checks of sparse points (io/sparse_io.h) as Python UserWarnings: point rows whose
+// coordinates do not look like pixels of their frame (FLSea's 240x320 CSVs without frame=), depths outside the
+// alignment's range (millimetres for metres; both modes use only the depths in that range).
+void WarnAboutPoints(const py::object& points, const SparsePoints& sparse, ImageSize image, const std::string& name) {
+  const auto a = py::reinterpret_borrow<py::array>(points);
+  SparseReadReport report;
+  report.hints = SparseReadReport::HintSyntax::kPython;
+  report.text = a.ndim() == 2 && a.shape(1) == 3;  // rows in a caller's frame (a sparse depth map is its own)
+  report.frame = sparse.frame;
+  SparseRejections outside;
+  for (const SparsePoint& p : sparse.points) {
+    report.max_u = std::max(report.max_u, p.u);
+    report.max_v = std::max(report.max_v, p.v);
+    if (!(p.u >= 0 && p.v >= 0 && p.u < sparse.frame.width && p.v < sparse.frame.height)) ++outside.outside_frame;
+  }
+  report.finite_coordinates = static_cast<long long>(sparse.size());  // PointsFromArray refuses non-finite rows
+  std::vector<std::string> warnings;
+  if (std::string w = SparseFrameWarning(report, outside, image); !w.empty()) warnings.push_back(std::move(w));
+  std::string stretched;
+  if (!report.text && FitFrameToImage(sparse.frame, image, &stretched) == FrameFit::kStretched)
+    warnings.push_back(stretched);
+  const GlobalAlignmentOptions range;
+  const SparseRangeCheck depths = CheckSparseDepthRange(sparse, report, range.min_depth_m, range.max_depth_m);
+  if (!depths.message.empty()) warnings.push_back(depths.message);
+  for (const std::string& w : warnings) {
+    const std::string text = name + ": " + w;
+    if (PyErr_WarnEx(PyExc_UserWarning, text.c_str(), 1) != 0) throw py::error_already_set();  // filter "error"
+  }
+}
+
 PyEstimate Estimate(PyDepthEstimator& self, const py::object& rgb, const py::object& points, const py::object& frame,
                     const py::object& output_size) {
   const ImageU8 image = ImageFromArray(rgb, "rgb");
   const SparsePoints sparse = PointsFromArray(points, "points", SizeArg(frame, "frame"), image.size);
+  WarnAboutPoints(points, sparse, image.size, "points");
   FrameOptions options;
   if (const auto size = SizeArg(output_size, "output_size")) options.output_size = *size;
   DepthEstimate e;
@@ -135,6 +169,7 @@ std::vector<PyEstimate> EstimateBatch(PyDepthEstimator& self, const py::sequence
     const py::object frame = frames.is_none() ? py::none() : py::object(frames[py::int_(i)]);
     sparse.push_back(PointsFromArray(points[i], points_name.c_str(), SizeArg(frame, frame_name.c_str()),
                                      images.back().size));
+    WarnAboutPoints(points[i], sparse.back(), images.back().size, points_name);
   }
   std::vector<FrameOptions> options(n);
   if (const auto size = SizeArg(output_size, "output_size"))
@@ -210,7 +245,8 @@ void BindEstimator(py::module_& m) {
                     "the pipeline gave none")
       .def_readonly("sigma", &PyEstimate::sigma, "The same array as confidence (sigma, metres).")
       .def_readonly("network_inverse", &PyEstimate::network_inverse,
-                    "z^ at the network size, float32 1/m (None in weight-free mode)")
+                    "z^ at the network size, float32 1/m (weight-free mode: the completion's inverse depth at its "
+                    "working size, 0 where it has none)")
       .def_readonly("relative", &PyEstimate::relative,
                     "Depth Anything's relative inverse depth at the network size, float32, unitless (None in "
                     "weight-free mode)")

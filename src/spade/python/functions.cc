@@ -77,6 +77,9 @@ py::array_t<float> ReadSparsePy(const py::object& path, const py::object& frame,
 void WriteSparseCsvPy(const py::object& path, const py::object& points) {
   const std::string file = PathArg(path, "path");
   const SparsePoints sparse = PointsFromRows(points, "points", ImageSize{});
+  // read_sparse (like every reader of the project) refuses a file without a valid point: do not write one.
+  if (sparse.points.empty())
+    throw py::value_error(StrCat("points: no point to write to ", file, " (a 0x3 array)"));
   py::gil_scoped_release release;
   WriteSparsePointsCsv(file, sparse);
 }

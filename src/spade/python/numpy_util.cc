@@ -1,8 +1,10 @@
 #include "spade/python/numpy_util.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <string>
 
 #include "spade/util/check.h"
 
@@ -69,6 +71,11 @@ py::array CheckedArray(py::handle obj, const char* name, const std::string& expe
     throw py::type_error(StrCat(name, ": expected ", expected, ", got ", DescribeObject(obj)));
   auto a = py::reinterpret_borrow<py::array>(obj);
   if (a.ndim() < min_ndim || a.ndim() > max_ndim) ThrowShape(name, expected, obj);
+  for (py::ssize_t i = 0; i < a.ndim(); ++i) {
+    if (a.shape(i) > std::numeric_limits<int>::max())
+      throw py::value_error(StrCat(name, ": dimension ", i, " of ", DescribeObject(obj), " exceeds ",
+                                   std::numeric_limits<int>::max(), ", the largest image side supported"));
+  }
   if (!CContiguousAligned(a))
     throw py::value_error(StrCat(name, ": expected ", expected, ", got ", DescribeObject(obj),
                                  " (numpy.ascontiguousarray makes a C-contiguous copy)"));
@@ -111,11 +118,19 @@ SparsePoints PointsFromRows(py::handle obj, const char* name, ImageSize frame) {
     if (!std::isfinite(row[0]) || !std::isfinite(row[1]) || !std::isfinite(row[2]))
       throw py::value_error(StrCat(name, ": row ", i, " (row, column, depth) = (", row[0], ", ", row[1], ", ", row[2],
                                    ") is not finite; NaN and infinite values are not points: drop them first"));
+    for (int k = 0; k < 3; ++k) {
+      if (std::abs(row[k]) > std::numeric_limits<float>::max())
+        throw py::value_error(StrCat(name, ": row ", i, " (row, column, depth) = (", row[0], ", ", row[1], ", ",
+                                     row[2], ") does not fit in float32 (the estimator's type)"));
+    }
     // The same conversion as the C++ readers: the value as float32.
     points.points.push_back({static_cast<float>(row[1]), static_cast<float>(row[0]), static_cast<float>(row[2])});
   }
   return points;
 }
+
+// The smallest side of an array read as a sparse depth map.
+constexpr int kMinSparseMapSide = 8;
 
 SparsePoints PointsFromArray(py::handle obj, const char* name, const std::optional<ImageSize>& frame,
                              ImageSize image) {
@@ -126,8 +141,22 @@ SparsePoints PointsFromArray(py::handle obj, const char* name, const std::option
     throw py::type_error(StrCat(name, ": expected ", expected, ", got ", DescribeObject(obj)));
   const auto a = py::reinterpret_borrow<py::array>(obj);
   if (a.ndim() == 2 && a.shape(1) == 3) return PointsFromRows(obj, name, frame ? *frame : image);
-  // A depth map narrower than 4 columns is no camera image: almost surely rows with a column missing.
-  if (a.ndim() != 2 || !IsFloat32(obj) || a.shape(1) < 4) ThrowShape(name, expected, obj);
+  if (a.ndim() != 2 || !IsFloat32(obj)) ThrowShape(name, expected, obj);
+  // A sparse depth map covers the image's frame. A thin array, or one not shaped like the image, is point rows
+  // in the wrong layout (Nx4 with an extra column, 3xN transposed) or a transposed map: refuse it rather than
+  // read its coordinates as depths. (A map may differ from the image in size, and somewhat in aspect.)
+  const ImageSize map_size{static_cast<int>(std::min<py::ssize_t>(a.shape(0), std::numeric_limits<int>::max())),
+                           static_cast<int>(std::min<py::ssize_t>(a.shape(1), std::numeric_limits<int>::max()))};
+  std::string fit_problem;
+  const FrameFit fit = FitFrameToImage(map_size, image, &fit_problem);
+  if (map_size.height < kMinSparseMapSide || map_size.width < kMinSparseMapSide ||
+      (fit != FrameFit::kFits && fit != FrameFit::kStretched)) {
+    throw py::value_error(StrCat(
+        name, ": a ", ShapeText(a), " float32 array is neither Nx3 points (row, column, depth m) nor a sparse depth "
+        "map of the ", image.height, "x", image.width, " image's frame (at least ", kMinSparseMapSide,
+        " pixels a side, shaped like the image", fit_problem.empty() ? "" : ": " + fit_problem,
+        "); points with extra columns: pass points[:, :3]; transposed points: points.T"));
+  }
   // A sparse depth map: its own frame; a point at the centre of every pixel > 0 (as io/sparse_io.h reads files).
   if (frame)
     throw py::value_error(StrCat(name, ": a sparse depth map is its own frame; frame= applies to Nx3 points only"));

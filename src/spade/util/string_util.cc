@@ -99,8 +99,8 @@ std::pair<int, int> ParseHeightWidth(const std::string& text, const std::string&
   SPADE_CHECK(parts.size() == 2, what, ": expected HEIGHTxWIDTH such as 336x448, got '", text, "'");
   const long long h = ParseInt(parts[0], what + " (height)");
   const long long w = ParseInt(parts[1], what + " (width)");
-  SPADE_CHECK(h > 0 && w > 0 && h < (1 << 20) && w < (1 << 20), what, ": sizes must be positive, got '",
-              text, "'");
+  SPADE_CHECK(h > 0 && w > 0 && h < (1 << 20) && w < (1 << 20), what, ": height and width must be positive and below ",
+              1 << 20, " pixels, got '", text, "'");
   return {static_cast<int>(h), static_cast<int>(w)};
 }
 

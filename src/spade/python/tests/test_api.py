@@ -2,6 +2,7 @@
 
 import pathlib
 import re
+import warnings
 
 import numpy as np
 import pytest
@@ -139,7 +140,14 @@ def test_bad_rgb_is_rejected_by_name(small_estimator, make, error, pattern):
          r"points: row 0 .*not finite"),
         (lambda p: np.concatenate([p, [[1, 2, np.inf]]]).astype(np.float32), ValueError,
          r"points: row 40 .*not finite"),
-        (lambda p: p[:, :2].copy(), ValueError, r"points: expected .*, got float32 \(40, 2\)"),
+        (lambda p: p[:, :2].copy(), ValueError, r"points: a \(40, 2\) float32 array is neither Nx3 points"),
+        # Point rows in another layout are not read as a sparse depth map (their coordinates would become depths).
+        (lambda p: np.concatenate([p, np.ones((40, 1), np.float32)], axis=1), ValueError,
+         r"points: a \(40, 4\) float32 array is neither Nx3 points .*points\[:, :3\]"),
+        (lambda p: p.T.copy(), ValueError, r"points: a \(3, 40\) float32 array is neither Nx3 .*points.T"),
+        (lambda p: np.zeros((40, 9), np.float32), ValueError, r"points: a \(40, 9\) float32 array is neither"),
+        (lambda p: np.zeros((160, 120), np.float32), ValueError, r"points: .*\(160, 120\).*transposed map\?"),
+        (lambda p: np.concatenate([p, [[1, 2, 1e300]]]), ValueError, r"points: row 40 .*does not fit in float32"),
         (lambda p: p.astype(np.int32), TypeError, r"points: expected .*, got int32 \(40, 3\)"),
         (lambda p: p.astype(np.float16), TypeError, r"points: .*float16"),
         (lambda p: np.asfortranarray(p), ValueError, r"points: .*non-C-contiguous float32 \(40, 3\)"),
@@ -170,12 +178,47 @@ def test_bad_sizes_are_rejected_by_name(small_estimator):
         small_estimator.estimate(rgb, points, frame=(0, 320))
     with pytest.raises(TypeError, match="output_size"):
         small_estimator.estimate(rgb, points, output_size=(1.5, 2))
+    for bad in [(0, 80), (-60, 80)]:
+        with pytest.raises(ValueError, match="output_size: height and width must be positive"):
+            small_estimator.estimate(rgb, points, output_size=bad)
+    with pytest.raises(spade.Error, match="output size 2147483647x2147483647 must be positive and at most"):
+        small_estimator.estimate(rgb, points, output_size=(2**31 - 1, 2**31 - 1))
 
 
 def test_library_errors_keep_their_message(small_estimator):
     rgb, points = synthetic_frame()
     # weight-free needs a point inside the image: the library says so (spade.Error, a ValueError)
-    with pytest.raises(spade.Error, match="at least one valid sparse point"):
+    with pytest.raises(spade.Error, match="at least one sparse point inside the image with a depth in"):
         small_estimator.estimate(rgb, np.zeros((0, 3), np.float32))
     with pytest.raises(ValueError, match="/nonexistent/depth.tiff"):
         spade.read_depth("/nonexistent/depth.tiff")
+
+
+def test_points_that_look_like_a_mistake_warn_as_the_command_line_does(flsea_frame):
+    est = spade.DepthEstimator(weight_free=True, network_size=(60, 80))
+    rgb, points = flsea_frame["rgb"], flsea_frame["points"]
+    # FLSea's CSVs are in a 240x320 frame: without frame= they would all land in the 608x968 image's top-left.
+    with pytest.warns(UserWarning, match=r"points: all \d+ points lie in the top-left .*frame=\(240, 320\)"):
+        est.estimate(rgb, points)
+    # Depths in millimetres: all above the 12 m range; the hint names the Python fix, and as no depth is left
+    # in range the call fails (the weight-free mode uses the network's range too).
+    mm = points.copy()
+    mm[:, 2] *= 1000
+    with pytest.warns(UserWarning, match=r"points: all \d+ depths are at or above 12 m .*points\[:, 2\] / 1000"):
+        with pytest.raises(spade.Error, match=r"\d+ outside the depth range"):
+            est.estimate(rgb, mm, frame=flsea_frame["frame"])
+    with pytest.warns(UserWarning, match=r"points\[1\]: all \d+ depths"):
+        with pytest.raises(spade.Error, match=r"batch element 1"):
+            est.estimate_batch([rgb, rgb], [points, mm], frames=[flsea_frame["frame"]] * 2)
+    # One millimetre slip among metres (a minority out of range does not warn, as on the command line): the
+    # point is not used, and counted.
+    slip = points.copy()
+    slip[0, 2] = 1500
+    r = est.estimate(rgb, slip, frame=flsea_frame["frame"])
+    assert r.alignment.rejected_range == 1 and np.nanmax(r.depth) < 12
+    # Given correctly: no warning at all (the filter turns any into an error).
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        est.estimate(rgb, points, frame=flsea_frame["frame"])
+        with pytest.raises(UserWarning, match="top-left"):  # and a warning filter set to "error" raises
+            est.estimate(rgb, points)

@@ -93,6 +93,9 @@ def test_sparse_csv_round_trip_is_exact(tmp_path):
         bad = pts.copy()
         bad[1, 0] = np.nan
         spade.write_sparse_csv(path, bad)
+    with pytest.raises(ValueError, match="no point to write"):  # read_sparse would refuse the file
+        spade.write_sparse_csv(tmp_path / "empty.csv", np.zeros((0, 3), np.float32))
+    assert not (tmp_path / "empty.csv").exists()
 
 
 def test_sparse_depth_image_gives_points_at_pixel_centres(tmp_path):
