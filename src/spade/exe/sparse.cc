@@ -271,6 +271,9 @@ int RunSparse(int argc, char** argv) {
   SPADE_CHECK(k.size.Empty() || k.size == scene.size, intrinsics_path, ": intrinsics are for ", k.size.ToString(),
               ", the depth map ", depth_path, " is ", scene.size.ToString());
   const SensorEmulationResult r = EmulateSensor(beams, pose, scene, k, march);
+  // Every reader refuses a file without a point: say so now rather than leave one for the next command.
+  SPADE_CHECK(!r.points.points.empty(), from, ": ", r.Summary(), ": no point, ", out,
+              " not written (check the pose, --max-range and the depth map)");
   WriteSparsePointsCsv(out, r.points);
   std::printf("%s: %s; wrote %s (%zu points, frame %s)\n", from.c_str(), r.Summary().c_str(), out.c_str(),
               r.points.size(), r.points.frame.ToString().c_str());

@@ -62,11 +62,14 @@ TEST(SparseCommand, SonarFanOnAPlane) {
     EXPECT_NEAR(p.points[i].u, kFx * std::tan(a) + kCx + 0.5, 1e-3);
     EXPECT_NEAR(p.points[i].v, kCy + 0.5, 1e-4);
   }
-  // A range short of the plane: every beam misses, an empty CSV (header only) is still written.
+  // A range short of the plane: every beam misses. No file without a point (every reader would refuse it).
+  std::remove(out.c_str());
   const auto none = RunSpade("--from sonar --depth " + depth + " --intrinsics " + k + " --out " + out +
                              " --max-range 2.5");
-  ASSERT_EQ(none.exit_code, 0) << none.output;
-  EXPECT_NE(none.output.find("0 of 64 beams hit"), std::string::npos) << none.output;
+  EXPECT_EQ(none.exit_code, 2) << none.output;
+  EXPECT_NE(none.output.find("0 of 64 beams hit: no point, " + out + " not written"), std::string::npos)
+      << none.output;
+  EXPECT_FALSE(FileExists(out));
 }
 
 TEST(SparseCommand, DvlWithAnOffsetSensor) {
@@ -111,8 +114,8 @@ TEST(SparseCommand, LaserSpotsWhereTheRaysHitATiltedPlane) {
   // A plane beyond the laser's trusted 3 m: no spot.
   const std::string far = WritePlane(dir, "far.tiff", 4.0, 0);
   const auto beyond = RunSpade("--from laser --depth " + far + " --intrinsics " + k + " --out " + out);
-  ASSERT_EQ(beyond.exit_code, 0) << beyond.output;
-  EXPECT_NE(beyond.output.find("0 of 2 beams hit"), std::string::npos) << beyond.output;
+  EXPECT_EQ(beyond.exit_code, 2) << beyond.output;
+  EXPECT_NE(beyond.output.find("0 of 2 beams hit: no point"), std::string::npos) << beyond.output;
 }
 
 TEST(SparseCommand, UsageMistakesAreOneLineErrors) {
