@@ -180,6 +180,15 @@ int RunInfer(int argc, char** argv) {
     const MissingListFiles missing = FindMissingListFiles(frames, list, root, ListField::kUnused, ListField::kRequired);
     SPADE_CHECK(!missing.All(), missing.message);
     if (missing.frames > 0) LogWarning(missing.message, "; those frames fail");
+    // Outputs are named by id (<id>_depth<ext>): two different images with one file name (left/0001.png,
+    // right/0001.png) would overwrite each other's outputs. The same image listed twice is harmless.
+    std::map<std::string, const FrameEntry*> by_id;
+    for (const FrameEntry& e : frames) {
+      const auto [it, inserted] = by_id.emplace(e.id, &e);
+      SPADE_CHECK(inserted || it->second->rgb == e.rgb, list, ": lines ", it->second->line, " and ", e.line,
+                  " are different images with one name (", it->second->rgb, ", ", e.rgb, "): their outputs in ",
+                  out_dir, " would both be ", e.id, "_depth", depth_ext, "; rename one");
+    }
     if (!job.sparse_frame.Empty()) {
       for (const FrameEntry& e : frames) {
         SPADE_CHECK(!IsSparseDepthImagePath(e.sparse), list, ": line ", e.line, ": ", e.sparse,

@@ -114,6 +114,16 @@ TEST(InferCommand, ListModeWritesOneFilePerFrame) {
   DepthReadOptions mm;
   mm.encoding = DepthEncoding::kMillimetresU16;
   EXPECT_EQ(ReadDepth(out + "/pred/" + kFrame + "_depth.png", mm).size, (ImageSize{608, 968}));
+  // Two different images with one file name would write one output: refused before any frame runs.
+  CreateDirectories(out + "/other");
+  const std::string twin = out + "/other/" + kFrame + ".tiff";
+  WriteBytesAtomically(twin, ReadFileToString(f.image));
+  WriteBytesAtomically(out + "/twins.txt", f.image + " " + f.gt + " " + f.csv + "\n" + twin + " " + f.gt + " " + f.csv +
+                                               "\n");
+  const RunResult twins = RunSpade("infer --list " + out + "/twins.txt --sparse-frame 240x320 --weight-free " +
+                                   "--out-dir " + out + "/twins");
+  EXPECT_NE(twins.exit_code, 0) << twins.output;
+  EXPECT_NE(twins.output.find("lines 1 and 2 are different images with one name"), std::string::npos) << twins.output;
 }
 
 TEST(InferCommand, MissingWeightsAndBadFrameAreExplained) {
