@@ -368,6 +368,18 @@ class RosNodeTest(unittest.TestCase):
                 return got, time.time() - t0
         self.fail("no depth for stamp %s within %.0f s" % (stamp, timeout))
 
+    def publish_until_rejected(self, diag, kind, publish, timeout=30.0, period=2.0):
+        """Calls publish() until the node's diagnostics count a rejection of `kind`: on a busy machine one of the
+        four messages of a set can be lost before the node's synchroniser sees it (then the set is counted as
+        unsynchronised instead), so a single publication is not enough to prove the node names the problem."""
+        deadline = time.time() + timeout
+        counted = lambda v: v is not None and int(v.get("rejected_" + kind, 0)) > 0
+        while time.time() < deadline:
+            publish()
+            if counted(diag.wait(counted, min(period, max(0.1, deadline - time.time())))):
+                return
+        self.fail("no rejection of kind %s counted within %.0f s: %s" % (kind, timeout, diag.wait(counted, 0.1)))
+
     # -----------------------------------------------------------------------------------------------------------
 
     def test_stereo_exact(self):
@@ -519,26 +531,26 @@ class RosNodeTest(unittest.TestCase):
         # encoding mismatch
         m = stereo_msgs(frame(1))
         m[0].encoding = "yuv422"
-        self.publish_all(pubs, m)
+        self.publish_until_rejected(diag, "encoding", lambda: self.publish_all(pubs, m))
         # data shorter than step x height
         m = stereo_msgs(frame(2))
         m[2].data = m[2].data[: len(m[2].data) // 2]
         self.publish_all(pubs, m)
         # image and camera_info sizes disagree
-        m = stereo_msgs(frame(3))
-        m[1].width = 640
-        m[3].width = 640
-        self.publish_all(pubs, m)
+        m3 = stereo_msgs(frame(3))
+        m3[1].width = 640
+        m3[3].width = 640
+        self.publish_until_rejected(diag, "size", lambda: self.publish_all(pubs, m3))
         # uncalibrated camera_info (P all zeros)
-        m = stereo_msgs(frame(4))
-        m[1].P = [0.0] * 12
-        m[3].P = [0.0] * 12
-        self.publish_all(pubs, m)
+        m4 = stereo_msgs(frame(4))
+        m4[1].P = [0.0] * 12
+        m4[3].P = [0.0] * 12
+        self.publish_until_rejected(diag, "camera_info", lambda: self.publish_all(pubs, m4))
         # images without camera_info
         m = stereo_msgs(frame(5))
         pubs[0].publish(m[0])
         pubs[2].publish(m[2])
-        # left and right not synchronised
+        # left and right not synchronised (counted once a later set completes: frame 7 below)
         a, b = stereo_msgs(frame(6)), stereo_msgs(Time(s + 6, 200000000))
         pubs[0].publish(a[0])
         pubs[1].publish(a[1])
