@@ -60,16 +60,21 @@ void FrameJob::CheckDistinctPaths() const {
       {"--ply", ply_out}};
   const std::vector<std::pair<const char*, std::string>> inputs = {
       {"--image", image_path}, {"--sparse", sparse_path}, {"--intrinsics", intrinsics_path}};
+  const auto keys = [](const std::vector<std::pair<const char*, std::string>>& paths) {
+    std::vector<std::string> out;
+    for (const auto& named : paths) out.push_back(named.second.empty() ? "" : SameFileKey(named.second));
+    return out;
+  };
+  const std::vector<std::string> output_keys = keys(outputs), input_keys = keys(inputs);
   for (size_t i = 0; i < outputs.size(); ++i) {
-    if (outputs[i].second.empty()) continue;
-    const std::string key = SameFileKey(outputs[i].second);
+    if (output_keys[i].empty()) continue;
     for (size_t j = 0; j < i; ++j) {
-      SPADE_CHECK(outputs[j].second.empty() || SameFileKey(outputs[j].second) != key, outputs[i].first, " and ",
-                  outputs[j].first, " name the same file ", outputs[i].second, ": give each output its own path");
+      SPADE_CHECK(output_keys[j] != output_keys[i], outputs[i].first, " and ", outputs[j].first, " name the same file ",
+                  outputs[i].second, ": give each output its own path");
     }
-    for (const auto& [name, input] : inputs) {
-      SPADE_CHECK(input.empty() || SameFileKey(input) != key, outputs[i].first, " ", outputs[i].second,
-                  " is the input ", name, ": writing it would destroy the input; choose another output path");
+    for (size_t j = 0; j < inputs.size(); ++j) {
+      SPADE_CHECK(input_keys[j] != output_keys[i], outputs[i].first, " ", outputs[i].second, " is the input ",
+                  inputs[j].first, ": writing it would destroy the input; choose another output path");
     }
   }
 }

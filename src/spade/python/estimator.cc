@@ -116,15 +116,15 @@ void WarnAboutPoints(const py::object& points, const SparsePoints& sparse, Image
   report.hints = SparseReadReport::HintSyntax::kPython;
   report.text = a.ndim() == 2 && a.shape(1) == 3;  // rows in a caller's frame (a sparse depth map is its own)
   report.frame = sparse.frame;
-  SparseRejections outside;
   for (const SparsePoint& p : sparse.points) {
     report.max_u = std::max(report.max_u, p.u);
     report.max_v = std::max(report.max_v, p.v);
-    if (!(p.u >= 0 && p.v >= 0 && p.u < sparse.frame.width && p.v < sparse.frame.height)) ++outside.outside_frame;
   }
   report.finite_coordinates = static_cast<long long>(sparse.size());  // PointsFromArray refuses non-finite rows
+  SparseRejections rejections;  // outside_frame counted as the file readers count it
+  CleanSparsePoints(sparse, &rejections);
   std::vector<std::string> warnings;
-  if (std::string w = SparseFrameWarning(report, outside, image); !w.empty()) warnings.push_back(std::move(w));
+  if (std::string w = SparseFrameWarning(report, rejections, image); !w.empty()) warnings.push_back(std::move(w));
   std::string stretched;
   if (!report.text && FitFrameToImage(sparse.frame, image, &stretched) == FrameFit::kStretched)
     warnings.push_back(stretched);
