@@ -12,6 +12,9 @@ endif()
 option(SPADE_BUILD_TESTS "Build the unit tests" ON)
 option(SPADE_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(SPADE_WITH_OPENCV "Build the OpenCV-based parts (image codecs, stereo); off for LibTorch-only machines" ON)
+# Off: OpenCV's core, imgproc, features2d and calib3d only (stereo, colour views), images as binary PGM / PPM
+# (io/pnm.h); for a machine that carries those four libraries but not imgcodecs and its ~140 codec libraries.
+option(SPADE_WITH_OPENCV_IMGCODECS "With SPADE_WITH_OPENCV: read and write PNG/JPEG/TIFF/EXR with OpenCV" ON)
 option(SPADE_WITH_CURL "Build `spade models download` with libcurl (HTTPS downloads); off: no downloader" ON)
 option(SPADE_WITH_PYTHON "Build the `spade` Python module (pybind11; built when pybind11 and Python 3 are found)" ON)
 option(SPADE_WITH_ROS "Build the spade_ros node (ROS 1 roscpp from Debian; built when roscpp is found)" ON)
@@ -47,8 +50,14 @@ if(SPADE_WITH_OPENMP)
   find_package(OpenMP COMPONENTS CXX)
 endif()
 if(SPADE_WITH_OPENCV)
-  find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d)
-  find_package(OpenEXR CONFIG QUIET)
+  set(SPADE_OPENCV_COMPONENTS core imgproc features2d calib3d)  # the installed package asks for the same
+  if(SPADE_WITH_OPENCV_IMGCODECS)
+    list(APPEND SPADE_OPENCV_COMPONENTS imgcodecs)
+  endif()
+  find_package(OpenCV 4 REQUIRED COMPONENTS ${SPADE_OPENCV_COMPONENTS})
+  if(SPADE_WITH_OPENCV_IMGCODECS)
+    find_package(OpenEXR CONFIG QUIET)
+  endif()
 endif()
 if(SPADE_WITH_CURL)
   find_package(CURL QUIET)  # libcurl4-openssl-dev; without it the library builds, `models download` says why not
@@ -68,7 +77,10 @@ set(SPADE_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "Folder with fix
 # that an installed library tells its consumers the same.
 if(SPADE_WITH_OPENCV)
   set(SPADE_HAVE_OPENCV ON)
-  if(OpenEXR_FOUND)
+  if(SPADE_WITH_OPENCV_IMGCODECS)
+    set(SPADE_HAVE_OPENCV_IMGCODECS ON)
+  endif()
+  if(OpenEXR_FOUND AND SPADE_WITH_OPENCV_IMGCODECS)
     set(SPADE_HAVE_OPENEXR ON)
   endif()
 endif()
@@ -79,6 +91,20 @@ configure_file(cmake/config.h.in ${PROJECT_BINARY_DIR}/include/spade/config.h)
 
 include(cmake/SpadeModule.cmake)
 add_subdirectory(src/spade)
+if(SPADE_BUILD_TESTS AND NOT SPADE_SKIP_CONFIG_CHECK)
+  # The reduced configurations the GPU check builds (SPADE_WITH_OPENCV_IMGCODECS=OFF, SPADE_WITH_OPENCV=OFF),
+  # compiled in sub-builds without their LibTorch modules (scripts/check_configs.sh), so they cannot rot unseen.
+  # It configures with this build's generator, compiler and LibTorch / OpenCV; `ctest -LE configs` skips it.
+  set(_configs_args "-G${CMAKE_GENERATOR}" -DCMAKE_CXX_COMPILER=${CMAKE_CXX_COMPILER})
+  foreach(_dir Torch_DIR OpenCV_DIR nlohmann_json_DIR CLI11_DIR yaml-cpp_DIR GTest_DIR)
+    if(${_dir})
+      list(APPEND _configs_args -D${_dir}=${${_dir}})
+    endif()
+  endforeach()
+  add_test(NAME configs COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/check_configs.sh ${CMAKE_BINARY_DIR}/configs
+                                ${_configs_args})
+  set_tests_properties(configs PROPERTIES TIMEOUT 1800 LABELS configs COST 10000)  # started first: it is long
+endif()
 if(SPADE_FUZZ)
   add_subdirectory(fuzz)
 endif()
@@ -116,7 +142,7 @@ set(SPADE_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/spade)
 install(EXPORT spadeTargets NAMESPACE spade:: DESTINATION ${SPADE_CMAKE_DIR})
 find_package(ZLIB QUIET)  # io links it when found (io/CMakeLists.txt: .npz inflation); the package must find it too
 set(SPADE_PACKAGE_NEEDS_ZLIB ${ZLIB_FOUND})
-set(SPADE_PACKAGE_NEEDS_OPENEXR ${OpenEXR_FOUND})
+set(SPADE_PACKAGE_NEEDS_OPENEXR ${SPADE_HAVE_OPENEXR})
 configure_package_config_file(cmake/spadeConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/spadeConfig.cmake
                               INSTALL_DESTINATION ${SPADE_CMAKE_DIR})
 write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/spadeConfigVersion.cmake

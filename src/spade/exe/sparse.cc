@@ -61,7 +61,7 @@ std::vector<std::string> SortedImages(const std::string& dir) {
     if (e.is_regular_file() && IsImageFileName(e.path().string())) out.push_back(e.path().string());
   }
   std::sort(out.begin(), out.end());
-  SPADE_CHECK(!out.empty(), dir, ": no image file (.png, .jpg, .jpeg, .tif, .tiff, .bmp)");
+  SPADE_CHECK(!out.empty(), dir, ": no image file (", ImageFileExtensionsText(), ")");
   return out;
 }
 

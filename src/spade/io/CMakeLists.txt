@@ -2,17 +2,22 @@
 set(_io_private_deps nlohmann_json::nlohmann_json yaml-cpp)
 if(SPADE_WITH_OPENCV)
   list(APPEND _io_private_deps ${OpenCV_LIBS})
-  if(OpenEXR_FOUND)
+  if(SPADE_HAVE_OPENEXR)
     list(APPEND _io_private_deps OpenEXR::OpenEXR)
   endif()
 endif()
-# The OpenCV-based codecs; without OpenCV the rest of the module (npy, PFM, CSV, lists, PLY) still builds.
-set(_io_opencv_files image_io.cc image_io_test.cc depth_io_opencv.cc depth_io_test.cc colorize.cc colorize_test.cc
-    intrinsics_io_opencv.cc flsea_test.cc line_plot.cc)
-if(SPADE_WITH_OPENCV)
-  spade_add_module(NAME io DEPS spade_core PRIVATE_DEPS ${_io_private_deps})
+# The files that need OpenCV's image codecs (image and depth-image files, plots) and those that need OpenCV's
+# core and imgproc (colour views, XML calibration); without them the rest of the module (npy, PFM, PGM/PPM, CSV,
+# lists, PLY) still builds, and the *_noopencv.cc files stand in.
+set(_io_codec_files image_io.cc image_io_test.cc depth_io_opencv.cc depth_io_test.cc flsea_test.cc line_plot.cc)
+set(_io_opencv_files colorize.cc colorize_test.cc intrinsics_io_opencv.cc)
+if(NOT SPADE_WITH_OPENCV)
+  spade_add_module(NAME io DEPS spade_core PRIVATE_DEPS ${_io_private_deps}
+                   EXCLUDE ${_io_codec_files} ${_io_opencv_files})
+elseif(NOT SPADE_WITH_OPENCV_IMGCODECS)
+  spade_add_module(NAME io DEPS spade_core PRIVATE_DEPS ${_io_private_deps} EXCLUDE ${_io_codec_files})
 else()
-  spade_add_module(NAME io DEPS spade_core PRIVATE_DEPS ${_io_private_deps} EXCLUDE ${_io_opencv_files})
+  spade_add_module(NAME io DEPS spade_core PRIVATE_DEPS ${_io_private_deps})
 endif()
 # SPADE_HAVE_OPENCV / SPADE_HAVE_OPENEXR: the generated spade/config.h (top-level CMakeLists.txt).
 # npz.cc (ReadNpzArray) inflates deflated .npz entries with zlib; without it, deflated entries throw.

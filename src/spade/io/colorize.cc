@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cstring>
 
+#include "spade/config.h"
 #include "spade/io/axis_ticks.h"
 #include "spade/io/image_io.h"
 #include "spade/util/check.h"
@@ -294,7 +295,13 @@ ImageU8 ColorizeInverseDepth(const InverseDepthMap& map, const ColorizeOptions& 
 }
 
 void WriteColorPng(const std::string& path, const ImageU8& image) {
+#ifdef SPADE_HAVE_OPENCV_IMGCODECS
   SPADE_CHECK(FileExtension(path) == ".png", path, ": colour pictures are written as .png");
+#else  // no PNG encoder: the colour view goes to a PPM
+  SPADE_CHECK(FileExtension(path) == ".ppm", path,
+              ": colour pictures are written as .ppm in this build (no OpenCV image codecs: "
+              "SPADE_WITH_OPENCV_IMGCODECS=OFF)");
+#endif
   WriteRgbImage(path, image);
 }
 

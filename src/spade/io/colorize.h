@@ -86,7 +86,7 @@ ImageU8 ColorizeDepth(const DepthMap& depth, const ColorizeOptions& options = {}
 ImageU8 ColorizeInverseDepth(const InverseDepthMap& map, const ColorizeOptions& options = {},
                              ColorRange* used = nullptr);
 
-// Writes a colour picture as PNG atomically (WriteRgbImage).
+// Writes a colour picture as PNG atomically (WriteRgbImage); builds without OpenCV's image codecs write .ppm.
 void WriteColorPng(const std::string& path, const ImageU8& image);
 
 }  // namespace spade

@@ -298,12 +298,14 @@ ImageF ReadFloatMapNpy(const std::string& path, int64_t max_pixels) {
 
 }  // namespace spade
 
-#ifndef SPADE_HAVE_OPENCV
-// LibTorch-only builds: the image codecs are absent, everything else above still works.
+#ifndef SPADE_HAVE_OPENCV_IMGCODECS
+// Builds without OpenCV's image codecs (LibTorch-only, or SPADE_WITH_OPENCV_IMGCODECS=OFF): everything above
+// still works.
 namespace spade::internal {
 namespace {
 [[noreturn]] void NoOpenCv(const std::string& path) {
-  SPADE_THROW(path, ": PNG/TIFF/EXR depth files need a build with OpenCV (SPADE_WITH_OPENCV); use .npy or .pfm");
+  SPADE_THROW(path, ": PNG/TIFF/EXR depth files need a build with OpenCV's image codecs (SPADE_WITH_OPENCV and "
+              "SPADE_WITH_OPENCV_IMGCODECS); use .npy or .pfm");
 }
 }  // namespace
 RawDepth DecodeDepthImage(const std::string& path, const std::string&) { NoOpenCv(path); }

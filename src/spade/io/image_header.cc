@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cstring>
+#include <limits>
 #include <set>
 #include <sstream>
 #include <vector>
@@ -86,8 +87,12 @@ void CheckDimensions(int64_t width, int64_t height, const std::string& path, con
                      const ImageReadOptions& options, const std::string& what = "") {
   SPADE_CHECK(width > 0 && height > 0, path, ": ", format, " header declares an invalid size ", width, "x", height,
               what, " (width and height must be positive)");
-  // Each side is bounded first so the product cannot overflow.
-  SPADE_CHECK(width <= options.max_pixels && height <= options.max_pixels && width * height <= options.max_pixels,
+  // Images are int-sized (ImageSize); a side above that would wrap when the decoder narrows it.
+  SPADE_CHECK(width <= std::numeric_limits<int>::max() && height <= std::numeric_limits<int>::max(), path, ": ",
+              format, " header declares ", width, "x", height, what, ": a side above ",
+              std::numeric_limits<int>::max(), " pixels is not supported");
+  // Divided, not multiplied: with max_pixels up to 2^40 the product of two sides could overflow int64.
+  SPADE_CHECK(width <= options.max_pixels / height,
               path, ": ", format, " header declares ", width, "x", height, what, " (", Megapixels(static_cast<double>(width) * static_cast<double>(height)),
               "), above the ", Megapixels(static_cast<double>(options.max_pixels)), " limit (--max-image-pixels ", options.max_pixels,
               "; raise it, or ImageReadOptions::max_pixels, if the image is genuine)");
@@ -374,44 +379,7 @@ ImageHeader ParseBmp(std::string_view bytes, const std::string& path, const Imag
 }
 
 ImageHeader ParsePnm(std::string_view bytes, const std::string& path, const ImageReadOptions& options) {
-  const char kind = bytes[1];
-  const bool has_maxval = kind != '1' && kind != '4';
-  size_t i = 2;
-  int64_t fields[3] = {0, 0, 1};
-  for (int f = 0; f < (has_maxval ? 3 : 2); ++f) {
-    while (i < bytes.size() && (std::isspace(static_cast<unsigned char>(bytes[i])) || bytes[i] == '#')) {
-      if (bytes[i] == '#') {
-        while (i < bytes.size() && bytes[i] != '\n') ++i;
-      } else {
-        ++i;
-      }
-    }
-    SPADE_CHECK(i < bytes.size() && std::isdigit(static_cast<unsigned char>(bytes[i])), path,
-                ": not a readable image (malformed PNM header)");
-    int64_t v = 0;
-    while (i < bytes.size() && std::isdigit(static_cast<unsigned char>(bytes[i]))) {
-      v = v * 10 + (bytes[i++] - '0');
-      SPADE_CHECK(v <= (int64_t{1} << 40), path, ": PNM header declares an absurd size or maximum value");
-    }
-    fields[f] = v;
-  }
-  ++i;  // the single whitespace before the data
-  ImageHeader h;
-  h.format = "PNM";
-  h.width = fields[0];
-  h.height = fields[1];
-  h.channels = kind == '3' || kind == '6' ? 3 : 1;
-  CheckDimensions(h.width, h.height, path, "PNM", options);
-  SPADE_CHECK(fields[2] >= 1 && fields[2] <= 65535, path, ": not a readable image (PNM maximum value ", fields[2],
-              " outside 1..65535)");
-  h.bits_per_sample = kind == '1' || kind == '4' ? 1 : (fields[2] > 255 ? 16 : 8);
-  const uint64_t data = bytes.size() - std::min(i, bytes.size());
-  if (kind >= '4') {
-    CheckUncompressedFits(RawBytes(h.width, h.height, h.channels, h.bits_per_sample), data, path, h);
-  } else {  // ASCII: at least one character per sample
-    CheckUncompressedFits(h.width * h.height * h.channels, data, path, h);
-  }
-  return h;
+  return ParsePnmLayout(bytes, path, options).header;
 }
 
 ImageHeader ParseWebp(std::string_view bytes, const std::string& path, const ImageReadOptions& options) {
@@ -569,6 +537,54 @@ ImageHeader ReadImageHeader(std::string_view bytes, const std::string& path, con
   if (format == "EXR") return ParseExr(bytes, path, options);
   if (format == "PFM") return ParsePfm(bytes, path, options);
   SPADE_THROW(path, ": not a readable image (unknown format; PNG, JPEG, TIFF, BMP, PNM, WebP, EXR and PFM are read)");
+}
+
+PnmLayout ParsePnmLayout(std::string_view bytes, const std::string& path, const ImageReadOptions& options) {
+  options.Check();
+  SPADE_CHECK(DetectImageFormat(bytes) == "PNM", path, ": not a PNM image (no P1..P6 signature)");
+  const char kind = bytes[1];
+  const bool has_maxval = kind != '1' && kind != '4';
+  size_t i = 2;
+  int64_t fields[3] = {0, 0, 1};
+  for (int f = 0; f < (has_maxval ? 3 : 2); ++f) {
+    while (i < bytes.size() && (std::isspace(static_cast<unsigned char>(bytes[i])) || bytes[i] == '#')) {
+      if (bytes[i] == '#') {
+        while (i < bytes.size() && bytes[i] != '\n') ++i;
+      } else {
+        ++i;
+      }
+    }
+    SPADE_CHECK(i < bytes.size() && std::isdigit(static_cast<unsigned char>(bytes[i])), path,
+                ": not a readable image (malformed PNM header)");
+    int64_t v = 0;
+    while (i < bytes.size() && std::isdigit(static_cast<unsigned char>(bytes[i]))) {
+      v = v * 10 + (bytes[i++] - '0');
+      SPADE_CHECK(v <= (int64_t{1} << 40), path, ": PNM header declares an absurd size or maximum value");
+    }
+    fields[f] = v;
+  }
+  ++i;  // the single whitespace before the data
+  ImageHeader h;
+  h.format = "PNM";
+  h.width = fields[0];
+  h.height = fields[1];
+  h.channels = kind == '3' || kind == '6' ? 3 : 1;
+  CheckDimensions(h.width, h.height, path, "PNM", options);
+  SPADE_CHECK(fields[2] >= 1 && fields[2] <= 65535, path, ": not a readable image (PNM maximum value ", fields[2],
+              " outside 1..65535)");
+  h.bits_per_sample = kind == '1' || kind == '4' ? 1 : (fields[2] > 255 ? 16 : 8);
+  const uint64_t data = bytes.size() - std::min(i, bytes.size());
+  if (kind >= '4') {
+    CheckUncompressedFits(RawBytes(h.width, h.height, h.channels, h.bits_per_sample), data, path, h);
+  } else {  // ASCII: at least one character per sample
+    CheckUncompressedFits(h.width * h.height * h.channels, data, path, h);
+  }
+  PnmLayout layout;
+  layout.header = h;
+  layout.kind = kind;
+  layout.max_value = static_cast<int>(fields[2]);
+  layout.data_offset = std::min(i, bytes.size());
+  return layout;
 }
 
 ImageHeader ReadImageFileHeader(const std::string& path, const ImageReadOptions& options) {

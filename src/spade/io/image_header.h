@@ -55,6 +55,16 @@ std::string DetectImageFormat(std::string_view bytes);
 // a header check reach a decoder.
 ImageHeader ReadImageHeader(std::string_view bytes, const std::string& path, const ImageReadOptions& options = {});
 
+// A PNM file's header as ReadImageHeader checks it, plus where its samples start: what a decoder needs.
+struct PnmLayout {
+  ImageHeader header;
+  char kind = 0;          // '1'..'6': P1-P3 ASCII (bitmap, grey, colour), P4-P6 binary
+  int max_value = 0;      // maxval, 1..65535 (1 for bitmaps); samples above 255 take 2 bytes, big-endian
+  size_t data_offset = 0; // first byte of the samples (after the single whitespace that ends the header)
+};
+// Throws as ReadImageHeader does; also when `bytes` is not PNM.
+PnmLayout ParsePnmLayout(std::string_view bytes, const std::string& path, const ImageReadOptions& options = {});
+
 // The same for a file (read whole: PNG's data length is the sum of its chunks). For checking inputs before
 // anything expensive (loading a model) happens; the readers check again when they decode.
 ImageHeader ReadImageFileHeader(const std::string& path, const ImageReadOptions& options = {});

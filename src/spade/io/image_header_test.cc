@@ -147,6 +147,13 @@ TEST(ImageHeader, BombsAboveThePixelLimitAreRefused) {
   ImageReadOptions small;
   small.max_pixels = 1000;
   ExpectRefused(Png(100, 100, 1000), "declares 100x100 (10000 pixels), above the 1000 pixels limit", small);
+  // At the largest limit (2^40 pixels) two sides whose product wraps int64, or one side wider than an int, are
+  // still refused: 12884901892 x 1431655765 wraps to 1431655764 pixels if multiplied.
+  ImageReadOptions largest;
+  largest.max_pixels = kMaxSupportedImagePixels;
+  ExpectRefused("P5\n12884901892 1431655765\n255\n" + std::string(100, 0), "a side above 2147483647 pixels",
+                largest);
+  ExpectRefused("P5\n1048577 1048577\n255\n" + std::string(100, 0), "declares 1048577x1048577", largest);
 }
 
 TEST(ImageHeader, LyingHeadersAreRefused) {

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <vector>
 
+#include "spade/io/pnm.h"
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
 #include "spade/util/string_util.h"
@@ -37,6 +38,9 @@ ImageU8 ReadRgbImage(const std::string& path, const ImageReadOptions& options) {
   const ImageHeader header = ReadImageHeader(bytes, path, options);
   SPADE_CHECK(header.format != "EXR" && header.format != "PFM", path, ": is a float ", header.format,
               " image, not a colour image (a depth map? give it as the sparse depth input: --sparse, points=)");
+  // Binary PGM / PPM through the project's decoder in every build: it scales by the file's maxval (a 12-bit PGM
+  // with maxval 4095 is full range), which OpenCV ignores for binary files.
+  if (header.format == "PNM" && (bytes[1] == '5' || bytes[1] == '6')) return DecodePnmToRgb(bytes, path, options);
   const bool jpeg = IsJpeg(bytes);
   if (jpeg) SPADE_CHECK(JpegHasEndMarker(bytes), path, ": truncated JPEG (no end-of-image marker)");
   const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
@@ -70,8 +74,12 @@ ImageU8 ReadRgbImage(const std::string& path, const ImageReadOptions& options) {
 
 void WriteRgbImage(const std::string& path, const ImageU8& image, int jpeg_quality) {
   const std::string ext = FileExtension(path);
+  if (IsPnmExtension(path)) {
+    WriteBytesAtomically(path, EncodePnm(image, path));
+    return;
+  }
   SPADE_CHECK(ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".tif" || ext == ".tiff", path,
-              ": unknown image extension '", ext, "' (use .png, .jpg, .jpeg, .tif or .tiff)");
+              ": unknown image extension '", ext, "' (use .png, .jpg, .jpeg, .tif, .tiff, .ppm or .pgm)");
   SPADE_CHECK(image.channels == 3 || image.channels == 1, path, ": cannot write an image with ", image.channels,
               " channels (need 1 or 3)");
   SPADE_CHECK(!image.size.Empty() &&

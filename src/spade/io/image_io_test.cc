@@ -4,9 +4,12 @@
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include <cmath>
 #include <fstream>
+#include <utility>
+#include <vector>
 
 #include "spade/testing/testing.h"
 #include "spade/util/check.h"
@@ -82,6 +85,39 @@ TEST(ImageIo, GreyAlphaAnd16BitAreConverted) {
   EXPECT_EQ(d.at(0, 0, 0), 255);  // R = 65535
   EXPECT_EQ(d.at(0, 0, 1), 128);  // 32896 · 255 / 65535 = 128
   EXPECT_EQ(d.at(0, 0, 2), 0);
+}
+
+// Binary PGM / PPM are read by io/pnm.h in every build (with or without OpenCV's codecs), so a stereo pair
+// converted to PPM gives the same points on either build. It decodes what OpenCV decodes for maxval 255 and 65535,
+// and scales other maxvals to full range, which OpenCV does not for binary files.
+TEST(ImageIo, PgmAndPpmAreDecodedAsOpenCvDoesAndScaledByMaxval) {
+  const std::string dir = testing::TempDir();
+  cv::Mat bgr(5, 7, CV_8UC3), grey(4, 6, CV_8UC1), deep(3, 5, CV_16UC1);
+  cv::randu(bgr, 0, 256);
+  cv::randu(grey, 0, 256);
+  cv::randu(deep, 0, 65536);
+  const std::vector<std::pair<std::string, cv::Mat>> cases = {
+      {"/c.ppm", bgr}, {"/g.pgm", grey}, {"/d.pgm", deep}};
+  for (const auto& [name, mat] : cases) {
+    ASSERT_TRUE(cv::imwrite(dir + name, mat)) << name;
+    cv::Mat expected = cv::imread(dir + name, cv::IMREAD_UNCHANGED);
+    if (expected.depth() == CV_16U) expected.convertTo(expected, CV_8U, 255.0 / 65535.0);
+    cv::cvtColor(expected, expected, expected.channels() == 1 ? cv::COLOR_GRAY2RGB : cv::COLOR_BGR2RGB);
+    const ImageU8 image = ReadRgbImage(dir + name);
+    ASSERT_EQ(image.size, (ImageSize{expected.rows, expected.cols})) << name;
+    EXPECT_EQ(image.data, std::vector<uint8_t>(expected.data, expected.data + expected.total() * 3)) << name;
+  }
+  // 12-bit data in a PGM with maxval 4095: 4095 is white (OpenCV would give 4095·255/65535 = 16).
+  testing::WriteRaw(dir + "/twelve.pgm", std::string("P5\n2 1\n4095\n") + std::string("\x0f\xff\x08\x00", 4));
+  EXPECT_EQ(ReadRgbImage(dir + "/twelve.pgm").data, (std::vector<uint8_t>{255, 255, 255, 128, 128, 128}));
+  // Written as PPM / PGM, and OpenCV reads it back.
+  const ImageU8 image = Gradient({6, 9});
+  WriteRgbImage(dir + "/e.ppm", image);
+  cv::Mat back = cv::imread(dir + "/e.ppm", cv::IMREAD_COLOR);
+  cv::cvtColor(back, back, cv::COLOR_BGR2RGB);
+  EXPECT_EQ(std::vector<uint8_t>(back.data, back.data + back.total() * 3), image.data);
+  testing::ExpectErrorContaining([&] { WriteRgbImage(dir + "/e.pgm", image); },
+                                 {dir + "/e.pgm", "a .pgm file holds 1 channel (grey), the image has 3"});
 }
 
 TEST(ImageIo, ReadsFlseaLzwTiff) {

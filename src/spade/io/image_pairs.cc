@@ -11,7 +11,13 @@ namespace spade {
 
 bool IsImageFileName(const std::string& path) {
   const std::string e = FileExtension(path);
-  return e == ".png" || e == ".jpg" || e == ".jpeg" || e == ".tif" || e == ".tiff" || e == ".bmp";
+  return std::find(kImageFileExtensions.begin(), kImageFileExtensions.end(), e) != kImageFileExtensions.end();
+}
+
+std::string ImageFileExtensionsText() {
+  std::string text;
+  for (const char* e : kImageFileExtensions) text += (text.empty() ? "" : ", ") + std::string(e);
+  return text;
 }
 
 std::vector<ImagePair> ListStereoPairs(const std::string& left_dir, const std::string& right_dir,
@@ -22,7 +28,7 @@ std::vector<ImagePair> ListStereoPairs(const std::string& left_dir, const std::s
   for (const auto& e : std::filesystem::directory_iterator(left_dir))
     if (e.is_regular_file() && IsImageFileName(e.path().filename().string()))
       names.push_back(e.path().filename().string());
-  SPADE_CHECK(!names.empty(), left_dir, ": no images (.png, .jpg, .jpeg, .tif, .tiff, .bmp)");
+  SPADE_CHECK(!names.empty(), left_dir, ": no images (", ImageFileExtensionsText(), ")");
   std::sort(names.begin(), names.end());  // directory order is unspecified
 
   std::vector<ImagePair> pairs;

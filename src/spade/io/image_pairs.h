@@ -3,14 +3,22 @@
 //
 //   left/0001.png  right/0001.png   -> {"0001.png", "left/0001.png", "right/0001.png"}
 //
-// Image files are regular files (symbolic links followed) whose lower-case extension is .png, .jpg, .jpeg, .tif,
-// .tiff or .bmp; anything else in the left folder is ignored. Nothing is decoded here.
+// Image files are regular files (symbolic links followed) whose lower-case extension is one of
+// kImageFileExtensions; anything else in the left folder is ignored. Nothing is decoded here.
 #pragma once
 
+#include <array>
 #include <string>
 #include <vector>
 
 namespace spade {
+
+// The extensions of colour image files in a folder, with the dot. PGM / PPM are what builds without OpenCV's
+// image codecs read (io/pnm.h).
+inline constexpr std::array<const char*, 9> kImageFileExtensions = {".png", ".jpg", ".jpeg", ".tif", ".tiff",
+                                                                     ".bmp", ".ppm", ".pgm", ".pnm"};
+// ".png, .jpg, ..., .pnm", for messages.
+std::string ImageFileExtensionsText();
 
 struct ImagePair {
   std::string name;        // file name, the same in both folders ("0001.png")
@@ -18,7 +26,7 @@ struct ImagePair {
   std::string right_path;  // right_dir + "/" + name
 };
 
-// True for the image extensions above (by name only; the file is not opened).
+// True for kImageFileExtensions (by name only; the file is not opened).
 bool IsImageFileName(const std::string& path);
 
 // The pairs, sorted by file name (byte order). A left image whose right partner does not exist is an error

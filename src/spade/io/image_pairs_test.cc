@@ -26,16 +26,17 @@ Folders MakeFolders() {
 
 TEST(ImagePairs, PairsByNameInSortedOrder) {
   const Folders f = MakeFolders();
-  for (const char* n : {"c.png", "a.JPG", "b.tiff", "B.bmp"}) {
+  for (const char* n : {"c.png", "a.JPG", "b.tiff", "B.bmp", "d.ppm"}) {
     WriteRaw(f.left + "/" + n, "");
     WriteRaw(f.right + "/" + n, "");
   }
   const auto pairs = ListStereoPairs(f.left, f.right);
-  ASSERT_EQ(pairs.size(), 4u);
+  ASSERT_EQ(pairs.size(), 5u);
   EXPECT_EQ(pairs[0].name, "B.bmp");  // byte order: upper case first
   EXPECT_EQ(pairs[1].name, "a.JPG");
   EXPECT_EQ(pairs[2].name, "b.tiff");
   EXPECT_EQ(pairs[3].name, "c.png");
+  EXPECT_EQ(pairs[4].name, "d.ppm");  // PGM / PPM: what builds without OpenCV's image codecs read
   EXPECT_EQ(pairs[3].left_path, f.left + "/c.png");
   EXPECT_EQ(pairs[3].right_path, f.right + "/c.png");
 }

@@ -14,7 +14,7 @@
 #include "spade/checkpoint/hashinit.h"
 #include "spade/checkpoint/load.h"
 #include "spade/geometry/tensor_convert.h"
-#ifdef SPADE_HAVE_OPENCV
+#ifdef SPADE_HAVE_OPENCV_IMGCODECS
 #include "spade/io/image_io.h"
 #endif
 #include "spade/io/npy.h"
@@ -115,7 +115,7 @@ TEST_F(DepthAnythingParity, OfficialPathAt518) {
   torch::NoGradGuard no_grad;
   const auto expected_input = Fixture("dav2_input_518.npy");
   const ImageSize frame_size{608, 968};  // the FLSea frame
-#ifdef SPADE_HAVE_OPENCV  // reading the TIFF frame needs OpenCV; the network part below does not
+#ifdef SPADE_HAVE_OPENCV_IMGCODECS  // reading the TIFF frame needs OpenCV's codecs; the network part does not
   const auto rgb = ReadRgbImage(testing::FlseaDir() + "/rgb/" + kFrame + ".tiff");
   ASSERT_EQ(rgb.size, frame_size);
   PreprocessOptions pre;
@@ -141,8 +141,8 @@ TEST_F(DepthAnythingParity, OfficialPathAt518) {
 }
 
 TEST_F(DepthAnythingParity, SpadeFixedPathPreprocessing) {
-#ifndef SPADE_HAVE_OPENCV
-  GTEST_SKIP() << "skipped: reading the TIFF frame needs OpenCV (SPADE_WITH_OPENCV=OFF)";
+#ifndef SPADE_HAVE_OPENCV_IMGCODECS
+  GTEST_SKIP() << "skipped: reading the TIFF frame needs OpenCV's image codecs (SPADE_WITH_OPENCV_IMGCODECS)";
 #else
   const auto rgb = ReadRgbImage(testing::FlseaDir() + "/rgb/" + kFrame + ".tiff");
   const auto input = PreprocessImage(rgb, PreprocessOptions());
