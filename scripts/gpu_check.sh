@@ -1,10 +1,14 @@
 #!/usr/bin/env bash
-# GPU check, for a machine with an NVIDIA GPU and PyTorch (no OpenCV): builds the project against PyTorch's
-# LibTorch with SPADE_WITH_OPENCV=OFF into build-gpu, runs the nn/geometry/pipeline parity tests on CUDA
-# (SPADE_TEST_DEVICE=cuda) and `spade bench` at 336x448 for fp32/fp16/bf16, batch 1 and 8, then prints one table.
-# Designed to finish within 8 minutes on a 16-core machine; every step has its own time limit.
+# GPU check, for a machine with an NVIDIA GPU and PyTorch (no OpenCV C++ library): builds the project against
+# PyTorch's LibTorch into build-gpu, runs the nn/geometry/pipeline parity tests on CUDA (SPADE_TEST_DEVICE=cuda),
+# `spade bench` at 336x448 for fp32/fp16/bf16, batch 1 and 8, and, when .gpu-deps holds the OpenCV subset and the
+# stereo pair (scripts/gpu_deps.sh), `spade stream` with stereo on 1, 2 and 4 CPU workers; prints one table each.
+# With the OpenCV subset the build uses SPADE_WITH_OPENCV_IMGCODECS=OFF (images as PPM); if that configure or
+# build fails, it falls back to SPADE_WITH_OPENCV=OFF (no stream figure). Designed to finish within 9 minutes on
+# a 16-core machine; every step has its own time limit.
 #
-#   scripts/gpu_check.sh                 # results (logs, bench JSON) in build-gpu/gpu_check/ or $OUT if set
+#   scripts/gpu_check.sh                 # results (logs, JSON) in build-gpu/gpu_check/, packed into
+#                                        # $OUT/gpu_check_results.tar.gz when $OUT is set
 # A GPU machine without nlohmann-json / CLI11 / yaml-cpp / GoogleTest and without ../shared: first run
 # scripts/gpu_deps.sh on a Debian machine (it fills .gpu-deps/), then send .gpu-deps along; with the device tool:
 #   run  command "bash scripts/gpu_check.sh"  carry [".gpu-deps"]  timeout_s 560
@@ -15,12 +19,16 @@
 #   SPADE_BENCH_RUNS  timed runs per configuration (default 20)
 #   SPADE_TORCH_PREFIX  LibTorch's CMake prefix (default: the python3 PyTorch's torch.utils.cmake_prefix_path)
 #   SPADE_GPU_CHECK_DEVICE  device of the tests and benchmarks (default cuda; cpu: a dry run of this script)
-#   SPADE_GPU_BUILD_TIMEOUT  seconds for the build step (default 270, sized for 16 cores)
+#   SPADE_GPU_BUILD_TIMEOUT  seconds for the build step (default 300, sized for 16 cores)
+#   SPADE_STREAM_PAIRS  stereo pairs per streaming run (default 64, after 8 warm-up pairs)
 set -uo pipefail
 cd "$(dirname "$0")/.."
 T0=$(date +%s)
 BUILD=${SPADE_GPU_BUILD_DIR:-build-gpu}
-RESULTS=${OUT:-$BUILD/gpu_check}
+RESULTS=$BUILD/gpu_check
+# The device tool brings back at most 8 files from $OUT: the logs and JSON travel as one archive.
+pack_results() { [ -n "${OUT:-}" ] && tar -czf "$OUT/gpu_check_results.tar.gz" -C "$BUILD" gpu_check; }
+trap pack_results EXIT
 RUNS=${SPADE_BENCH_RUNS:-20}
 JOBS=$(nproc)
 mkdir -p "$RESULTS"
@@ -48,26 +56,69 @@ fi
 export SPADE_SHARED_DIR=${SPADE_SHARED_DIR:-}
 echo "fixtures: ${SPADE_SHARED_DIR:-none (parity tests will skip)}"
 
-step "configure ($BUILD, SPADE_WITH_OPENCV=OFF)"
+# The OpenCV subset of scripts/gpu_deps.sh: unpacked beside the build; its libraries are loaded through
+# LD_LIBRARY_PATH (the binaries' own RUNPATH reaches only the libraries they link directly).
+WITH_OPENCV=OFF
+CV_CMAKE=()
+if [ -f .gpu-deps/opencv.tar.gz ]; then
+  CV_ROOT=$(pwd)/$BUILD/opencv
+  mkdir -p "$CV_ROOT"
+  if tar -xzf .gpu-deps/opencv.tar.gz -C "$CV_ROOT" 2>/dev/null ||
+     python3 -c 'import sys, tarfile; tarfile.open(sys.argv[1]).extractall(sys.argv[2])' .gpu-deps/opencv.tar.gz "$CV_ROOT"; then
+    WITH_OPENCV=ON
+    CV_CMAKE=(-DSPADE_WITH_OPENCV_IMGCODECS=OFF -DOpenCV_DIR="$CV_ROOT/usr/lib/x86_64-linux-gnu/cmake/opencv4")
+    export LD_LIBRARY_PATH="$CV_ROOT/usr/lib/x86_64-linux-gnu${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+  else
+    echo "could not unpack .gpu-deps/opencv.tar.gz: building without OpenCV"
+  fi
+fi
+
 GEN=()
 command -v ninja >/dev/null && GEN=(-G Ninja)
 PREFIX="$TORCH_PREFIX${SPADE_GPU_DEPS:+;$SPADE_GPU_DEPS}${DEPS_PREFIX:+;$DEPS_PREFIX}"
-timeout 120 cmake -S . -B "$BUILD" "${GEN[@]}" -DCMAKE_BUILD_TYPE=Release -DSPADE_WITH_OPENCV=OFF \
-  -DSPADE_BUILD_BENCHMARKS=OFF -DCMAKE_PREFIX_PATH="$PREFIX" -DSPADE_SHARED_DIR="${SPADE_SHARED_DIR:-/nonexistent}" \
-  >"$RESULTS/configure.log" 2>&1
-rc=$?
-tail -3 "$RESULTS/configure.log"
-[ $rc -eq 0 ] || { echo "configure failed (rc $rc): see $RESULTS/configure.log"; tail -30 "$RESULTS/configure.log"; exit 3; }
-grep -E '^(Torch|nlohmann_json|CLI11|yaml-cpp|GTest)_DIR:' "$BUILD/CMakeCache.txt"
+configure() {  # $1: ON/OFF for SPADE_WITH_OPENCV
+  local opencv=(-DSPADE_WITH_OPENCV=OFF)
+  [ "$1" = ON ] && opencv=(-DSPADE_WITH_OPENCV=ON "${CV_CMAKE[@]}")
+  step "configure ($BUILD, SPADE_WITH_OPENCV=$1${CV_CMAKE:+, SPADE_WITH_OPENCV_IMGCODECS=OFF})"
+  timeout 120 cmake -S . -B "$BUILD" "${GEN[@]}" -DCMAKE_BUILD_TYPE=Release "${opencv[@]}" \
+    -DSPADE_BUILD_BENCHMARKS=OFF -DCMAKE_PREFIX_PATH="$PREFIX" -DSPADE_SHARED_DIR="${SPADE_SHARED_DIR:-/nonexistent}" \
+    >"$RESULTS/configure.log" 2>&1
+  local rc=$?
+  tail -3 "$RESULTS/configure.log"
+  [ $rc -eq 0 ] || { echo "configure failed (rc $rc): see $RESULTS/configure.log"; tail -30 "$RESULTS/configure.log"; }
+  return $rc
+}
+if [ $WITH_OPENCV = ON ] && ! configure ON; then
+  echo "falling back to SPADE_WITH_OPENCV=OFF (no streaming figure)"
+  WITH_OPENCV=OFF
+  CV_CMAKE=()
+fi
+if [ $WITH_OPENCV = OFF ]; then configure OFF || exit 3; fi
+grep -E '^(Torch|nlohmann_json|CLI11|yaml-cpp|GTest|OpenCV)_DIR:' "$BUILD/CMakeCache.txt"
 
 TESTS=(nn_dav2_test nn_spade_model_test nn_refinement_test nn_cpu_kernels_test nn_preprocess_test
        geometry_alignment_test geometry_scale_map_test
        geometry_sparse_raster_test pipeline_streaming_test)
-step "build (${TESTS[*]} spade; $JOBS jobs)"
-timeout "${SPADE_GPU_BUILD_TIMEOUT:-270}" cmake --build "$BUILD" -j "$JOBS" --target "${TESTS[@]}" spade >"$RESULTS/build.log" 2>&1
+build() {
+  step "build (${TESTS[*]} spade; $JOBS jobs)"
+  timeout "${SPADE_GPU_BUILD_TIMEOUT:-300}" cmake --build "$BUILD" -j "$JOBS" --target "${TESTS[@]}" spade \
+    >"$RESULTS/build.log" 2>&1
+  local rc=$?
+  tail -2 "$RESULTS/build.log"
+  [ $rc -eq 0 ] || { echo "build failed (rc $rc)"; grep -E 'error|Error' "$RESULTS/build.log" | head -40; }
+  return $rc
+}
+build
 rc=$?
-tail -2 "$RESULTS/build.log"
-[ $rc -eq 0 ] || { echo "build failed (rc $rc)"; grep -E 'error|Error' "$RESULTS/build.log" | head -40; exit 4; }
+if [ $rc -ne 0 ]; then
+  # A build that ran out of time would not finish a second, full one (config.h changes) in the time left.
+  [ $WITH_OPENCV = ON ] && [ $rc -ne 124 ] || exit 4
+  echo "falling back to SPADE_WITH_OPENCV=OFF (no streaming figure)"
+  WITH_OPENCV=OFF
+  CV_CMAKE=()
+  configure OFF || exit 3
+  build || exit 4
+fi
 
 step "parity tests on $DEVICE"
 FAILED=0
@@ -88,9 +139,16 @@ step "bench 336x448 ($DEVICE, $RUNS runs after 5 warm-ups, ${WEIGHTS[1]:-random}
 SPADE=$(find "$BUILD/src" -type f -name spade -perm -u+x | head -1)
 ldd "$SPADE" | grep -E 'gomp|torch_cuda|libc10' | sed 's/^/  /'
 
+# skimage's Middlebury Motorcycle pair (741x500) as PPM from scripts/gpu_deps.sh, and its rig
+# (MotorcycleCalibration, src/spade/stereo/middlebury.h): the stereo stage of the benchmark and the stream input.
+STEREO_DIR=.gpu-deps/stereo
+MOTORCYCLE_RIG=(--focal 994.978 --baseline 0.193001 --cx 311.193 --cy 254.877 --doffs 31.086)
+BENCH_PAIR=()
+[ $WITH_OPENCV = ON ] && [ -f $STEREO_DIR/left/motorcycle.ppm ] &&
+  BENCH_PAIR=(--left $STEREO_DIR/left/motorcycle.ppm --right $STEREO_DIR/right/motorcycle.ppm "${MOTORCYCLE_RIG[@]}")
 for p in fp32 fp16 bf16; do
   for b in 1 8; do
-    timeout 60 "$SPADE" bench "${WEIGHTS[@]}" --device "$DEVICE" --precision "$p" --batch "$b" --runs "$RUNS" --warmup 5 --size 336x448 \
+    timeout 60 "$SPADE" bench "${WEIGHTS[@]}" "${BENCH_PAIR[@]}" --device "$DEVICE" --precision "$p" --batch "$b" --runs "$RUNS" --warmup 5 --size 336x448 \
       --json "$RESULTS/bench_${p}_b${b}.json" >"$RESULTS/bench_${p}_b${b}.log" 2>&1 \
       || { echo "bench $p batch $b failed:"; tail -5 "$RESULTS/bench_${p}_b${b}.log"; }
   done
@@ -113,5 +171,54 @@ for p in ("fp32", "fp16", "bf16"):
         print(f"{p:5} {b:>2} " + " ".join(f"{st.get(c, 0.0):10.2f}" for c in cols) +
               f" {tot / b:9.2f} {r['network_fps']:9.1f} " + (f"{100 * agree:8.3f}" if agree is not None else f"{'-':>8}"))
 EOF
+
+# Streaming with stereo (issue 20, item 2): SIFT stereo points on CPU worker threads, the networks on $DEVICE,
+# policy block. Throughput: pairs pushed as fast as they are read (latency then includes the full queue);
+# latency: pairs pushed at 15 frames/s, the paper's real-time rate.
+if [ $WITH_OPENCV = ON ] && [ -f $STEREO_DIR/left/motorcycle.ppm ]; then
+  PAIRS=${SPADE_STREAM_PAIRS:-64}
+  WARMUP=8
+  IN=$BUILD/stream_in
+  rm -rf "$IN"
+  mkdir -p "$IN/left" "$IN/right"
+  for i in $(seq -w 1 $((PAIRS + WARMUP))); do
+    ln -s "$(pwd)/$STEREO_DIR/left/motorcycle.ppm" "$IN/left/frame_$i.ppm"
+    ln -s "$(pwd)/$STEREO_DIR/right/motorcycle.ppm" "$IN/right/frame_$i.ppm"
+  done
+  rm -f "$RESULTS"/stream_*
+  step "stream: $PAIRS Motorcycle pairs after $WARMUP warm-up ($DEVICE, ${WEIGHTS[1]:-random} weights, queue 8, block)"
+  STREAM_PRECISIONS=(fp16 fp32)
+  [ "$DEVICE" = cpu ] && STREAM_PRECISIONS=(bf16 fp32)  # a dry run: no fp16 on CPU
+  run_stream() {  # $1 precision, $2 workers, $3 camera frames/s (0 = as fast as possible)
+    local name=stream_$1_w$2_fps$3
+    timeout 120 "$SPADE" stream "${WEIGHTS[@]:---random-weights}" --device "$DEVICE" --precision "$1" \
+      --left-dir "$IN/left" --right-dir "$IN/right" --out-dir "$BUILD/$name" --no-write "${MOTORCYCLE_RIG[@]}" \
+      --stereo-threads "$2" --queue 8 --fps "$3" --warmup "$WARMUP" >"$RESULTS/$name.log" 2>&1 \
+      || { echo "stream $1, $2 workers, --fps $3 failed:"; tail -5 "$RESULTS/$name.log"; }
+    [ -f "$BUILD/$name/stream_summary.json" ] &&
+      python3 -c 'import json,sys; d=json.load(open(sys.argv[1])); d.pop("frames",None); json.dump(d,open(sys.argv[2],"w"),indent=1)' \
+        "$BUILD/$name/stream_summary.json" "$RESULTS/$name.json"
+  }
+  for p in "${STREAM_PRECISIONS[@]}"; do
+    for w in 1 2 4; do run_stream "$p" "$w" 0; done
+  done
+  for w in 1 2 4; do run_stream "${STREAM_PRECISIONS[0]}" "$w" 15; done
+  python3 - "$RESULTS" <<'EOF2'
+import glob, json, os, sys
+d = sys.argv[1]
+print("camera 0 = pairs pushed as fast as read (throughput; latency includes the full queue), 15 = at 15 frames/s")
+print("latency ms, push to result, over the timed pairs; stereo / network: median ms per pair")
+print(f"{'prec':5} {'workers':>7} {'camera':>6} {'frames/s':>9} {'p50':>8} {'p95':>8} {'p99':>8} {'stereo':>8} {'network':>8} {'failed':>6}")
+for f in sorted(glob.glob(os.path.join(d, "stream_*_fps*.json")), key=lambda f: (f.endswith("fps15.json"), f)):
+    r = json.load(open(f))
+    lat = r["latency_ms"]
+    camera = f.rsplit("fps", 1)[1].split(".")[0]
+    print(f"{r['precision']:5} {r['stereo_threads']:>7} {camera:>6} {r['frames_per_s']:9.1f} {lat['median']:8.1f} "
+          f"{lat['p95']:8.1f} {lat['p99']:8.1f} {r['stereo_ms_median']:8.1f} {r['network_ms_median']:8.1f} "
+          f"{r['failed']:>6}")
+EOF2
+else
+  echo; echo "== stream: skipped (needs the OpenCV subset and the stereo pair of scripts/gpu_deps.sh in .gpu-deps)"
+fi
 step "done"
 exit $FAILED

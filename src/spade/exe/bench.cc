@@ -21,18 +21,12 @@
 #include <memory>
 
 #include "spade/io/image_io.h"
+#include "spade/stereo/middlebury.h"
 #include "spade/stereo/stereo_calibration.h"
 #include "spade/stereo/stereo_sparse.h"
 #endif
 
 namespace spade {
-namespace {
-
-constexpr char kSkimageDir[] = "/usr/lib/python3/dist-packages/skimage/data/";
-// Middlebury Motorcycle at skimage's 741x500 (skimage.data.stereo_motorcycle docstring): f, B (m), cx, cy, doffs.
-constexpr double kMotorcycle[5] = {994.978, 0.193001, 311.193, 254.877, 31.086};
-
-}  // namespace
 
 int RunBench(int argc, char** argv) {
   CLI::App app{
@@ -69,10 +63,14 @@ int RunBench(int argc, char** argv) {
   app.add_option("--batch", o.batch, "frames per network call")->capture_default_str();
   app.add_option("--runs", o.runs, "timed runs")->capture_default_str();
   app.add_option("--warmup", o.warmup, "untimed warm-up runs")->capture_default_str();
-  app.add_option("--left", left, "left rectified image (default: skimage's motorcycle_left.png)");
+  auto* left_option = app.add_option("--left", left, "left rectified image (default: skimage's motorcycle_left.png)");
   app.add_option("--right", right, "right rectified image (with --left, --focal and --baseline)");
   app.add_option("--focal", focal, "rectified focal length at the given images' size, pixels");
   app.add_option("--baseline", baseline, "stereo baseline, metres");
+  double cx = -1, cy = -1, doffs = 0;
+  app.add_option("--cx", cx, "principal point x of --left, pixels (default image centre)")->needs(left_option);
+  app.add_option("--cy", cy, "principal point y of --left, pixels (default image centre)")->needs(left_option);
+  app.add_option("--doffs", doffs, "cx_right - cx_left, pixels")->capture_default_str()->needs(left_option);
   app.add_flag("--no-stereo", no_stereo, "skip the stereo stage (synthetic sparse points)");
 #ifdef SPADE_HAVE_OPENCV
   std::string stereo_detector = StereoDetectorName(StereoSparseOptions{}.detector);
@@ -121,17 +119,20 @@ int RunBench(int argc, char** argv) {
 #ifdef SPADE_HAVE_OPENCV
   if (!no_stereo) {
     std::string lp = left, rp = right;
-    if (lp.empty() && FileExists(std::string(kSkimageDir) + "motorcycle_left.png")) {
-      lp = std::string(kSkimageDir) + "motorcycle_left.png";
-      rp = std::string(kSkimageDir) + "motorcycle_right.png";
+#ifdef SPADE_HAVE_OPENCV_IMGCODECS  // else PNG is not read: give the pair as PPM with --left/--right
+    const std::string skimage_left = std::string(kSkimageDataDir) + "/motorcycle_left.png";
+    if (lp.empty() && FileExists(skimage_left)) {
+      lp = skimage_left;
+      rp = std::string(kSkimageDataDir) + "/motorcycle_right.png";
     }
+#endif
     if (!lp.empty()) {
       const ImageU8 l = ReadRgbImage(lp, image_read), r = ReadRgbImage(rp, image_read);
       const bool motorcycle = left.empty();
+      const MotorcycleCalibration m;
       const StereoCalibration cal =
-          motorcycle ? StereoCalibration::FromRectified(l.size, kMotorcycle[0], kMotorcycle[1], kMotorcycle[2],
-                                                        kMotorcycle[3], kMotorcycle[4])
-                     : StereoCalibration::FromRectified(l.size, focal, baseline);
+          motorcycle ? StereoCalibration::FromRectified(l.size, m.focal_px, m.baseline_m, m.cx, m.cy, m.doffs_px)
+                     : StereoCalibration::FromRectified(l.size, focal, baseline, cx, cy, doffs);
       auto rig = std::make_shared<StereoRectifier>(cal.ScaledTo(frame_size));
       input.left = ResizeImage(l, frame_size);
       input.right = ResizeImage(r, frame_size);

@@ -85,6 +85,12 @@ int RunStream(int argc, char** argv) {
   app.add_option("--fps", fps, "push pairs at this camera rate, frames/s (0 = as fast as possible)")
       ->capture_default_str();
   app.add_flag("--no-write", no_write, "do not write depth maps (timing only)");
+  int warmup = 0;
+  app.add_option("--warmup", warmup,
+                 "leave the first N results out of frames/s and latency (first-call setup: CUDA kernels, oneDNN "
+                 "primitives); they are still computed and written")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   bool weight_free = false, random_weights = false;
   app.add_flag("--weight-free", weight_free,
                "no networks: the edge-aware completion of the stereo points (docs/weight-free.md); also what runs "
@@ -101,6 +107,8 @@ int RunStream(int argc, char** argv) {
   SPADE_CHECK(fps >= 0, "--fps must be >= 0");
   std::vector<std::string> unpaired;  // left images without a right one are left out, as before
   const std::vector<ImagePair> pairs = ListStereoPairs(left_dir, right_dir, &unpaired);
+  SPADE_CHECK(static_cast<size_t>(warmup) < pairs.size(), "--warmup ", warmup, " leaves none of the ", pairs.size(),
+              " pairs to time");
   CreateDirectories(out_dir);
 
   StereoCalibration calibration;
@@ -165,17 +173,23 @@ int RunStream(int argc, char** argv) {
 
   std::vector<double> latency, sparse_ms, network_ms;
   nlohmann::json frames = nlohmann::json::array();
-  Clock::time_point last = start;
+  Clock::time_point last = start, timed_start = start;
+  int64_t results = 0, timed_completed = 0;
   while (auto r = pipeline.Next()) {
     last = Clock::now();
+    const bool timed = results++ >= warmup;  // results come out in push order
+    if (!timed) timed_start = last;
     const std::string& name = pairs[static_cast<size_t>(r->frame_id)].name;
     const std::string stem = std::filesystem::path(name).stem().string();
     nlohmann::json f = {{"name", name}, {"ok", r->ok}, {"latency_ms", r->latency_ms}, {"sparse_ms", r->sparse_ms},
                         {"wait_ms", r->wait_ms}, {"estimate_ms", r->estimate_ms}, {"points", r->sparse_points}};
-    if (r->ok) {
+    if (r->ok && timed) {
+      ++timed_completed;
       latency.push_back(r->latency_ms);
       sparse_ms.push_back(r->sparse_ms);
       network_ms.push_back(r->estimate_ms);
+    }
+    if (r->ok) {
       f["alignment"] = AlignmentModeName(r->estimate.alignment.mode);
       if (!no_write) WriteDepth(out_dir + "/" + stem + ".npy", r->estimate.depth);
     } else {
@@ -185,25 +199,34 @@ int RunStream(int argc, char** argv) {
     frames.push_back(f);
   }
   pusher.join();
-  const double seconds = std::chrono::duration<double>(last - start).count();
+  // Throughput over the timed results: from the last warm-up result (or the start) to the last result.
+  const double seconds = std::chrono::duration<double>(last - timed_start).count();
   const StreamingCounts c = pipeline.Counts();
   const StageStats lat = SummariseSamples("latency", "", latency);
+  const double p95 = latency.empty() ? 0.0 : Percentile(latency, 95);
   const double p99 = latency.empty() ? 0.0 : Percentile(latency, 99);
-  const double throughput = seconds > 0 ? c.completed / seconds : 0.0;
-  std::printf("%lld pairs pushed, %lld done, %lld failed, %lld dropped in %.2f s: %.2f frames/s\n", c.pushed,
-              c.completed, c.failed, c.dropped, seconds, throughput);
-  std::printf("latency (push to result) ms: median %.1f, p10 %.1f, p90 %.1f, p99 %.1f; stereo median %.1f ms, "
-              "network median %.1f ms\n",
-              lat.median_ms, lat.p10_ms, lat.p90_ms, p99, SummariseSamples("", "", sparse_ms).median_ms,
-              SummariseSamples("", "", network_ms).median_ms);
+  const double throughput = seconds > 0 ? timed_completed / seconds : 0.0;
+  const double stereo_median = SummariseSamples("", "", sparse_ms).median_ms;
+  const double network_median = SummariseSamples("", "", network_ms).median_ms;
+  std::printf("%lld pairs pushed, %lld done, %lld failed, %lld dropped; %lld timed (after %d warm-up) in %.2f s: "
+              "%.2f frames/s\n",
+              c.pushed, c.completed, c.failed, c.dropped, static_cast<long long>(timed_completed), warmup, seconds,
+              throughput);
+  std::printf("latency (push to result) ms: median %.1f, p10 %.1f, p90 %.1f, p95 %.1f, p99 %.1f; stereo median "
+              "%.1f ms, network median %.1f ms\n",
+              lat.median_ms, lat.p10_ms, lat.p90_ms, p95, p99, stereo_median, network_median);
   nlohmann::json summary = {{"pushed", c.pushed},
                             {"completed", c.completed},
                             {"failed", c.failed},
                             {"dropped", c.dropped},
+                            {"warmup", warmup},
+                            {"timed", timed_completed},
                             {"seconds", seconds},
                             {"frames_per_s", throughput},
                             {"latency_ms", {{"median", lat.median_ms}, {"p10", lat.p10_ms}, {"p90", lat.p90_ms},
-                                            {"p99", p99}}},
+                                            {"p95", p95}, {"p99", p99}}},
+                            {"stereo_ms_median", stereo_median},
+                            {"network_ms_median", network_median},
                             {"queue", so.queue_capacity},
                             {"policy", OverflowPolicyName(so.policy)},
                             {"stereo_threads", so.stereo_threads},
@@ -215,6 +238,12 @@ int RunStream(int argc, char** argv) {
   WriteBytesAtomically(out_dir + "/stream_summary.json", summary.dump(2) + "\n");
   std::printf("wrote %s/stream_summary.json\n", out_dir.c_str());
   SPADE_CHECK(push_error.empty(), "reading pairs: ", push_error);
+  if (timed_completed == 0) {  // every result was warm-up, or the rest were dropped or failed: no figure
+    std::fprintf(stderr, "spade stream: error: no pair was timed: %lld results, the first %d of them warm-up, %lld "
+                 "dropped, %lld failed; frames/s and latency are not measured\n",
+                 static_cast<long long>(results), warmup, c.dropped, c.failed);
+    return 3;
+  }
   return c.failed > 0 ? 3 : 0;
 }
 #endif
