@@ -445,7 +445,7 @@ TEST(BadInput, StereoSwappedPairAndBaselineInMillimetres) {
   // Right given as left: (nearly) every match has a negative disparity (the band matcher's diagnostic search
   // finds 897 of 898, and one spurious match within the disparity band).
   ExpectCleanFailure(MotorcycleArgs(right, left, out),
-                     {" matches (< 10): frame skipped; ",
+                     {"spade stereo: error: ", " matches (< 10): frame skipped; ",
                       " epipolar matches have a negative disparity (x_left < x_right): the left and right images "
                       "are probably swapped",
                       out + " not written"},
@@ -562,6 +562,7 @@ TEST(BadInput, InferColourRangeAndHelp) {
   ExpectCleanFailure(args + "--color-min 1", {"--color-min requires --color-max"}, o);
   ExpectCleanFailure(args + "--color-max 4", {"--color-max requires --color-min"}, o);
   ExpectCleanFailure(args + "--color-min 5 --color-max 3", {"--color-max (3 m) must exceed --color-min (5 m)"}, o);
+  ExpectCleanFailure(args + "--color-min -1 --color-max 3", {"--color-min (-1 m)", "must be finite depths >= 0 m"}, o);
   const RunResult help = RunSpade("infer --help");
   EXPECT_EQ(help.exit_code, 0) << help.output;
   for (const char* needle : {"m16 (whole metres)", "kitti (metres x 256)", "default: each", "--models-dir"})

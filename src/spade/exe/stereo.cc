@@ -164,7 +164,7 @@ int RunStereo(int argc, char** argv) {
     const StereoSparseResult r = ComputeStereoSparse(left_image, right_image, rig, o);
     PrintResult(left, r);
     if (r.too_few_matches) {
-      std::fprintf(stderr, "spade stereo: %s; %s not written\n", r.message.c_str(), out.c_str());
+      std::fprintf(stderr, "spade stereo: error: %s; %s not written\n", r.message.c_str(), out.c_str());
       return 3;
     }
     WriteSparsePointsCsv(out, r.points);

@@ -35,6 +35,8 @@ struct GlobalAlignmentOptions {
   // and all points at one relative depth, where the released code divides ~0 by 1e-12. 0 = only det <= 0.
   double min_det_relative = 1e-6;
   RobustAlignmentOptions robust;     // outlier-tolerant fit, off by default
+  // min_depth_m < depth_m < max_depth_m (false for NaN): the test every consumer of the sparse points applies.
+  bool InValidRange(double depth_m) const { return depth_m > min_depth_m && depth_m < max_depth_m; }
   void Check() const;
 };
 

@@ -179,8 +179,7 @@ std::vector<DepthEstimate> EstimateWeightFree(const std::vector<ImageU8>& rgb, c
     SparsePoints in_range;
     in_range.frame = sparse[i].frame;
     for (const SparsePoint& p : sparse[i].points) {
-      if (!(p.depth_m > range.min_depth_m && p.depth_m < range.max_depth_m) && std::isfinite(p.depth_m) &&
-          p.depth_m > 0) {
+      if (!range.InValidRange(p.depth_m) && std::isfinite(p.depth_m) && p.depth_m > 0) {
         ++e.alignment.rejected_range;
       } else {
         in_range.points.push_back(p);  // non-finite and non-positive depths: counted by the rasteriser

@@ -1,6 +1,7 @@
 #include "spade/pipeline/frame_pipeline.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <system_error>
@@ -82,6 +83,8 @@ void FrameJob::CheckDistinctPaths() const {
 void FrameJob::CheckOptions() const {
   SPADE_CHECK(png_encoding == DepthEncoding::kMillimetresU16 || png_encoding == DepthEncoding::kKittiU16,
               "FrameJob.png_encoding must be mm or kitti");
+  SPADE_CHECK(std::isfinite(color_min_m) && std::isfinite(color_max_m) && color_min_m >= 0, "colour range: --color-min (",
+              color_min_m, " m) and --color-max (", color_max_m, " m) must be finite depths >= 0 m");
   SPADE_CHECK((color_min_m == 0 && color_max_m == 0) || color_max_m > color_min_m, "colour range: --color-max (",
               color_max_m, " m) must exceed --color-min (", color_min_m, " m)");
   sparse_read.Check();

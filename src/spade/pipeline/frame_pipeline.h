@@ -32,7 +32,7 @@ struct FrameJob {
   std::string ply_out;         // optional PLY point cloud (needs intrinsics_path)
   std::string intrinsics_path; // camera intrinsics for the PLY (OpenCV YAML/XML, ROS camera_info, K.txt)
   double color_min_m = 0.0;    // colour range, metres: both 0 = the 2..98 % percentiles of the frame, else
-  double color_max_m = 0.0;    //   max > min
+  double color_max_m = 0.0;    //   0 <= min < max (finite)
 
   // Throws naming the bad option or path: Check covers everything, CheckOptions what does not depend on the
   // frame's paths (for a list of frames, checked once).

@@ -5,6 +5,7 @@
 
 #include <cctype>
 #include <cstdint>
+#include <limits>
 #include <optional>
 #include <type_traits>
 #include <string>
@@ -172,6 +173,16 @@ T OptionValue(const py::handle& value, const std::string& key, const char* what)
     if (PyBool_Check(value.ptr()) || !PyIndex_Check(value.ptr()))
       throw py::type_error(StrCat("stereo_sparse: option ", key, " expects an int (", what, "), got ",
                                   DescribeObject(value)));
+    // pybind11's own cast reports an out-of-range int only as "Unable to cast": say which option and the range.
+    const py::int_ index = py::reinterpret_steal<py::int_>(PyNumber_Index(value.ptr()));
+    if (!index) throw py::error_already_set();  // an __index__ that raised
+    int overflow = 0;
+    const long long v = PyLong_AsLongLongAndOverflow(index.ptr(), &overflow);
+    if (overflow != 0 || v < std::numeric_limits<T>::min() || v > std::numeric_limits<T>::max())
+      throw py::value_error(StrCat("stereo_sparse: option ", key, " = ", std::string(py::str(value)),
+                                   " is out of range (", +std::numeric_limits<T>::min(), "..",
+                                   +std::numeric_limits<T>::max(), ")"));
+    return static_cast<T>(v);
   } else if constexpr (std::is_floating_point_v<T>) {
     if (PyBool_Check(value.ptr()) || !(PyFloat_Check(value.ptr()) || PyIndex_Check(value.ptr())))
       throw py::type_error(StrCat("stereo_sparse: option ", key, " expects a number (", what, "), got ",

@@ -57,6 +57,8 @@ def test_options_map_onto_the_library(pair):
         spade.stereo_sparse(left, right, ratio_typo=0.7, **CALIB)
     with pytest.raises(TypeError, match="subpixel expects a bool"):
         spade.stereo_sparse(left, right, subpixel=1, **CALIB)
+    with pytest.raises(ValueError, match=r"max_features = 1099511627776 is out of range \(-2147483648\.\.2147483647\)"):
+        spade.stereo_sparse(left, right, max_features=2**40, **CALIB)
     with pytest.raises(TypeError, match="detector expects a str"):
         spade.stereo_sparse(left, right, detector=3, **CALIB)
     with pytest.raises(ValueError, match="sift"):  # the library lists the detectors
