@@ -3,6 +3,7 @@
 #include <torch/torch.h>
 
 #include <chrono>
+#include <cmath>
 
 #include "spade/checkpoint/load.h"
 #include "spade/geometry/alignment.h"
@@ -149,6 +150,29 @@ std::string ArchitectureDifference(const StateDict& dict, const std::string& pre
 
 }  // namespace
 
+void CheckRefinementInputSize(const StateDict& dict, const std::string& prefix, RefinementNetImpl& model,
+                              const std::string& source) {
+  const RefinementOptions& o = model.options();
+  for (const auto& p : model.named_parameters(true)) {
+    if (!EndsWith(p.key(), "rpe_table")) continue;
+    const at::Tensor* file = dict.Find(prefix + p.key());
+    if (file == nullptr || file->dim() != 3 || p.value().dim() != 3 || file->sizes() == p.value().sizes()) continue;
+    // A table spans 2n − 1 positions for n = (input side) / (the stage's stride, a power of two; the division
+    // rounds down): the stride from the model's table, times the file's n.
+    const auto side = [](int64_t model_side, int64_t model_extent, int64_t file_extent) {
+      const int64_t n_model = (model_extent + 1) / 2, n_file = (file_extent + 1) / 2;
+      const auto stride = static_cast<int64_t>(std::llround(static_cast<double>(model_side) / n_model));
+      return stride * n_file;
+    };
+    SPADE_THROW(source, ": made for a network input of about ", side(o.input_height, p.value().size(1), file->size(1)),
+                "x", side(o.input_width, p.value().size(2), file->size(2)), " (its relative-position table ",
+                prefix, p.key(), " is ", ShapeString(file->sizes().vec()), "), but this model is for ",
+                o.input_height, "x", o.input_width,
+                " (--size / network_size): the refinement network's position tables follow the input size, so run "
+                "it at the size it was made for");
+  }
+}
+
 SpadeWeightsReport LoadSpadeWeights(SpadeModelImpl& model, const SpadeWeightsOptions& options) {
   SpadeWeightsReport report;
   const std::vector<std::string> backbone_prefixes = {"pretrained.", "depth_head."};
@@ -177,6 +201,7 @@ SpadeWeightsReport LoadSpadeWeights(SpadeModelImpl& model, const SpadeWeightsOpt
                                    "): train without the reduced `refinement` settings"
                              : "this model has refinement.dims " + ListString(arch.dims));
     }
+    CheckRefinementInputSize(dict, "scale_map_learner.", *model.refinement(), options.weights_path);
     LoadOptions refinement_load;
     refinement_load.strip_prefix = "scale_map_learner.";
     refinement_load.source = options.weights_path + " (as the SPADE refinement network)";

@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "spade/checkpoint/state_dict.h"
 #include "spade/geometry/alignment_options.h"
 #include "spade/geometry/scale_map.h"
 #include "spade/nn/dav2.h"
@@ -106,7 +107,17 @@ struct SpadeWeightsReport {
 
 // Loads weights strictly: every key of the parts it loads must be present with the right shape (errors list
 // missing, unexpected and misshaped keys by name). A full checkpoint fills both parts; a separate backbone file
-// overrides the backbone part. Throws when neither file gives the backbone.
+// overrides the backbone part. Throws when neither file gives the backbone, and (CheckRefinementInputSize) when
+// the refinement weights were made for another network input size.
 SpadeWeightsReport LoadSpadeWeights(SpadeModelImpl& model, const SpadeWeightsOptions& options);
+
+// The refinement network's relative-position tables are sized by the network input: stage 0 attends at
+// (H/4)x(W/4) with a heads x (2·H/4 − 1) x (2·W/4 − 1) table, so a checkpoint made at 336x448 holds 2x167x223.
+// Throws naming `source`, the input size the weights imply (to within the stage-0 stride of 4 pixels, since
+// the sides are divided rounding down) and the model's (--size / network_size) when the
+// stage-0 table of `dict` (keys `<prefix>encoder...rpe_table`) differs from the model's, instead of a list of
+// shape mismatches; does nothing when `dict` has no such table.
+void CheckRefinementInputSize(const StateDict& dict, const std::string& prefix, RefinementNetImpl& model,
+                              const std::string& source);
 
 }  // namespace spade

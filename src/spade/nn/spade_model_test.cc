@@ -182,6 +182,25 @@ TEST(SpadeModel, SeparateBackboneAndRefinementFilesGiveTheSameModel) {
   }
 }
 
+// Weights made at the default 336x448 input, loaded into a model built for another input size (a user's --size):
+// one message naming both sizes instead of six rpe_table shape mismatches.
+TEST(SpadeModel, WeightsForAnotherInputSizeNameBothSizes) {
+  SPADE_REQUIRE_SHARED();
+  const std::string dir = testing::TempDir();
+  SaveTorchCheckpoint(dir + "/full.pt", HashinitSpade());
+  SpadeModelOptions o;
+  o.refinement.input_height = 280;
+  o.refinement.input_width = 378;
+  SpadeModel small(o);
+  testing::ExpectErrorContaining([&] { LoadSpadeWeights(*small, {dir + "/full.pt", ""}); },
+                                 {dir + "/full.pt", "made for a network input of about 336x448", "this model is for 280x378",
+                                  "rpe_table is 2x167x223"});
+  // The same sizes load as before; a dict without the tables is left to the strict loader.
+  SpadeModel same;
+  EXPECT_NO_THROW(CheckRefinementInputSize(HashinitSpade(), "scale_map_learner.", *same->refinement(), "x"));
+  EXPECT_NO_THROW(CheckRefinementInputSize(StateDict{}, "scale_map_learner.", *small->refinement(), "x"));
+}
+
 TEST(SpadeModel, GradientsReachEveryRefinementParameterAndNoBackboneParameter) {
   SPADE_REQUIRE_SHARED();
   torch::set_num_threads(2);

@@ -57,7 +57,9 @@ DepthEstimator::DepthEstimator(const DepthEstimatorOptions& options) : impl_(std
   if (!options.hashinit_table.empty()) {
     LoadOptions load;
     load.source = options.hashinit_table + " (hashinit)";
-    LoadStrict(*impl_->model, MakeHashinitStateDict(ReadKeyTable(options.hashinit_table)), load);
+    const StateDict hashinit = MakeHashinitStateDict(ReadKeyTable(options.hashinit_table));
+    CheckRefinementInputSize(hashinit, "scale_map_learner.", *impl_->model->refinement(), load.source);
+    LoadStrict(*impl_->model, hashinit, load);
     w.backbone_loaded = w.refinement_loaded = true;
     w.backbone_source = w.refinement_source = "synthetic hashinit weights (" + options.hashinit_table + ")";
   } else if (options.random_weights) {

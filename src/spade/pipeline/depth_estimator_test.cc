@@ -211,6 +211,17 @@ TEST(DepthEstimator, RejectsBadBatchesAndConflictingWeights) {
   EXPECT_THROW(DepthEstimator{o}, Error);  // the table does not exist: the error names it
 }
 
+// Hashinit weights are the 336x448 architecture's: at another network size the error names both sizes.
+TEST(DepthEstimator, HashinitAtAnotherNetworkSizeNamesBothSizes) {
+  SPADE_REQUIRE_SHARED();
+  DepthEstimatorOptions o;
+  o.hashinit_table = testing::FixturePath("spade_keys.tsv");
+  o.preprocess.fixed_size = {280, 378};
+  testing::ExpectErrorContaining([&] { DepthEstimator estimator(o); },
+                                 {"spade_keys.tsv (hashinit): made for a network input of about 336x448",
+                                  "this model is for 280x378 (--size / network_size)"});
+}
+
 // No networks, no weights: the edge-aware completion at the network size, upsampled to the image, with σ.
 TEST(DepthEstimator, WeightFreeModeNeedsNoWeightsAndReturnsConfidence) {
   DepthEstimatorOptions o;
