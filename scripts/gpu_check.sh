@@ -209,11 +209,10 @@ d = sys.argv[1]
 print("camera 0 = pairs pushed as fast as read (throughput; latency includes the full queue), 15 = at 15 frames/s")
 print("latency ms, push to result, over the timed pairs; stereo / network: median ms per pair")
 print(f"{'prec':5} {'workers':>7} {'camera':>6} {'frames/s':>9} {'p50':>8} {'p95':>8} {'p99':>8} {'stereo':>8} {'network':>8} {'failed':>6}")
-for f in sorted(glob.glob(os.path.join(d, "stream_*_fps*.json")), key=lambda f: (f.endswith("fps15.json"), f)):
-    r = json.load(open(f))
+runs = [(json.load(open(f)), f) for f in glob.glob(os.path.join(d, "stream_*_fps*.json"))]
+for r, _ in sorted(runs, key=lambda run: (run[0]["camera_fps"], run[1])):
     lat = r["latency_ms"]
-    camera = f.rsplit("fps", 1)[1].split(".")[0]
-    print(f"{r['precision']:5} {r['stereo_threads']:>7} {camera:>6} {r['frames_per_s']:9.1f} {lat['median']:8.1f} "
+    print(f"{r['precision']:5} {r['stereo_threads']:>7} {r['camera_fps']:>6g} {r['frames_per_s']:9.1f} {lat['median']:8.1f} "
           f"{lat['p95']:8.1f} {lat['p99']:8.1f} {r['stereo_ms_median']:8.1f} {r['network_ms_median']:8.1f} "
           f"{r['failed']:>6}")
 EOF2

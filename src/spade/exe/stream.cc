@@ -183,13 +183,13 @@ int RunStream(int argc, char** argv) {
     const std::string stem = std::filesystem::path(name).stem().string();
     nlohmann::json f = {{"name", name}, {"ok", r->ok}, {"latency_ms", r->latency_ms}, {"sparse_ms", r->sparse_ms},
                         {"wait_ms", r->wait_ms}, {"estimate_ms", r->estimate_ms}, {"points", r->sparse_points}};
-    if (r->ok && timed) {
-      ++timed_completed;
-      latency.push_back(r->latency_ms);
-      sparse_ms.push_back(r->sparse_ms);
-      network_ms.push_back(r->estimate_ms);
-    }
     if (r->ok) {
+      if (timed) {
+        ++timed_completed;
+        latency.push_back(r->latency_ms);
+        sparse_ms.push_back(r->sparse_ms);
+        network_ms.push_back(r->estimate_ms);
+      }
       f["alignment"] = AlignmentModeName(r->estimate.alignment.mode);
       if (!no_write) WriteDepth(out_dir + "/" + stem + ".npy", r->estimate.depth);
     } else {
@@ -219,6 +219,7 @@ int RunStream(int argc, char** argv) {
                             {"completed", c.completed},
                             {"failed", c.failed},
                             {"dropped", c.dropped},
+                            {"camera_fps", fps},
                             {"warmup", warmup},
                             {"timed", timed_completed},
                             {"seconds", seconds},

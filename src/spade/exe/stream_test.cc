@@ -67,6 +67,7 @@ TEST_F(StreamCommand, WritesDepthPerPairAndTimesOnlyThePairsAfterTheWarmUp) {
   EXPECT_EQ(s["completed"], 3);
   EXPECT_EQ(s["timed"], 2);
   EXPECT_EQ(s["warmup"], 1);
+  EXPECT_EQ(s["camera_fps"], 0);
   EXPECT_EQ(s["stereo_threads"], 2);
   EXPECT_GT(s["frames_per_s"].get<double>(), 0);
   const auto& lat = s["latency_ms"];

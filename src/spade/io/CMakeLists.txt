@@ -11,14 +11,14 @@ endif()
 # lists, PLY) still builds, and the *_noopencv.cc files stand in.
 set(_io_codec_files image_io.cc image_io_test.cc depth_io_opencv.cc depth_io_test.cc flsea_test.cc line_plot.cc)
 set(_io_opencv_files colorize.cc colorize_test.cc intrinsics_io_opencv.cc)
-if(NOT SPADE_WITH_OPENCV)
-  spade_add_module(NAME io DEPS spade_core PRIVATE_DEPS ${_io_private_deps}
-                   EXCLUDE ${_io_codec_files} ${_io_opencv_files})
-elseif(NOT SPADE_WITH_OPENCV_IMGCODECS)
-  spade_add_module(NAME io DEPS spade_core PRIVATE_DEPS ${_io_private_deps} EXCLUDE ${_io_codec_files})
-else()
-  spade_add_module(NAME io DEPS spade_core PRIVATE_DEPS ${_io_private_deps})
+set(_io_excluded "")
+if(NOT SPADE_HAVE_OPENCV)
+  list(APPEND _io_excluded ${_io_opencv_files})
 endif()
+if(NOT SPADE_HAVE_OPENCV_IMGCODECS)
+  list(APPEND _io_excluded ${_io_codec_files})
+endif()
+spade_add_module(NAME io DEPS spade_core PRIVATE_DEPS ${_io_private_deps} EXCLUDE ${_io_excluded})
 # SPADE_HAVE_OPENCV / SPADE_HAVE_OPENEXR: the generated spade/config.h (top-level CMakeLists.txt).
 # npz.cc (ReadNpzArray) inflates deflated .npz entries with zlib; without it, deflated entries throw.
 find_package(ZLIB QUIET)

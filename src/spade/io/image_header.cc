@@ -563,7 +563,7 @@ PnmLayout ParsePnmLayout(std::string_view bytes, const std::string& path, const 
     }
     fields[f] = v;
   }
-  ++i;  // the single whitespace before the data
+  const size_t data_offset = std::min(i + 1, bytes.size());  // after the single whitespace before the data
   ImageHeader h;
   h.format = "PNM";
   h.width = fields[0];
@@ -573,7 +573,7 @@ PnmLayout ParsePnmLayout(std::string_view bytes, const std::string& path, const 
   SPADE_CHECK(fields[2] >= 1 && fields[2] <= 65535, path, ": not a readable image (PNM maximum value ", fields[2],
               " outside 1..65535)");
   h.bits_per_sample = kind == '1' || kind == '4' ? 1 : (fields[2] > 255 ? 16 : 8);
-  const uint64_t data = bytes.size() - std::min(i, bytes.size());
+  const uint64_t data = bytes.size() - data_offset;
   if (kind >= '4') {
     CheckUncompressedFits(RawBytes(h.width, h.height, h.channels, h.bits_per_sample), data, path, h);
   } else {  // ASCII: at least one character per sample
@@ -583,7 +583,7 @@ PnmLayout ParsePnmLayout(std::string_view bytes, const std::string& path, const 
   layout.header = h;
   layout.kind = kind;
   layout.max_value = static_cast<int>(fields[2]);
-  layout.data_offset = std::min(i, bytes.size());
+  layout.data_offset = data_offset;
   return layout;
 }
 

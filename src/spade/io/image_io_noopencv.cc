@@ -21,8 +21,8 @@ constexpr const char* kNoCodecs = "this build has no OpenCV image codecs (SPADE_
 
 ImageU8 ReadRgbImage(const std::string& path, const ImageReadOptions& options) {
   const std::string bytes = ReadFileToString(path);
-  SPADE_CHECK(!bytes.empty(), path, ": empty file, not an image");
-  const ImageHeader header = ReadImageHeader(bytes, path, options);  // names PNG, JPEG, ... for the message
+  // Refuses empty files and bad headers; names PNG, JPEG, ... for the message below.
+  const ImageHeader header = ReadImageHeader(bytes, path, options);
   SPADE_CHECK(header.format == "PNM", path, ": is a ", header.format, " image: ", kNoCodecs,
               " (convert it first, e.g. `convert in.png out.ppm`)");
   return DecodePnmToRgb(bytes, path, options);
