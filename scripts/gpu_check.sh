@@ -78,6 +78,20 @@ fi
 
 GEN=()
 command -v ninja >/dev/null && GEN=(-G Ninja)
+# PyTorch's CMake config finds the CUDA toolkit (find_package(CUDAToolkit)): name the nvcc that matches the
+# driver, so that a second CUDA (pip's wheels) is not picked, and say which one it is.
+CUDA_CMAKE=()
+if [ "$DEVICE" != cpu ]; then
+  if ! command -v nvcc >/dev/null; then
+    for d in /usr/local/cuda/bin /usr/local/cuda-*/bin; do [ -x "$d/nvcc" ] && { PATH=$d:$PATH; break; }; done
+  fi
+  if command -v nvcc >/dev/null; then
+    echo "nvcc: $(command -v nvcc): $(nvcc --version | grep -i release)"
+    CUDA_CMAKE=(-DCMAKE_CUDA_COMPILER="$(command -v nvcc)")
+  else
+    echo "no nvcc on PATH or in /usr/local/cuda*/bin: PyTorch's CMake config looks for the toolkit itself"
+  fi
+fi
 PREFIX="$TORCH_PREFIX${SPADE_GPU_DEPS:+;$SPADE_GPU_DEPS}${DEPS_PREFIX:+;$DEPS_PREFIX}"
 # CUDA graph replay (nn/cuda_graph.cc, --cuda-graphs): on unless that one file fails to build (then eager only).
 GRAPHS=ON
@@ -85,8 +99,11 @@ configure() {  # $1: ON/OFF for SPADE_WITH_OPENCV
   local opencv=(-DSPADE_WITH_OPENCV=OFF)
   [ "$1" = ON ] && opencv=(-DSPADE_WITH_OPENCV=ON "${CV_CMAKE[@]}")
   step "configure ($BUILD, SPADE_WITH_OPENCV=$1${CV_CMAKE:+, SPADE_WITH_OPENCV_IMGCODECS=OFF}, SPADE_WITH_CUDA_GRAPHS=$GRAPHS)"
+  # Warnings are not errors here (a newer LibTorch's deprecations must not cost the one run); the policy minimum
+  # lets CMake 4 (pip's) read package configs that still declare compatibility with CMake < 3.5.
   timeout 120 cmake -S . -B "$BUILD" "${GEN[@]}" -DCMAKE_BUILD_TYPE=Release "${opencv[@]}" -DSPADE_WITH_CUDA_GRAPHS=$GRAPHS \
     -DSPADE_BUILD_BENCHMARKS=OFF -DCMAKE_PREFIX_PATH="$PREFIX" -DSPADE_SHARED_DIR="${SPADE_SHARED_DIR:-/nonexistent}" \
+    -DSPADE_WARNINGS_AS_ERRORS=OFF -DCMAKE_POLICY_VERSION_MINIMUM=3.5 "${CUDA_CMAKE[@]}" \
     >"$RESULTS/configure.log" 2>&1
   local rc=$?
   tail -3 "$RESULTS/configure.log"
@@ -115,7 +132,7 @@ build() {
 }
 build
 rc=$?
-if [ $rc -ne 0 ] && [ $rc -ne 124 ] && [ $GRAPHS = ON ] && grep -q 'cuda_graph\.cc' "$RESULTS/build.log"; then
+if [ $rc -ne 0 ] && [ $rc -ne 124 ] && [ $GRAPHS = ON ] && grep -qE '^FAILED: .*cuda_graph\.cc\.o|cuda_graph\.cc:[0-9]+:[0-9]+: (fatal )?error' "$RESULTS/build.log"; then
   # Only nn/cuda_graph.cc sees LibTorch's CUDA headers: without it the rest is already built.
   echo "falling back to SPADE_WITH_CUDA_GRAPHS=OFF (nn/cuda_graph.cc did not build; eager only)"
   grep -E 'error' "$RESULTS/build.log" | head -20

@@ -3,6 +3,8 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <string>
+#include <unordered_set>
 
 #include "spade/util/check.h"
 #include "spade/util/string_util.h"
@@ -42,7 +44,18 @@ SafetensorsHeader ParseSafetensorsHeader(std::string_view bytes, const std::stri
               kMaxHeaderDepth, "): not a safetensors header");
   Json header;
   try {
-    header = Json::parse(bytes.begin() + 8, bytes.begin() + 8 + static_cast<std::ptrdiff_t>(n));
+    // A tensor name given twice would silently keep one of the two entries: refused.
+    std::unordered_set<std::string> names;
+    const Json::parser_callback_t refuse_duplicates = [&](int depth, Json::parse_event_t event, Json& parsed) {
+      if (event == Json::parse_event_t::key && depth == 1 && parsed.is_string()) {
+        SPADE_CHECK(names.insert(parsed.get<std::string>()).second, path, ": safetensors header names '",
+                    AbbreviateMiddle(parsed.get<std::string>(), 200), "' twice");
+      }
+      return true;
+    };
+    header = Json::parse(bytes.begin() + 8, bytes.begin() + 8 + static_cast<std::ptrdiff_t>(n), refuse_duplicates);
+  } catch (const Error&) {
+    throw;  // a duplicate name, already named
   } catch (const std::exception& e) {
     SPADE_THROW(path, ": safetensors header is not valid JSON (", e.what(), ")");
   }

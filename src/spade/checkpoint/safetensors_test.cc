@@ -125,6 +125,9 @@ TEST(Safetensors, MalformedFilesThrow) {
   expect(Make(R"({"a":{"dtype":"Q7","shape":[2],"data_offsets":[0,8]}})", 8), "unsupported dtype");
   expect(Make(R"({"a":{"dtype":"F32","shape":[2]}})", 8), "needs dtype, shape and data_offsets");
   expect(Make(ok, 12), "trailing bytes");
+  // The same name twice (both entries valid): which one a reader keeps is arbitrary, so the file is refused.
+  expect(Make(R"({"a":{"dtype":"F32","shape":[1],"data_offsets":[0,4]},)"
+              R"("a":{"dtype":"F32","shape":[1],"data_offsets":[4,8]}})", 8), "names 'a' twice");
   expect(Make(R"({"a":{"dtype":"BOOL","shape":[1],"data_offsets":[0,1]}})", 0) + "\x07", "bool tensor");
   // Every prefix of the fixture fails cleanly.
   if (!testing::SharedDir().empty()) {

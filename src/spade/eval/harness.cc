@@ -39,7 +39,14 @@ void EvalOptions::Check() const {
   // Refused before the frames are evaluated, not when the results are written.
   SPADE_CHECK(out_dir.empty() || IsDirectory(out_dir) || !FileExists(out_dir), out_dir,
               ": --out names an existing file; the outputs go into a folder");
-  for (const MethodOptions& m : methods) m.Check();
+  for (size_t i = 0; i < methods.size(); ++i) {
+    methods[i].Check();
+    // Results, tables and per-method output folders are keyed by the name: a repeat would overwrite the first.
+    for (size_t j = 0; j < i; ++j) {
+      SPADE_CHECK(methods[j].name != methods[i].name, "EvalOptions.methods: '", methods[i].name,
+                  "' is given twice (--method)");
+    }
+  }
   metrics.Check();
   confidence.Check();
   SPADE_CHECK(sampling.points >= 0, "EvalOptions.sampling.points must be >= 0, got ", sampling.points);

@@ -503,6 +503,9 @@ TEST(Harness, OptionsCheckNamesTheField) {
   o.sweep = "bogus";
   EXPECT_NE(message(o).find("EvalOptions.sweep"), std::string::npos);
   o.sweep = "";
+  o.methods = {o.methods[0], o.methods[0]};  // --method test_nn,test_nn: the second would overwrite the first
+  EXPECT_NE(message(o).find("'test_nn' is given twice"), std::string::npos) << message(o);
+  o.methods.pop_back();
   o.sampling.pattern = "spiral";
   EXPECT_NE(message(o).find("unknown sparse pattern"), std::string::npos);
   MethodOptions unknown;

@@ -367,7 +367,10 @@ TEST(BadInput, Stereo) {
   ExpectCleanFailure(pair(in.image, in.image_copy, out, "--focal 500 --baseline 0.1 --overlay " + Quote(in.image_copy)),
                      {"--overlay " + in.image_copy + " is the input --right"}, o);
   ExpectCleanFailure(pair(in.image, in.image_copy, out, "--focal 500 --baseline 0.1 --overlay " + Quote(o + "/o.csv")),
-                     {"--overlay is an image"}, o);
+                     {o + "/o.csv: unknown image extension '.csv' for writing"}, o);
+  // .bmp is read but not written: refused before the matching, not after.
+  ExpectCleanFailure(pair(in.image, in.image_copy, out, "--focal 500 --baseline 0.1 --overlay " + Quote(o + "/o.bmp")),
+                     {o + "/o.bmp: unknown image extension '.bmp' for writing"}, o);
   ExpectCleanFailure(pair(in.image, in.image_copy, out, "--focal 500 --baseline 0"), {"baseline_m must be > 0"}, o);
   ExpectCleanFailure("stereo --left-dir " + Quote(in.dir) + " --right-dir " + Quote(in.dir) + " --out-dir " +
                          Quote(o) + " --overlay-dir " + Quote(in.dir) + " --focal 500 --baseline 0.1",

@@ -1,6 +1,5 @@
 // `spade infer`: metric depth from an image and sparse points, for one frame or a list of frames.
 #include <CLI/CLI.hpp>
-#include <unistd.h>
 
 #include <cstdio>
 #include <filesystem>
@@ -61,21 +60,6 @@ std::string FailurePattern(std::string message, const FrameJob& f, const std::st
 void CheckInputFile(const std::string& path, const char* what, bool folder_ok = false) {
   SPADE_CHECK(folder_ok || !IsDirectory(path), path, ": the ", what, " is a folder, not a file");
   SPADE_CHECK(FileExists(path), path, ": cannot open the ", what, " (no such file)");
-}
-
-// Throws naming `output` unless `folder` is an existing, writable folder.
-void CheckWritableFolder(const std::string& folder, const std::string& output) {
-  SPADE_CHECK(IsDirectory(folder), output, ": cannot write, '", folder, "' is not an existing folder");
-  SPADE_CHECK(::access(folder.c_str(), W_OK | X_OK) == 0, output, ": cannot write, folder '", folder,
-              "' is not writable");
-}
-
-// Throws naming the output file unless it can be created: its folder exists and is writable, and the path is
-// not a folder itself.
-void CheckOutputFile(const std::string& path) {
-  SPADE_CHECK(!IsDirectory(path), path, ": is a folder; give an output file name");
-  const std::string folder = std::filesystem::path(path).parent_path().string();
-  CheckWritableFolder(folder.empty() ? "." : folder, path);
 }
 
 }  // namespace

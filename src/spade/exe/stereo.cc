@@ -145,8 +145,7 @@ int RunStereo(int argc, char** argv) {
   } else {
     CheckDistinctPaths({{"--out", out}, {"--overlay", overlay}},
                        {{"--left", left}, {"--right", right}, {"--calib", calib}});
-    SPADE_CHECK(overlay.empty() || IsImageFileName(overlay), overlay, ": --overlay is an image: give it one of the "
-                "extensions ", ImageFileExtensionsText());
+    if (!overlay.empty()) CheckWritableImagePath(overlay);
   }
 
   // The image size is needed for a rectified rig given on the command line: take it from the first left image.

@@ -83,6 +83,10 @@ internal::RawDepth DecodePfm(const std::string& path, const ImageReadOptions& li
   const size_t got = bytes.size() - std::min(i, bytes.size());
   SPADE_CHECK(got >= expected, path, ": truncated data: expected ", expected, " bytes for ", width, "x", height,
               " floats, got ", got);
+  // Another whole float or more past the data: the header's size is not the data's (fewer than 4 bytes, a
+  // writer's trailing newline, are accepted).
+  SPADE_CHECK(got - expected < 4, path, ": holds ", got - expected, " bytes after the ", width, "x", height,
+              " floats its header declares: the header's size does not match the data");
   internal::RawDepth raw;
   raw.size = {static_cast<int>(height), static_cast<int>(width)};
   raw.values.resize(static_cast<size_t>(width) * height);

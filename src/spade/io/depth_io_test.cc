@@ -182,6 +182,10 @@ TEST(DepthIo, PfmReadsBothEndiannessesBottomRowFirst) {
   }
   WriteRaw(dir + "/cut.pfm", little.substr(0, little.size() - 2));
   ExpectReadError(dir + "/cut.pfm", "declares 2x2 (16 bytes of pixels) but the file holds only 14 bytes");
+  WriteRaw(dir + "/long.pfm", little + std::string(16, '\0'));  // the header's 2x2 is not the data's 2x4
+  ExpectReadError(dir + "/long.pfm", "holds 16 bytes after the 2x2 floats its header declares");
+  WriteRaw(dir + "/newline.pfm", little + "\n");  // a writer's trailing newline is accepted
+  EXPECT_EQ(ReadDepth(dir + "/newline.pfm").depth_m, (std::vector<float>{1, 2, 3, 4}));
   WriteRaw(dir + "/colour.pfm", "PF\n1 1\n-1\n123456789012");
   ExpectReadError(dir + "/colour.pfm", "colour PFM");
   WriteRaw(dir + "/header.pfm", "Pf\n2 x\n-1\n");

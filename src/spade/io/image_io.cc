@@ -72,14 +72,20 @@ ImageU8 ReadRgbImage(const std::string& path, const ImageReadOptions& options) {
   return image;
 }
 
-void WriteRgbImage(const std::string& path, const ImageU8& image, int jpeg_quality) {
+void CheckWritableImagePath(const std::string& path) {
+  if (IsPnmExtension(path)) return;
   const std::string ext = FileExtension(path);
+  SPADE_CHECK(ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".tif" || ext == ".tiff", path,
+              ": unknown image extension '", ext, "' for writing (use .png, .jpg, .jpeg, .tif, .tiff, .ppm or .pgm)");
+}
+
+void WriteRgbImage(const std::string& path, const ImageU8& image, int jpeg_quality) {
   if (IsPnmExtension(path)) {
     WriteBytesAtomically(path, EncodePnm(image, path));
     return;
   }
-  SPADE_CHECK(ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".tif" || ext == ".tiff", path,
-              ": unknown image extension '", ext, "' (use .png, .jpg, .jpeg, .tif, .tiff, .ppm or .pgm)");
+  CheckWritableImagePath(path);
+  const std::string ext = FileExtension(path);
   SPADE_CHECK(image.channels == 3 || image.channels == 1, path, ": cannot write an image with ", image.channels,
               " channels (need 1 or 3)");
   SPADE_CHECK(!image.size.Empty() &&

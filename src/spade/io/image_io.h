@@ -22,4 +22,9 @@ ImageU8 ReadRgbImage(const std::string& path, const ImageReadOptions& options = 
 // OpenCV's image codecs write only the netpbm formats.
 void WriteRgbImage(const std::string& path, const ImageU8& image, int jpeg_quality = 95);
 
+// Throws spade::Error naming `path` unless WriteRgbImage can write its extension in this build (with OpenCV's
+// image codecs: .png .jpg .jpeg .tif .tiff .ppm .pgm .pnm; without: .ppm .pgm .pnm). Lets commands refuse an
+// output name before any work.
+void CheckWritableImagePath(const std::string& path);
+
 }  // namespace spade

@@ -28,8 +28,12 @@ ImageU8 ReadRgbImage(const std::string& path, const ImageReadOptions& options) {
   return DecodePnmToRgb(bytes, path, options);
 }
 
-void WriteRgbImage(const std::string& path, const ImageU8& image, int /*jpeg_quality*/) {
+void CheckWritableImagePath(const std::string& path) {
   SPADE_CHECK(IsPnmExtension(path), path, ": ", kNoCodecs, " (.ppm, .pgm, .pnm)");
+}
+
+void WriteRgbImage(const std::string& path, const ImageU8& image, int /*jpeg_quality*/) {
+  CheckWritableImagePath(path);
   WriteBytesAtomically(path, EncodePnm(image, path));
 }
 

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <limits>
 #include <map>
+#include <set>
 #include <sstream>
 #include <utility>
 #include <vector>
@@ -97,11 +98,22 @@ YAML::Node LoadYaml(const std::string& path, const char* what) {
   SPADE_CHECK(!Trim(text).empty(), path, ": empty file, no ", what);
   // OpenCV writes "%YAML:1.0", which is not a valid YAML directive for yaml-cpp.
   if (StartsWith(text, "%YAML:")) text = text.substr(std::min(text.size(), text.find('\n')));
+  YAML::Node root;
   try {
-    return YAML::Load(text);
+    root = YAML::Load(text);
   } catch (const YAML::Exception& e) {
     SPADE_THROW(path, ": malformed YAML (", e.what(), ")");
   }
+  // yaml-cpp keeps both entries of a repeated key and a lookup takes the first: which one was meant is unknown.
+  if (root.IsMap()) {
+    std::set<std::string> names;
+    for (const auto& kv : root) {
+      if (!kv.first.IsScalar()) continue;
+      const std::string name = kv.first.Scalar();
+      SPADE_CHECK(names.insert(name).second, path, ": field '", AbbreviateMiddle(name, 200), "' is given twice");
+    }
+  }
+  return root;
 }
 
 bool YamlNumber(const YAML::Node& node, double* value) {

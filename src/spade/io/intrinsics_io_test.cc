@@ -114,6 +114,8 @@ TEST(IntrinsicsIo, RejectsBadFilesNamingFileAndField) {
   ExpectError(dir + "/text_k.yaml", "field 'K'");
   WriteRaw(dir + "/rows.yaml", "camera_matrix: {rows: 3, cols: 3, data: [1, 0, 1, 0, 1, 1, 0, 0]}\n");
   ExpectError(dir + "/rows.yaml", "field 'camera_matrix': rows x cols = 9 but data has 8 values");
+  WriteRaw(dir + "/twice.yaml", "K: [525, 0, 320, 0, 525, 240, 0, 0, 1]\nK: [700, 0, 320, 0, 700, 240, 0, 0, 1]\n");
+  ExpectError(dir + "/twice.yaml", "field 'K' is given twice");
   WriteRaw(dir + "/half_size.yaml", "width: 640\nK: [525.5, 0, 319.75, 0, 524.25, 239.5, 0, 0, 1]\n");
   ExpectError(dir + "/half_size.yaml", "both image width and height");
   // A size past int: named as written, not as the overflowed -2147483648.

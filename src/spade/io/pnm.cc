@@ -15,6 +15,13 @@ ImageU8 DecodePnmToRgb(std::string_view bytes, const std::string& path, const Im
   const ImageHeader& h = layout.header;
   const int channels = h.channels;
   const int bytes_per_sample = layout.max_value > 255 ? 2 : 1;
+  // More bytes than the header's pixels: a header that under-declares the size (or a second image) would read
+  // as a wrong picture; trailing whitespace is harmless.
+  const uint64_t pixel_bytes = static_cast<uint64_t>(h.width) * h.height * h.channels * bytes_per_sample;
+  const std::string_view rest = bytes.substr(std::min(bytes.size(), layout.data_offset + pixel_bytes));
+  SPADE_CHECK(rest.find_first_not_of(" \t\r\n") == std::string_view::npos, path, ": holds ", rest.size(),
+              " bytes after the ", h.width, "x", h.height, " pixels its header declares (a wrong header, or a "
+              "second image): not read");
   const auto* data = reinterpret_cast<const unsigned char*>(bytes.data()) + layout.data_offset;
   const ImageSize size{static_cast<int>(h.height), static_cast<int>(h.width)};
   ImageU8 image(size, 3);

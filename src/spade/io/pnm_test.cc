@@ -68,6 +68,9 @@ TEST(Pnm, HostileOrUnsupportedFilesAreRefusedNamingTheFile) {
   ExpectDecodeError("P3\n1 1\n255\n1 2 3\n", "ASCII or bitmap");
   ExpectDecodeError("P6\n-3 2\n255\n", "malformed PNM header");
   ExpectDecodeError("\x89PNG\r\n\x1a\n", "not a PNM image");
+  // A header that under-declares the size (4x4 data, 2x2 header): refused, not read as a wrong picture.
+  ExpectDecodeError("P5\n2 2\n255\n" + std::string(16, 'x'), "holds 12 bytes after the 2x2 pixels");
+  EXPECT_EQ(DecodePnmToRgb("P5\n1 1\n255\n" + Bytes({7}) + "\n", "nl.pgm").data, (std::vector<uint8_t>{7, 7, 7}));
   testing::ExpectErrorContaining([] { EncodePnm(ImageU8({2, 2}, 4), "out.ppm"); }, {"out.ppm", "4 channels"});
 }
 

@@ -23,7 +23,7 @@ void FrameJob::Check() const {
   SPADE_CHECK(!sparse_path.empty(), "no sparse points given (--sparse)");
   SPADE_CHECK(!depth_out.empty(), "no output path given (--out)");
   SPADE_CHECK(ply_out.empty() || !intrinsics_path.empty(), "--ply needs --intrinsics (fx, fy, cx, cy)");
-  SPADE_CHECK(!IsDirectory(depth_out), depth_out, ": is a folder; give an output file name");
+  CheckNotAFolder(depth_out);
   SPADE_CHECK(IsDepthFileExtension(FileExtension(depth_out)), depth_out,
               ": --out: metric depth is written as .npy, .tif/.tiff, .png, .pfm or .exr (by the extension)");
   if (!color_out.empty()) CheckColorPicturePath(color_out);

@@ -197,7 +197,11 @@ std::string PathArg(py::handle obj, const char* name, bool allow_none) {
   }
   if (!py::isinstance<py::str>(path))
     throw py::type_error(StrCat(name, ": expected a str path, got ", DescribeObject(path)));
-  return path.cast<std::string>();
+  std::string text = path.cast<std::string>();
+  // The operating system ends a path at its first NUL: "a.png\0b" would open a.png. Python's open() refuses it too.
+  if (text.find('\0') != std::string::npos)
+    throw py::value_error(StrCat(name, ": the path contains a NUL character (\\0): ", std::string(py::repr(path))));
+  return text;
 }
 
 py::object DepthToArray(DepthMap&& depth) {

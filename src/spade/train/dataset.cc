@@ -214,7 +214,8 @@ void LoaderOptions::Check() const {
               first_chunk, " + chunks_taken ", chunks_taken, " must not exceed chunks_per_step ", chunks_per_step);
   SPADE_CHECK(num_workers >= 1 && num_workers <= kMaxNumWorkers, "LoaderOptions.num_workers must be in 1..",
               kMaxNumWorkers, ", got ", num_workers);
-  SPADE_CHECK(prefetch_batches >= 1, "LoaderOptions.prefetch_batches must be >= 1, got ", prefetch_batches);
+  SPADE_CHECK(prefetch_batches >= 1 && prefetch_batches <= kMaxPrefetchBatches,
+              "LoaderOptions.prefetch_batches must be in 1..", kMaxPrefetchBatches, ", got ", prefetch_batches);
   SPADE_CHECK(gt_min_m >= 0 && gt_min_m < gt_max_m, "LoaderOptions.gt_min_m/gt_max_m must satisfy 0 <= min < max");
   preprocess.Check();
   SPADE_CHECK(preprocess.mode == PreprocessMode::kFixed, "LoaderOptions.preprocess must be the fixed-size mode");

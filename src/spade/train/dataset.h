@@ -140,7 +140,7 @@ struct LoaderOptions {
   int first_chunk = 0;        // the first chunk this loader takes (rank x micro-batches)
   int chunks_taken = 1;       // chunks this loader takes per step (micro-batches)
   int num_workers = 2;        // loader threads (>= 1)
-  int prefetch_batches = 4;   // at most this many finished batches wait in the queue (>= 1)
+  int prefetch_batches = 4;   // at most this many finished batches wait in the queue (1..kMaxPrefetchBatches)
   bool shuffle = true;        // random order per epoch (false: index order)
   std::uint64_t seed = 0;     // order and augmentation seed
   PreprocessOptions preprocess;  // kFixed at the network size (SPADE: 336x448)

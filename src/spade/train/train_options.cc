@@ -13,6 +13,7 @@
 #include <sstream>
 #include <type_traits>
 
+#include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
 #include "spade/util/string_util.h"
 
@@ -79,7 +80,9 @@ void TrainOptions::Check() const {
   SPADE_CHECK(num_workers >= 1 && num_workers <= kMaxNumWorkers, "TrainOptions.num_workers must be in 1..",
               kMaxNumWorkers, " (data-loader threads; at most prefetch_batches of them work at once, so more ",
               "only cost memory), got ", num_workers);
-  SPADE_CHECK(prefetch_batches >= 1, "TrainOptions.prefetch_batches must be >= 1");
+  SPADE_CHECK(prefetch_batches >= 1 && prefetch_batches <= kMaxPrefetchBatches,
+              "TrainOptions.prefetch_batches must be in 1..", kMaxPrefetchBatches,
+              " (finished batches waiting in memory), got ", prefetch_batches);
   SPADE_CHECK(num_threads >= 0, "TrainOptions.num_threads must be >= 0");
   SPADE_CHECK(lr_schedule == "paper" || lr_schedule == "one-cycle" || lr_schedule == "constant",
               "TrainOptions.lr_schedule must be paper, one-cycle or constant, got '", lr_schedule, "'");
@@ -463,12 +466,13 @@ TrainOptions ParseTrainOptions(const std::string& text, bool yaml, const std::st
 }
 
 TrainOptions LoadTrainOptions(const std::string& path, const std::function<void(TrainOptions*)>& overrides) {
-  std::ifstream in(path, std::ios::binary);
-  SPADE_CHECK(in.good(), "training config ", path, " cannot be read (missing?)");
-  std::ostringstream s;
-  s << in.rdbuf();
+  SPADE_CHECK(FileExists(path), "training config ", path, " cannot be read (no such file)");
+  // Read at most one byte past the limit: a wrong path (a dataset archive, /dev/zero) is refused, not loaded.
+  const std::string text = ReadFilePrefix(path, kMaxConfigBytes + 1);
+  SPADE_CHECK(text.size() <= kMaxConfigBytes, path, ": more than ", kMaxConfigBytes / 1024,
+              " KiB: not a training config (a real one is a few KiB)");
   const bool is_json = path.size() >= 5 && path.compare(path.size() - 5, 5, ".json") == 0;
-  return ParseTrainOptions(s.str(), !is_json, path, overrides);
+  return ParseTrainOptions(text, !is_json, path, overrides);
 }
 
 std::string TrainOptionsToJson(const TrainOptions& o) {

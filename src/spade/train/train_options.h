@@ -2,6 +2,7 @@
 // (ParseTrainOptions), so that the parser can be fuzzed without LibTorch (fuzz/fuzz_train_config.cc).
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <functional>
 #include <string>
@@ -16,6 +17,11 @@ namespace spade {
 // Data-loader threads: at most prefetch_batches of them build a batch at a time, so more than a few per core only
 // cost thread stacks (100000 made thread creation fail after 45 s and 4 GB).
 inline constexpr int kMaxNumWorkers = 256;
+// Bytes of a config file (a real one is 1-3 KiB).
+inline constexpr size_t kMaxConfigBytes = size_t{1} << 20;
+// Finished batches waiting for the training step: each holds batch_size frames (a few MB per frame at
+// 336x448), and more than a few only hold memory, up to a whole epoch's worth.
+inline constexpr int kMaxPrefetchBatches = 64;
 // A config nests 3 levels; deeper bracket nesting (or YAML aliases nesting deeper) would only exhaust the
 // parsers' recursion.
 inline constexpr int kMaxConfigNesting = 32;
@@ -87,7 +93,7 @@ struct TrainOptions {
   // Global batch of a step = batch_size x micro_batches x world size.
   int micro_batches = 1;
   int num_workers = 2;                 // loader threads, 1..kMaxNumWorkers
-  int prefetch_batches = 4;            // loader queue bound
+  int prefetch_batches = 4;            // loader queue bound, 1..kMaxPrefetchBatches
   int num_threads = 0;                 // LibTorch intra-op threads (0 = its default)
   bool cache_backbone = false;         // keep each sample's backbone outputs in memory (frozen backbone)
   std::string lr_schedule = "paper";   // "paper", "one-cycle" or "constant"

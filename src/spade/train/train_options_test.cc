@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <fstream>
 #include <string>
 
 #include "spade/testing/testing.h"
@@ -72,6 +73,33 @@ TEST(TrainOptions, NumWorkersHasAnUpperBound) {
   testing::ExpectErrorContaining([&] { ParseTrainOptions(workers(0), true, "w.yaml"); },
                                  {"num_workers must be in 1.."});
   EXPECT_EQ(ParseTrainOptions(workers(kMaxNumWorkers), true, "w.yaml").num_workers, kMaxNumWorkers);
+}
+
+// prefetch_batches: the loader works that many batches ahead, so a huge value held up to an epoch in memory.
+TEST(TrainOptions, PrefetchBatchesHasAnUpperBound) {
+  auto prefetch = [](int n) { return "backbone: hashinit\nprefetch_batches: " + std::to_string(n) + "\n"; };
+  testing::ExpectErrorContaining([&] { ParseTrainOptions(prefetch(1000000), true, "p.yaml"); },
+                                 {"p.yaml: ", "prefetch_batches must be in 1..64", "got 1000000"});
+  testing::ExpectErrorContaining([&] { ParseTrainOptions(prefetch(0), true, "p.yaml"); },
+                                 {"prefetch_batches must be in 1.."});
+  EXPECT_EQ(ParseTrainOptions(prefetch(kMaxPrefetchBatches), true, "p.yaml").prefetch_batches, kMaxPrefetchBatches);
+}
+
+// A --config that names the wrong file (an archive, a dataset) is refused by its size, before it is parsed.
+TEST(TrainOptions, ConfigFilesHaveASizeLimit) {
+  const std::string path = testing::TempDir() + "/big_config.yaml";
+  {
+    std::ofstream out(path, std::ios::binary);
+    out << "backbone: hashinit\n";
+    out << "# " << std::string(kMaxConfigBytes, 'x') << "\n";
+  }
+  testing::ExpectErrorContaining([&] { LoadTrainOptions(path); }, {path, "more than 1024 KiB: not a training config"});
+  {
+    std::ofstream out(path, std::ios::binary | std::ios::trunc);
+    out << "backbone: hashinit\nbatch_size: 3\n";
+  }
+  EXPECT_EQ(LoadTrainOptions(path).batch_size, 3);
+  testing::ExpectErrorContaining([&] { LoadTrainOptions(path + ".missing"); }, {path + ".missing", "no such file"});
 }
 
 // Nine aliases of nine aliases of ... ("billion laughs"): 800 bytes cost 4.2 GB and 28 s before the config was

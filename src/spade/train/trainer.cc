@@ -1,7 +1,6 @@
 #include "spade/train/trainer.h"
 
 #include <ATen/CPUGeneratorImpl.h>
-#include <c10/util/string_utils.h>
 #include <torch/torch.h>
 
 #include <cstdlib>
@@ -17,6 +16,7 @@
 #include <map>
 #include <mutex>
 #include <sstream>
+#include <type_traits>
 
 #include "spade/checkpoint/hashinit.h"
 #include "spade/checkpoint/load.h"
@@ -36,6 +36,20 @@ using json = nlohmann::json;
 // ------------------------------------------------------------------------------------------------ trainer
 
 namespace {
+
+// The optimizer's per-parameter state is keyed by the parameter's TensorImpl: LibTorch 1.13 spells the key as
+// the pointer's text (c10::guts::to_string), 2.2 and later use the pointer itself (and removed guts::to_string).
+template <class StateMap>
+typename StateMap::key_type OptimizerStateKey(const StateMap& /*state*/, const at::Tensor& parameter) {
+  using Key = typename StateMap::key_type;
+  if constexpr (std::is_same_v<Key, std::string>) {
+    std::ostringstream text;  // what guts::to_string did for a pointer
+    text << parameter.unsafeGetTensorImpl();
+    return text.str();
+  } else {
+    return static_cast<Key>(parameter.unsafeGetTensorImpl());
+  }
+}
 
 std::unique_ptr<Dataset> MakeDataset(const DataOptions& d) {
   if (d.type == "synthetic") {
@@ -416,7 +430,7 @@ void Trainer::SaveCheckpoint(const std::string& path) {
   for (auto& b : m.refinement->named_buffers()) d.Add("scale_map_learner." + b.key(), b.value().detach());
   auto& state = m.optimizer->state();
   for (auto& [name, p] : m.params) {
-    auto it = state.find(c10::guts::to_string(p.unsafeGetTensorImpl()));
+    auto it = state.find(OptimizerStateKey(state, p));
     if (it == state.end()) continue;
     const auto& s = static_cast<const torch::optim::AdamWParamState&>(*it->second);
     d.Add("optimizer.scale_map_learner." + name + ".exp_avg", s.exp_avg().detach());
@@ -475,7 +489,7 @@ void Trainer::LoadCheckpoint(const std::string& path) {
         s->step(d.At(k + ".step").item<std::int64_t>());
         SPADE_CHECK(s->exp_avg().sizes() == p.sizes(), "checkpoint ", path, ": optimizer state of ", name,
                     " has shape ", s->exp_avg().sizes(), ", the parameter ", p.sizes());
-        state[c10::guts::to_string(p.unsafeGetTensorImpl())] = std::move(s);
+        state[OptimizerStateKey(state, p)] = std::move(s);
       }
       m.step = ReadI64(d, "trainer.step", path);
       rng_states[0].copy_(d.At("trainer.torch_rng_state").to(at::kInt));
@@ -500,7 +514,7 @@ void Trainer::LoadCheckpoint(const std::string& path) {
     std::vector<at::Tensor> has{at::zeros({static_cast<int64_t>(m.params.size())}, at::kLong)};
     std::vector<at::Tensor> steps{at::zeros({static_cast<int64_t>(m.params.size())}, at::kLong)};
     for (size_t i = 0; i < m.params.size(); ++i) {
-      auto it = state.find(c10::guts::to_string(m.params[i].second.unsafeGetTensorImpl()));
+      auto it = state.find(OptimizerStateKey(state, m.params[i].second));
       if (it == state.end()) continue;
       has[0][static_cast<int64_t>(i)] = 1;
       steps[0][static_cast<int64_t>(i)] = static_cast<torch::optim::AdamWParamState&>(*it->second).step();
@@ -511,7 +525,7 @@ void Trainer::LoadCheckpoint(const std::string& path) {
     std::vector<at::Tensor> moments;
     for (size_t i = 0; i < m.params.size(); ++i) {
       if (has[0][static_cast<int64_t>(i)].item<std::int64_t>() == 0) continue;
-      const std::string key = c10::guts::to_string(m.params[i].second.unsafeGetTensorImpl());
+      const auto key = OptimizerStateKey(state, m.params[i].second);
       if (!m.Writer()) {
         auto s = std::make_unique<torch::optim::AdamWParamState>();
         s->exp_avg(at::zeros_like(m.params[i].second));

@@ -66,6 +66,22 @@ void CreateDirectories(const std::string& path) {
 bool FileExists(const std::string& path) { return std::filesystem::exists(path); }
 bool IsDirectory(const std::string& path) { return std::filesystem::is_directory(path); }
 
+void CheckWritableFolder(const std::string& folder, const std::string& output) {
+  SPADE_CHECK(IsDirectory(folder), output, ": cannot write, '", folder, "' is not an existing folder");
+  SPADE_CHECK(::access(folder.c_str(), W_OK | X_OK) == 0, output, ": cannot write, folder '", folder,
+              "' is not writable");
+}
+
+void CheckNotAFolder(const std::string& path) {
+  SPADE_CHECK(!IsDirectory(path), path, ": is a folder; give an output file name");
+}
+
+void CheckOutputFile(const std::string& path) {
+  CheckNotAFolder(path);
+  const std::string folder = std::filesystem::path(path).parent_path().string();
+  CheckWritableFolder(folder.empty() ? "." : folder, path);
+}
+
 std::string SameFileKey(const std::string& path) {
   std::error_code error;
   const std::filesystem::path canonical = std::filesystem::weakly_canonical(path, error);

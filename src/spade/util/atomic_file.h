@@ -21,6 +21,14 @@ void CreateDirectories(const std::string& path);
 bool FileExists(const std::string& path);
 bool IsDirectory(const std::string& path);
 
+// Throws naming `output` unless `folder` is an existing folder this process may create files in.
+void CheckWritableFolder(const std::string& folder, const std::string& output);
+// Throws naming `path` when it is an existing folder (an output file name was meant).
+void CheckNotAFolder(const std::string& path);
+// Throws naming the output file unless it can be created: not a folder itself, and its folder ("." when the path
+// has none) exists and is writable. Lets a command refuse an output before any work.
+void CheckOutputFile(const std::string& path);
+
 // One spelling per file: absolute, "." and ".." resolved, symbolic links of its existing part followed.
 std::string SameFileKey(const std::string& path);
 

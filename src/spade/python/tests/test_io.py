@@ -146,3 +146,13 @@ def test_paths_may_be_pathlib_and_errors_name_the_file(tmp_path):
         spade.read_image(tmp_path / "missing.png")
     with pytest.raises(TypeError, match="path"):
         spade.read_image(42)
+
+
+def test_a_path_with_a_nul_character_is_refused_not_cut(tmp_path):
+    # The OS would end the path at the NUL and read a.tif instead of what was named.
+    good = tmp_path / "a.tif"
+    spade.write_depth(good, np.ones((2, 3), np.float32))
+    with pytest.raises(ValueError, match="NUL"):
+        spade.read_depth(str(good) + "\0.npy")
+    with pytest.raises(ValueError, match="NUL"):
+        spade.write_depth(str(tmp_path / "b.tif") + "\0x", np.ones((2, 3), np.float32))
