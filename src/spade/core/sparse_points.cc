@@ -80,6 +80,10 @@ FrameFit FitFrameToImage(ImageSize frame, ImageSize image, std::string* message,
     fit = FrameFit::kIncompatible;
     text = seen + ": aspect ratios " + ThreeDigits(frame_aspect) + " and " + ThreeDigits(image_aspect) +
            " (height / width) differ " + ThreeDigits(factor) + "x, not the image's frame";
+    // 320x240 given for a 240x320 frame (width x height): swapped, it would fit.
+    if (transposed_factor <= 1.25) {
+      text += " (" + ImageSize{frame.width, frame.height}.ToString() + " would fit: sizes are height x width)";
+    }
   } else if (factor > 1.25) {
     fit = FrameFit::kStretched;
     text = seen + ": aspect ratios " + ThreeDigits(frame_aspect) + " and " + ThreeDigits(image_aspect) +

@@ -218,6 +218,11 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
     } catch (const std::exception& e) {  // not only spade::Error: std::bad_alloc, ... skip the frame too
       skip_reason = std::string("ground truth unusable: ") + e.what();
     }
+    if (skip_reason.empty()) {  // scored after resizing to the ground truth: a transposed map would score wrongly
+      std::string seen;
+      const FrameFit fit = FitFrameToImage(frame.gt.size, frame.rgb.size, &seen, "ground truth");
+      if (fit == FrameFit::kTransposed || fit == FrameFit::kIncompatible) skip_reason = "ground truth unusable: " + seen;
+    }
     if (skip_reason.empty() && CountGtInRange(frame.gt, options.gt_min_m, options.gt_max_m) == 0) {
       skip_reason = "no ground truth in " + Range(options.gt_min_m, options.gt_max_m);
     }
@@ -233,7 +238,12 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
         SparseReadReport report;
         SparseReadOptions sparse_read;
         sparse_read.image.max_pixels = options.image_read.max_pixels;
+        sparse_read.image_size = frame.rgb.size;
         file_points = ReadSparsePoints(entry.sparse, sparse_frame, sparse_read, &rejections, &report);
+        std::string seen;
+        const FrameFit fit = report.text ? FitFrameToImage(sparse_frame, frame.rgb.size, &seen, "--sparse-frame")
+                                         : FrameFit::kFits;
+        SPADE_CHECK(fit == FrameFit::kFits || fit == FrameFit::kStretched, entry.sparse, ": ", seen);
         const std::string w = SparseFrameWarning(report, rejections, frame.rgb.size);
         if (!w.empty() && frame_warnings++ == 0) frame_warning = entry.sparse + ": " + w;
       } catch (const std::exception& e) {
@@ -272,6 +282,10 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
             const auto t0 = std::chrono::steady_clock::now();
             DepthMap sigma;
             const DepthMap pred = method->PredictWithConfidence(frame, &sigma);
+            std::string seen;
+            const FrameFit fit = FitFrameToImage(pred.size, frame.gt.size, &seen, "prediction");
+            SPADE_CHECK(fit == FrameFit::kFits || fit == FrameFit::kStretched, entry.id, ": ", seen,
+                        " (ground truth ", entry.gt, "): not scored");
             run.predict_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
             if (options.methods[method_index].name == "files") {
               unit_ratios[this_run].push_back(MedianDepthRatio(pred, frame.gt));

@@ -97,7 +97,8 @@ int RunInfer(int argc, char** argv) {
   std::string png_unit = "mm";
   app.add_option("--png-unit", png_unit, "unit of a .png depth output: mm (millimetres) or kitti (metres x 256)")
       ->capture_default_str();
-  app.add_option("--net-out", job.network_out, "also write metric depth at the network size (336x448), .npy, m");
+  app.add_option("--net-out", job.network_out, "also write metric depth at the network size (336x448), .npy, m; "
+                 "with --list give any name: each frame's is <id>_net.npy in --out-dir");
   app.add_option("--color", job.color_out,
                  "also write a colour view (PNG, turbo, colour bar in metres); with --list give any name (e.g. "
                  "--color color.png): each frame's is <id>_color.png in --out-dir");
@@ -110,7 +111,8 @@ int RunInfer(int argc, char** argv) {
   app.add_option("--confidence", job.confidence_out,
                  "also write sigma, the per-pixel standard deviation of the depth (float32 metres, .npy or .tif(f)), "
                  "and its colour view <stem>_color.png; with --list: <id>_sigma<its extension> in --out-dir");
-  app.add_option("--ply", job.ply_out, "also write a PLY point cloud (x y z metres, camera frame, + RGB)");
+  app.add_option("--ply", job.ply_out, "also write a PLY point cloud (x y z metres, camera frame, + RGB); with "
+                 "--list give any name: each frame's is <id>_points.ply in --out-dir");
   app.add_option("--intrinsics", job.intrinsics_path,
                  "camera intrinsics for --ply: OpenCV YAML/XML, ROS camera_info YAML, K.txt or Middlebury calib.txt (pixels)");
   app.add_option("--list", list, "instead of --image/--sparse: a list file, one frame a line 'rgb gt sparse'");
@@ -186,6 +188,7 @@ int RunInfer(int argc, char** argv) {
                     job.sparse_frame.ToString(), " applies to text point files only: drop it");
       }
     }
+    if (!job.ply_out.empty()) CheckInputFile(job.intrinsics_path, "intrinsics (--intrinsics)");
     CreateDirectories(out_dir);
     CheckWritableFolder(out_dir, out_dir);
   }
@@ -233,8 +236,8 @@ int RunInfer(int argc, char** argv) {
     f.depth_out = out_dir + "/" + frame.id + "_depth" + depth_ext;
     if (!job.color_out.empty()) f.color_out = out_dir + "/" + frame.id + "_color.png";
     if (!job.confidence_out.empty()) f.confidence_out = out_dir + "/" + frame.id + "_sigma" + FileExtension(job.confidence_out);
-    f.network_out.clear();
-    f.ply_out.clear();
+    if (!job.network_out.empty()) f.network_out = out_dir + "/" + frame.id + "_net.npy";
+    if (!job.ply_out.empty()) f.ply_out = out_dir + "/" + frame.id + "_points.ply";
     // Any exception (spade::Error, c10::Error, std::bad_alloc, ...) fails this frame only, named in the log.
     std::string error;
     const bool ok = RunBatchItem(

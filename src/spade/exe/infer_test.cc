@@ -114,6 +114,13 @@ TEST(InferCommand, ListModeWritesOneFilePerFrame) {
   DepthReadOptions mm;
   mm.encoding = DepthEncoding::kMillimetresU16;
   EXPECT_EQ(ReadDepth(out + "/pred/" + kFrame + "_depth.png", mm).size, (ImageSize{608, 968}));
+  // --ply and --net-out in list mode: one file per frame, as --color (they were dropped silently).
+  WriteBytesAtomically(out + "/K.txt", "800 0 484\n0 800 304\n0 0 1\n");
+  const RunResult clouds = RunSpade("infer --list " + out + "/list.txt --sparse-frame 240x320 --weight-free --out-dir " +
+                                    out + "/clouds --ply any.ply --net-out any.npy --intrinsics " + out + "/K.txt");
+  ASSERT_EQ(clouds.exit_code, 0) << clouds.output;
+  EXPECT_GT(ReadFileToString(out + "/clouds/" + kFrame + "_points.ply").size(), 608u * 968u);
+  EXPECT_FALSE(ReadDepth(out + "/clouds/" + kFrame + "_net.npy").size.Empty());
   // Two different images with one file name would write one output: refused before any frame runs.
   CreateDirectories(out + "/other");
   const std::string twin = out + "/other/" + kFrame + ".tiff";
@@ -175,6 +182,14 @@ TEST(InferCommand, ConflictingPathsAndATransposedSparseMapAreRefused) {
   EXPECT_NE(r.output.find("the 968x608 map on the 608x968 image: its height and width are the image's swapped"),
             std::string::npos) << r.output;
   EXPECT_FALSE(FileExists(out + "/m.npy"));
+  // A --sparse-frame that is the image's frame transposed: refused (the points would land scaled and cut off).
+  r = RunSpade("infer --weight-free --image " + image + " --sparse " + f.csv + " --sparse-frame 320x240 --out " + out +
+               "/t.npy");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("the 320x240 --sparse-frame on the 608x968 image: aspect ratios 1.33 and 0.628 (height / "
+                          "width) differ 2.12x, not the image's frame (240x320 would fit: sizes are height x width)"),
+            std::string::npos) << r.output;
+  EXPECT_FALSE(FileExists(out + "/t.npy"));
   // Intrinsics calibrated at the image's size with width and height swapped: refused for the point cloud.
   WriteBytesAtomically(out + "/K.txt", "800 0 484\n0 800 304\n0 0 1\n608 968\n");
   r = RunSpade(base + "--out " + out + "/k.npy --ply " + out + "/k.ply --intrinsics " + out + "/K.txt");

@@ -255,6 +255,7 @@ int RunSparse(int argc, char** argv) {
   SPADE_CHECK(!depth_path.empty() && !intrinsics_path.empty() && !out.empty(), "--from ", from,
               " needs --depth, --intrinsics and --out");
   CheckDistinctPaths({{"--out", out}}, {{"--depth", depth_path}, {"--intrinsics", intrinsics_path}});
+  CheckSparseTextPath(out);
   const RigidTransform pose = PoseFrom(rotation_deg, translation_m);
   std::vector<Beam> beams;
   if (from == "sonar") {

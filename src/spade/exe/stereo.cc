@@ -12,6 +12,7 @@
 
 #ifdef SPADE_HAVE_OPENCV
 #include <filesystem>
+#include <map>
 #include <vector>
 
 #include "spade/io/image_io.h"
@@ -130,7 +131,10 @@ int RunStereo(int argc, char** argv) {
     SPADE_CHECK(!left_dir.empty() && !right_dir.empty() && !out_dir.empty(),
                 "folder mode needs --left-dir, --right-dir and --out-dir");
     SPADE_CHECK(left.empty() && right.empty() && out.empty(), "use either --left/--right/--out or the folder options");
+    SPADE_CHECK(overlay.empty(), "--overlay is for one pair (--left/--right); in folder mode use --overlay-dir");
   } else {
+    SPADE_CHECK(overlay_dir.empty(), "--overlay-dir is for folder mode (--left-dir/--right-dir); for one pair use "
+                "--overlay");
     SPADE_CHECK(!left.empty() && !right.empty() && !out.empty(), "need --left, --right and --out (or --left-dir ...)");
   }
   const bool has_focal = app.count("--focal") > 0, has_baseline = app.count("--baseline") > 0;
@@ -145,6 +149,7 @@ int RunStereo(int argc, char** argv) {
   } else {
     CheckDistinctPaths({{"--out", out}, {"--overlay", overlay}},
                        {{"--left", left}, {"--right", right}, {"--calib", calib}});
+    CheckSparseTextPath(out);
     if (!overlay.empty()) CheckWritableImagePath(overlay);
   }
 
@@ -153,6 +158,14 @@ int RunStereo(int argc, char** argv) {
   std::vector<std::string> unpaired;  // left images without a right one: counted, not an error
   if (folder) {
     pairs = ListStereoPairs(left_dir, right_dir, &unpaired);
+    // Outputs are named <stem>.csv / <stem>.png: a.png and a.jpg would overwrite each other's, silently.
+    std::map<std::string, std::string> by_stem;
+    for (const ImagePair& p : pairs) {
+      const std::string stem = std::filesystem::path(p.name).stem().string();
+      const auto [it, fresh] = by_stem.emplace(stem, p.name);
+      SPADE_CHECK(fresh, left_dir, ": ", it->second, " and ", p.name, " would both write ", stem,
+                  ".csv: rename one (outputs are named by the file name without its extension)");
+    }
     CreateDirectories(out_dir);
     if (!overlay_dir.empty()) CreateDirectories(overlay_dir);
   }

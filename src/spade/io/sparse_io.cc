@@ -10,6 +10,7 @@
 #include <set>
 #include <sstream>
 #include <utility>
+#include <vector>
 
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
@@ -146,12 +147,28 @@ SparsePoints ReadSparsePoints(const std::string& path, ImageSize frame, const Sp
       float probe;
       if (!fields.empty() && !ParseField(fields[0], &probe)) {
         header = true;
+        // Names by role, most specific first: a SLAM export with pixel and camera-frame columns
+        // (u,v,depth,x,y,z) takes u, v and depth; two columns of one rank (x,x) are ambiguous and refused.
+        static const std::vector<std::vector<std::string>> kNames[3] = {
+            {{"row"}, {"v"}, {"y"}}, {{"column", "col"}, {"u"}, {"x"}}, {{"depth", "depth_m"}, {"d"}, {"z"}}};
         size_t found[3] = {SIZE_MAX, SIZE_MAX, SIZE_MAX};
+        size_t found_rank[3] = {SIZE_MAX, SIZE_MAX, SIZE_MAX};
         for (size_t i = 0; i < fields.size(); ++i) {
           const std::string name = ToLower(Trim(fields[i]));
-          if (name == "row" || name == "v" || name == "y") found[0] = i;
-          else if (name == "column" || name == "col" || name == "u" || name == "x") found[1] = i;
-          else if (name == "depth" || name == "depth_m" || name == "z" || name == "d") found[2] = i;
+          for (int role = 0; role < 3; ++role) {
+            for (size_t rank = 0; rank < kNames[role].size(); ++rank) {
+              const auto& names = kNames[role][rank];
+              if (std::find(names.begin(), names.end(), name) == names.end()) continue;
+              SPADE_CHECK(rank != found_rank[role], path, ": line ", line_number, ": header '",
+                          AbbreviateMiddle(trimmed, 200), "' names the ", role == 0 ? "row" : role == 1 ? "column" : "depth",
+                          " twice ('", Trim(fields[found[role]]), "' and '", Trim(fields[i]),
+                          "'): keep one, or rename the other");
+              if (rank < found_rank[role]) {
+                found[role] = i;
+                found_rank[role] = rank;
+              }
+            }
+          }
         }
         SPADE_CHECK(found[0] != SIZE_MAX && found[1] != SIZE_MAX && found[2] != SIZE_MAX, path, ": line ",
                     line_number, ": header '", AbbreviateMiddle(trimmed, 200),
@@ -176,6 +193,8 @@ SparsePoints ReadSparsePoints(const std::string& path, ImageSize frame, const Sp
       ++local.finite_coordinates;
       local.max_v = std::max(local.max_v, p.v);
       local.max_u = std::max(local.max_u, p.u);
+      local.min_v = std::min(local.min_v, p.v);
+      local.min_u = std::min(local.min_u, p.u);
     }
     raw.points.push_back(p);
   }
@@ -188,7 +207,7 @@ SparsePoints ReadSparsePoints(const std::string& path, ImageSize frame, const Sp
   if (rejections != nullptr) *rejections = rejected;
   if (report != nullptr) *report = local;
   if (points.points.empty()) {
-    const std::string advice = SparseFrameWarning(local, rejected);
+    const std::string advice = SparseFrameWarning(local, rejected, options.image_size);
     SPADE_THROW(path, ": no valid sparse point (", local.rows, " data rows, ", local.unparsable, " unparsable; ",
                 rejected.Summary(frame), ")", advice.empty() ? "" : ": ", advice);
   }
@@ -239,6 +258,13 @@ std::string SparseFrameWarning(const SparseReadReport& report, const SparseRejec
   const std::string frame = report.frame.ToString();
   const std::string extent = StrCat("rows reach ", Number(report.max_v), ", columns ", Number(report.max_u));
   if (2 * rejections.outside_frame > report.finite_coordinates) {
+    if (std::min(report.min_v, report.min_u) < 0) {  // no frame fits: the origin is not the top-left corner
+      return StrCat(rejections.outside_frame, " of ", report.finite_coordinates, " points lie outside the ", frame,
+                    " frame they were read in (smallest row ", Number(report.min_v), ", smallest column ",
+                    Number(report.min_u), "): coordinates are "
+                    "pixels from the top-left corner, never negative; measured from the image centre or the "
+                    "principal point? add cy to rows and cx to columns");
+    }
     if (std::max(report.max_v, report.max_u) > kLargestSuggestedSide) {
       return StrCat(rejections.outside_frame, " of ", report.finite_coordinates, " points lie outside the ", frame,
                     " frame they were read in (", extent, "), far beyond any camera frame: are the columns row, ",
@@ -332,7 +358,13 @@ SparseRangeCheck CheckSparseDepthRange(const SparsePoints& points, const SparseR
   return c;
 }
 
+void CheckSparseTextPath(const std::string& path) {
+  SPADE_CHECK(!IsSparseDepthImagePath(path), path, ": sparse points are written as text (row,column,depth): give "
+              "a .csv name (a '", FileExtension(path), "' file is read back as a sparse depth image)");
+}
+
 void WriteSparsePointsCsv(const std::string& path, const SparsePoints& points) {
+  CheckSparseTextPath(path);
   std::string out = "row,column,depth\n";
   char buffer[96];
   for (const auto& p : points.points) {

@@ -2,8 +2,10 @@
 //
 // Text formats (.csv, .txt, .tsv, .dat, or any other extension not listed below):
 //   CSV with a header naming the columns, e.g. "row,column,depth" (FLSea, SPADE authors); accepted names:
-//   row = "row" | "v" | "y", column = "column" | "col" | "u" | "x", depth = "depth" | "depth_m" | "z" | "d"
-//   (case-insensitive, any order, extra columns ignored). Values are floats (sub-pixel), spaces around fields
+//   row = "row" | "v" | "y", column = "column" | "col" | "u" | "x", depth = "depth" | "depth_m" | "d" | "z"
+//   (case-insensitive, any order, extra columns ignored). Where a header has several names of one role, the
+//   earlier name in that list wins (u,v,depth,x,y,z: u, v, depth); two of one rank (x and x) are refused.
+//   Values are floats (sub-pixel), spaces around fields
 //   and CRLF line ends are fine.
 //   Whitespace-separated text with the same header ("row column depth", TartanAir) or without a header, in
 //   which case the columns are row, column, depth in that order.
@@ -27,6 +29,9 @@ struct SparseReadOptions {
   // millimetres, kitti metres x 256.
   DepthReadOptions image;
   float depth_scale = 1.0f;  // multiplies depths read from text files (after the encoding)
+  // The RGB image's size, when the caller knows it: the error for text points that all fall outside `frame`
+  // then suggests it (SuggestSparseFrame) before the usual camera frames.
+  ImageSize image_size;
 
   // Throws naming the bad field.
   void Check() const;
@@ -48,6 +53,7 @@ struct SparseReadReport {
   // and column (u), pixels; -1 when there is none (and for depth images).
   long long finite_coordinates = 0;
   float max_v = -1, max_u = -1;
+  float min_v = 0, min_u = 0;  // the smallest row and column seen (0 when none is negative)
   // How the warnings below name the fix: command-line options (--sparse-frame 240x320) or the Python module's
   // arguments (frame=(240, 320)), for points given as an array there.
   enum class HintSyntax { kCommandLine, kPython };
@@ -94,8 +100,12 @@ SparseRangeCheck CheckSparseDepthRange(const SparsePoints& points, const SparseR
 SparsePoints ReadSparsePoints(const std::string& path, ImageSize frame, const SparseReadOptions& options = {},
                               SparseRejections* rejections = nullptr, SparseReadReport* report = nullptr);
 
+// Throws naming `path` when its extension is one ReadSparsePoints reads as a sparse depth image (.png, .npy,
+// ...): text points written there could not be read back. Lets commands refuse such an --out before any work.
+void CheckSparseTextPath(const std::string& path);
+
 // Writes "row,column,depth" (row = v, column = u, depth in metres; 9 significant digits, exact for float)
-// atomically.
+// atomically. Throws for a path CheckSparseTextPath refuses.
 void WriteSparsePointsCsv(const std::string& path, const SparsePoints& points);
 
 }  // namespace spade

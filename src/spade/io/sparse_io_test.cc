@@ -55,6 +55,26 @@ TEST(SparseIo, HeaderVariantsSpacesAndCrlf) {
   EXPECT_FLOAT_EQ(p.points[0].depth_m, 2.0f);
 }
 
+// A SLAM export with pixel and camera-frame columns: the pixel names win in either column order (x, y were
+// read as pixels when they came last: points in a 3x3 corner, silently), and two columns of one rank are refused.
+TEST(SparseIo, HeaderWithPixelAndCameraFrameColumnsTakesThePixels) {
+  const std::string dir = testing::TempDir();
+  for (const std::string& file : {std::string("u,v,depth,x,y,z\n40,30,2.5,-1.2,0.7,2.5\n"),
+                                  std::string("x,y,z,u,v,depth\n-1.2,0.7,2.5,40,30,2.5\n")}) {
+    WriteRaw(dir + "/slam.csv", file);
+    const SparsePoints p = ReadSparsePoints(dir + "/slam.csv", kFrame);
+    ASSERT_EQ(p.size(), 1u) << file;
+    EXPECT_FLOAT_EQ(p.points[0].u, 40.0f) << file;
+    EXPECT_FLOAT_EQ(p.points[0].v, 30.0f) << file;
+    EXPECT_FLOAT_EQ(p.points[0].depth_m, 2.5f) << file;
+  }
+  WriteRaw(dir + "/xyz.csv", "x,y,z\n4,3,2\n");  // only the generic names: still read as column, row, depth
+  EXPECT_FLOAT_EQ(ReadSparsePoints(dir + "/xyz.csv", kFrame).points[0].u, 4.0f);
+  WriteRaw(dir + "/two.csv", "u,v,depth,U\n1,2,3,4\n");
+  testing::ExpectErrorContaining([&] { ReadSparsePoints(dir + "/two.csv", kFrame); },
+                                 {dir + "/two.csv", "names the column twice ('u' and 'U')"});
+}
+
 // Classic Mac OS text (CR line endings only) reads as its lines, not as one header line quoting the whole file.
 TEST(SparseIo, CrOnlyLineEndingsAreLines) {
   const std::string dir = testing::TempDir();
@@ -291,6 +311,18 @@ TEST(SparseIo, FrameWarningNamesTheFrameThatFitsThePoints) {
   // When none fits, the read fails with the same advice.
   testing::ExpectErrorContaining([&] { ReadSparsePoints(path, {1, 1}); },
                                  {path, "no valid sparse point", "--sparse-frame 240x320"});
+  // With the image's size known, a read where no point fits suggests the image's frame when it holds them (it
+  // suggested the usual 600x800 for points of a 512x512 image).
+  SparseReadOptions with_image;
+  with_image.image_size = {512, 512};
+  WriteRaw(path, "row,column,depth\n300,400,2\n500,500,2\n450,350,3\n");
+  testing::ExpectErrorContaining([&] { ReadSparsePoints(path, kFrame, with_image); },
+                                 {path, "no valid sparse point", "--sparse-frame 512x512"});
+  // Coordinates measured from the image centre: no frame fits, and the advice says so.
+  WriteRaw(path, "row,column,depth\n-100,-150,2\n-50,-20,2\n-10,-140,3\n");
+  testing::ExpectErrorContaining([&] { ReadSparsePoints(path, kFrame); },
+                                 {path, "smallest row -100, smallest column -150", "never negative",
+                                  "add cy to rows and cx to columns"});
   // Too few points to judge a corner; depth images are in their own frame.
   WriteRaw(path, "row,column,depth\n1,1,2\n5,5,3\n");
   ReadSparsePoints(path, {608, 968}, {}, &rejections, &report);

@@ -322,9 +322,15 @@ std::vector<DepthEstimate> DepthEstimator::EstimateBatch(const std::vector<Image
     std::vector<float> metres(static_cast<size_t>(out_size.NumPixels()));
     ResizeAlignCornersInto(depth_m.slice(0, k, k + 1), out_size, metres.data());
     estimates[i].depth = DepthMap::FromMetres(out_size, std::move(metres));
+    // σ from the points the alignment used: a depth outside its valid range (a millimetre value, a driver's
+    // 1e30) is not support, as in the weight-free path.
+    std::vector<float> support = TensorValues(rasters[i]);
+    for (float& d : support) {
+      if (d > 0 && !model->options().alignment.InValidRange(d)) d = 0;
+    }
     const std::vector<float> sigma_net =
-        SupportConfidence(TensorValues(rasters[i]), net_size.height, net_size.width,
-                          TensorValues(depth_m.slice(0, k, k + 1)), ConfidenceOptionsFor(Stage2Name(forward.stage2)));
+        SupportConfidence(support, net_size.height, net_size.width, TensorValues(depth_m.slice(0, k, k + 1)),
+                          ConfidenceOptionsFor(Stage2Name(forward.stage2)));
     estimates[i].sigma = SigmaAtOutputSize(sigma_net, net_size, out_size, estimates[i].depth);
     estimates[i].network_inverse = TensorToInverseDepth(inverse.slice(0, k, k + 1), /*metric=*/true);
     estimates[i].relative = TensorToInverseDepth(relative.slice(0, k, k + 1), /*metric=*/false);

@@ -160,6 +160,34 @@ TEST(DepthEstimator, NoUsablePointLeavesConfidenceUnknown) {
   EXPECT_GT(estimator.Estimate(a.left, a.sparse).sigma.NumValid(), a.left.size.NumPixels() / 2);
 }
 
+// Depths outside the alignment's valid range (0.1 < d < 12 m) are not used by it, nor as σ's support: adding a
+// millimetre-like 500 and a driver's 1e30 changes neither the depth nor σ (σ grew 20x before).
+TEST(DepthEstimator, OutOfRangeDepthsAreNoConfidenceSupport) {
+  DepthEstimator& estimator = SharedEstimator();
+  const BenchmarkInput a = SyntheticBenchmarkInput({120, 160}, 40, 1);
+  SparsePoints polluted = a.sparse;
+  // Where no real point is near (a shared raster pixel would drop the real one and change the alignment).
+  const auto free_at = [&](float u, float v) {
+    for (const SparsePoint& p : a.sparse.points) {
+      if (std::abs(p.u - u) < 3 && std::abs(p.v - v) < 3) return false;
+    }
+    return true;
+  };
+  for (float depth : {500.0f, 1e30f}) {
+    for (float u = 5.5f; u < 160; u += 7) {
+      if (!free_at(u, depth > 1000 ? 100.5f : 60.5f)) continue;
+      polluted.points.push_back({u, depth > 1000 ? 100.5f : 60.5f, depth});
+      break;
+    }
+  }
+  ASSERT_EQ(polluted.size(), a.sparse.size() + 2);
+  const DepthEstimate clean = estimator.Estimate(a.left, a.sparse), dirty = estimator.Estimate(a.left, polluted);
+  EXPECT_EQ(dirty.alignment.points_used, clean.alignment.points_used);
+  EXPECT_EQ(dirty.depth.depth_m, clean.depth.depth_m);
+  ASSERT_EQ(dirty.sigma.size, clean.sigma.size);
+  EXPECT_EQ(dirty.sigma.depth_m, clean.sigma.depth_m);
+}
+
 // Two laser spots and a camera: stage 1 takes the laser formula (mode kLaser, t = 0) instead of least squares.
 TEST(DepthEstimator, LaserCameraSelectsTheLaserAlignment) {
   DepthEstimator& estimator = SharedEstimator();

@@ -79,7 +79,9 @@ FrameInputs ReadFrameInputs(const FrameJob& job) {
   // The image and the sparse points (in the frame they are expressed in).
   in.rgb = ReadRgbImage(job.image_path, job.image_read);
   const ImageSize frame = job.sparse_frame.Empty() ? in.rgb.size : job.sparse_frame;
-  in.sparse = ReadSparsePoints(job.sparse_path, frame, job.sparse_read, &in.sparse_rejections, &in.sparse_report);
+  SparseReadOptions sparse_read = job.sparse_read;
+  sparse_read.image_size = in.rgb.size;
+  in.sparse = ReadSparsePoints(job.sparse_path, frame, sparse_read, &in.sparse_rejections, &in.sparse_report);
   if (!job.ply_out.empty()) {
     in.intrinsics = ReadIntrinsics(job.intrinsics_path);
     // The calibration is rescaled to the image (Intrinsics::ScaledTo): fine for a resized image, wrong for one
@@ -103,6 +105,12 @@ FrameInputs ReadFrameInputs(const FrameJob& job) {
     const FrameFit fit = FitFrameToImage(in.sparse.frame, in.rgb.size, &seen);
     SPADE_CHECK(fit == FrameFit::kFits || fit == FrameFit::kStretched, job.sparse_path, ": ", seen,
                 ": give a sparse depth map of the image's frame (", job.image_path, ")");
+    if (fit == FrameFit::kStretched) in.warnings.push_back({"sparse-frame", job.sparse_path + ": " + seen});
+  } else if (!job.sparse_frame.Empty()) {  // text points in a frame given by --sparse-frame: the same rule
+    std::string seen;
+    const FrameFit fit = FitFrameToImage(job.sparse_frame, in.rgb.size, &seen, "--sparse-frame");
+    SPADE_CHECK(fit == FrameFit::kFits || fit == FrameFit::kStretched, job.sparse_path, ": ", seen,
+                ": give the frame the points were measured in (height x width)");
     if (fit == FrameFit::kStretched) in.warnings.push_back({"sparse-frame", job.sparse_path + ": " + seen});
   }
   if (const std::string w = SparseFrameWarning(in.sparse_report, in.sparse_rejections, in.rgb.size); !w.empty()) {

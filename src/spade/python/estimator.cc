@@ -121,15 +121,23 @@ void WarnAboutPoints(const py::object& points, const SparsePoints& sparse, Image
   for (const SparsePoint& p : sparse.points) {
     report.max_u = std::max(report.max_u, p.u);
     report.max_v = std::max(report.max_v, p.v);
+    report.min_u = std::min(report.min_u, p.u);
+    report.min_v = std::min(report.min_v, p.v);
   }
   report.finite_coordinates = static_cast<long long>(sparse.size());  // PointsFromArray refuses non-finite rows
   SparseRejections rejections;  // outside_frame counted as the file readers count it
   CleanSparsePoints(sparse, &rejections);
   std::vector<std::string> warnings;
+  // Rows in a frame= of their own: the rule of sparse depth maps (and of spade infer --sparse-frame); frame=(W, H)
+  // for (H, W) dropped a quarter of FLSea's points and stretched the rest, silently.
+  std::string seen;
+  const FrameFit fit = FitFrameToImage(sparse.frame, image, &seen, report.text ? "frame" : "map");
+  if (report.text && (fit == FrameFit::kTransposed || fit == FrameFit::kIncompatible)) {
+    throw py::value_error(StrCat(name, ": ", seen, ": give frame=(height, width), the frame the points were "
+                                 "measured in"));
+  }
   if (std::string w = SparseFrameWarning(report, rejections, image); !w.empty()) warnings.push_back(std::move(w));
-  std::string stretched;
-  if (!report.text && FitFrameToImage(sparse.frame, image, &stretched) == FrameFit::kStretched)
-    warnings.push_back(stretched);
+  if (fit == FrameFit::kStretched) warnings.push_back(seen);
   const GlobalAlignmentOptions range;
   const SparseRangeCheck depths = CheckSparseDepthRange(sparse, report, range.min_depth_m, range.max_depth_m);
   if (!depths.message.empty()) warnings.push_back(depths.message);

@@ -173,6 +173,63 @@ SparsePoints SparseFromDepthImage(const ImageView& view) {
   return points;
 }
 
+void CheckSparseMapFitsImage(ImageSize sparse, ImageSize image) {
+  std::string seen;
+  const FrameFit fit = FitFrameToImage(sparse, image, &seen, "sparse depth image");
+  if (fit == FrameFit::kTransposed || fit == FrameFit::kIncompatible) {
+    Reject("size", seen + ": not the image's frame");
+  }
+}
+
+std::vector<CameraPoint> CloudXyzPoints(const CloudView& cloud) {
+  const CloudField* fields[3] = {nullptr, nullptr, nullptr};
+  for (const CloudField& f : cloud.fields) {
+    if (f.name == "x") fields[0] = &f;
+    if (f.name == "y") fields[1] = &f;
+    if (f.name == "z") fields[2] = &f;
+  }
+  for (const CloudField* f : fields) {
+    if (f == nullptr || (f->datatype != kCloudFloat32 && f->datatype != kCloudFloat64)) {
+      Reject("encoding", "sparse_points cloud needs FLOAT32/FLOAT64 fields x, y, z");
+    }
+  }
+  const uint64_t n = uint64_t{cloud.width} * cloud.height;
+  if (n == 0) Reject("empty_cloud", "sparse_points cloud is empty");
+  // 64-bit products: in 32 bits, 65536 x 65536 wrapped to 0 and passed, and the loop read an empty buffer.
+  const uint64_t row_bytes = uint64_t{cloud.width} * cloud.point_step;
+  if (cloud.point_step == 0 || cloud.row_step < row_bytes || cloud.data == nullptr ||
+      cloud.size < uint64_t{cloud.row_step} * cloud.height) {
+    Reject("size", StrCat("sparse_points cloud data (", cloud.size, " bytes) does not match its width ", cloud.width,
+                          ", height ", cloud.height, ", point_step ", cloud.point_step, " and row_step ",
+                          cloud.row_step));
+  }
+  for (const CloudField* f : fields) {
+    if (uint64_t{f->offset} + (f->datatype == kCloudFloat32 ? 4u : 8u) > cloud.point_step) {
+      Reject("size", StrCat("sparse_points field ", f->name, " (offset ", f->offset, ") lies outside the ",
+                            cloud.point_step, "-byte point"));
+    }
+  }
+  std::vector<CameraPoint> out;
+  out.reserve(static_cast<size_t>(n));
+  for (uint32_t r = 0; r < cloud.height; ++r) {
+    for (uint32_t c = 0; c < cloud.width; ++c) {
+      const uint8_t* p = cloud.data + static_cast<size_t>(r) * cloud.row_step + static_cast<size_t>(c) * cloud.point_step;
+      float xyz[3];
+      for (int k = 0; k < 3; ++k) {
+        if (fields[k]->datatype == kCloudFloat32) {
+          std::memcpy(&xyz[k], p + fields[k]->offset, 4);
+        } else {
+          double d = 0;
+          std::memcpy(&d, p + fields[k]->offset, 8);
+          xyz[k] = static_cast<float>(d);
+        }
+      }
+      out.push_back({xyz[0], xyz[1], xyz[2]});
+    }
+  }
+  return out;
+}
+
 SparsePoints ProjectPoints(const std::vector<CameraPoint>& points, const Intrinsics& camera, long long* outside) {
   SparsePoints out;
   out.frame = camera.size;

@@ -87,9 +87,32 @@ ImageU8 ImageFromEncoding(const ImageView& view);
 // DepthNodeInputError("encoding" / "size" / "empty_cloud": no valid pixel).
 SparsePoints SparseFromDepthImage(const ImageView& view);
 
+// Throws DepthNodeInputError("size") unless a sparse depth image of size `sparse` can be scaled onto the
+// `image` (FitFrameToImage: the same aspect ratio within 2x, not the image transposed), as `spade infer` and the
+// Python module refuse such maps.
+void CheckSparseMapFitsImage(ImageSize sparse, ImageSize image);
+
 struct CameraPoint {
   float x = 0, y = 0, z = 0;  // metres, camera optical frame (x right, y down, z forward)
 };
+
+// A view of a sensor_msgs/PointCloud2's layout and bytes.
+struct CloudField {
+  std::string name;
+  uint32_t offset = 0;   // bytes from the start of a point
+  uint8_t datatype = 0;  // sensor_msgs/PointField: 7 = FLOAT32, 8 = FLOAT64
+};
+struct CloudView {
+  uint32_t width = 0, height = 0, point_step = 0, row_step = 0;
+  std::vector<CloudField> fields;
+  const uint8_t* data = nullptr;
+  size_t size = 0;  // bytes in data
+};
+inline constexpr uint8_t kCloudFloat32 = 7, kCloudFloat64 = 8;
+// The x, y, z of every point (row-major). Throws DepthNodeInputError: "encoding" without FLOAT32/FLOAT64 fields
+// x, y, z; "empty_cloud" for no point; "size" when the steps, the fields' offsets or the data's length do not fit
+// (checked in 64 bits: a hostile 65536 x 65536 layout or an offset near 2^32 is refused, not read past the data).
+std::vector<CameraPoint> CloudXyzPoints(const CloudView& cloud);
 // Points in the camera frame projected with `camera` (OpenCV centre convention, intrinsics.h):
 //   u = fx·x/z + cx + 0.5, v = fy·y/z + cy + 0.5 (corner-origin frame of sparse_points.h), depth = z,
 // keeping finite points with z > 0 inside the image. `*outside` (may be null) counts the others.

@@ -123,6 +123,70 @@ TEST(SparseFromDepthImage, MatchesTheSparsePngReader) {
   }
 }
 
+// The kind of DepthNodeInputError `fn` throws ("" when none).
+template <class Fn>
+std::string RejectionKind(Fn fn) {
+  try {
+    fn();
+  } catch (const DepthNodeInputError& e) {
+    return e.kind();
+  }
+  return "";
+}
+
+// Two points, FLOAT32 x, y, z at offsets 0, 4, 8 of a 16-byte point.
+CloudView TwoPointCloud(std::vector<uint8_t>* bytes) {
+  const float values[8] = {1, 2, 3, 0, -1, 0.5f, 4, 0};
+  bytes->resize(sizeof values);
+  std::memcpy(bytes->data(), values, sizeof values);
+  CloudView c;
+  c.width = 2;
+  c.height = 1;
+  c.point_step = 16;
+  c.row_step = 32;
+  c.fields = {{"x", 0, kCloudFloat32}, {"y", 4, kCloudFloat32}, {"z", 8, kCloudFloat32}};
+  c.data = bytes->data();
+  c.size = bytes->size();
+  return c;
+}
+
+TEST(CloudXyzPoints, ReadsPointsAndRefusesLayoutsThatDoNotFitTheData) {
+  std::vector<uint8_t> bytes;
+  const CloudView good = TwoPointCloud(&bytes);
+  const std::vector<CameraPoint> p = CloudXyzPoints(good);
+  ASSERT_EQ(p.size(), 2u);
+  EXPECT_EQ(p[1].x, -1.0f);
+  EXPECT_EQ(p[1].y, 0.5f);
+  EXPECT_EQ(p[1].z, 4.0f);
+  // Layouts that crashed the node (segfault): products and offsets that wrapped in 32 bits.
+  CloudView wrap = good;
+  wrap.width = 65536;
+  wrap.height = 1;
+  wrap.point_step = 65536;
+  wrap.row_step = 0;
+  EXPECT_EQ(RejectionKind([&] { CloudXyzPoints(wrap); }), "size");
+  CloudView offset = good;
+  offset.fields[2].offset = 0xFFFFFFFCu;
+  EXPECT_EQ(RejectionKind([&] { CloudXyzPoints(offset); }), "size");
+  CloudView short_data = good;
+  short_data.size = 31;
+  EXPECT_EQ(RejectionKind([&] { CloudXyzPoints(short_data); }), "size");
+  CloudView no_z = good;
+  no_z.fields.pop_back();
+  EXPECT_EQ(RejectionKind([&] { CloudXyzPoints(no_z); }), "encoding");
+  CloudView empty = good;
+  empty.width = 0;
+  EXPECT_EQ(RejectionKind([&] { CloudXyzPoints(empty); }), "empty_cloud");
+}
+
+// A sparse depth image is scaled onto the image: a transposed or far-off one is refused, as in spade infer.
+TEST(CheckSparseMapFitsImage, RefusesTransposedAndForeignFrames) {
+  EXPECT_EQ(RejectionKind([] { CheckSparseMapFitsImage({608, 968}, {608, 968}); }), "");
+  EXPECT_EQ(RejectionKind([] { CheckSparseMapFitsImage({240, 320}, {608, 968}); }), "");  // FLSea: 1.19x
+  EXPECT_EQ(RejectionKind([] { CheckSparseMapFitsImage({968, 608}, {608, 968}); }), "size");
+  EXPECT_EQ(RejectionKind([] { CheckSparseMapFitsImage({8, 968}, {608, 968}); }), "size");
+}
+
 TEST(ProjectPoints, PinholeWithCornerOrigin) {
   Intrinsics k;
   k.fx = k.fy = 100;

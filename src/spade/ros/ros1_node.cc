@@ -108,49 +108,15 @@ sensor_msgs::PointCloud2Ptr XyzCloud(const std::vector<spade::CameraPoint>& poin
 
 // x, y, z of a cloud (FLOAT32 or FLOAT64 fields). Throws DepthNodeInputError for a cloud without them.
 std::vector<spade::CameraPoint> CloudPoints(const PointCloud2& cloud) {
-  const sensor_msgs::PointField* fields[3] = {nullptr, nullptr, nullptr};
-  for (const auto& f : cloud.fields) {
-    if (f.name == "x") fields[0] = &f;
-    if (f.name == "y") fields[1] = &f;
-    if (f.name == "z") fields[2] = &f;
-  }
-  for (const auto* f : fields) {
-    if (f == nullptr || (f->datatype != sensor_msgs::PointField::FLOAT32 &&
-                         f->datatype != sensor_msgs::PointField::FLOAT64)) {
-      throw spade::DepthNodeInputError("encoding", "sparse_points cloud needs FLOAT32/FLOAT64 fields x, y, z");
-    }
-  }
-  const size_t n = static_cast<size_t>(cloud.width) * cloud.height;
-  if (n == 0) throw spade::DepthNodeInputError("empty_cloud", "sparse_points cloud is empty");
-  if (cloud.point_step == 0 || cloud.row_step < cloud.width * cloud.point_step ||
-      cloud.data.size() < static_cast<size_t>(cloud.row_step) * cloud.height) {
-    throw spade::DepthNodeInputError("size", "sparse_points cloud data does not match its width, height and steps");
-  }
-  for (const auto* f : fields) {
-    if (f->offset + (f->datatype == sensor_msgs::PointField::FLOAT32 ? 4u : 8u) > cloud.point_step) {
-      throw spade::DepthNodeInputError("size", "sparse_points field outside the point");
-    }
-  }
-  std::vector<spade::CameraPoint> out;
-  out.reserve(n);
-  for (uint32_t r = 0; r < cloud.height; ++r) {
-    for (uint32_t c = 0; c < cloud.width; ++c) {
-      const uint8_t* p = cloud.data.data() + static_cast<size_t>(r) * cloud.row_step +
-                         static_cast<size_t>(c) * cloud.point_step;
-      float xyz[3];
-      for (int k = 0; k < 3; ++k) {
-        if (fields[k]->datatype == sensor_msgs::PointField::FLOAT32) {
-          std::memcpy(&xyz[k], p + fields[k]->offset, 4);
-        } else {
-          double d = 0;
-          std::memcpy(&d, p + fields[k]->offset, 8);
-          xyz[k] = static_cast<float>(d);
-        }
-      }
-      out.push_back({xyz[0], xyz[1], xyz[2]});
-    }
-  }
-  return out;
+  spade::CloudView view;
+  view.width = cloud.width;
+  view.height = cloud.height;
+  view.point_step = cloud.point_step;
+  view.row_step = cloud.row_step;
+  for (const auto& f : cloud.fields) view.fields.push_back({f.name, f.offset, f.datatype});
+  view.data = cloud.data.data();
+  view.size = cloud.data.size();
+  return spade::CloudXyzPoints(view);
 }
 
 std::string Param(ros::NodeHandle& pnh, const std::string& name, const std::string& fallback) {
@@ -375,6 +341,7 @@ class SpadeRosNode {
           ImageFrame f;
           f.rgb = spade::ImageFromEncoding(ViewOf(*image));
           f.sparse = spade::SparseFromDepthImage(ViewOf(*sparse_depth));
+          spade::CheckSparseMapFitsImage(f.sparse.frame, f.rgb.size);
           f.camera = Camera(/*required=*/false);
           if (f.camera && f.camera->size != f.rgb.size) f.camera.reset();  // no cloud rather than a wrong one
           return f;

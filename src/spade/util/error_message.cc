@@ -86,9 +86,11 @@ long long AllocationBytes(const std::string& text) {
 }
 
 bool MentionsOutOfMemory(const std::string& text) {
-  return text.find("not enough memory") != std::string::npos ||
-         text.find("Insufficient Memory") != std::string::npos ||  // OpenCV's OutOfMemoryError
-         text.find("CUDA out of memory") != std::string::npos || text.find(kLibTorchOom) != std::string::npos;
+  // OpenCV's cv::Error::StsNoMem reads "Insufficient memory" in 4.6 ("Insufficient Memory" in older releases).
+  const std::string lower = ToLower(text);
+  return lower.find("not enough memory") != std::string::npos ||
+         lower.find("insufficient memory") != std::string::npos ||
+         lower.find("cuda out of memory") != std::string::npos || text.find(kLibTorchOom) != std::string::npos;
 }
 
 }  // namespace

@@ -30,6 +30,11 @@ TEST(ErrorMessage, OutOfMemoryNamesTheWorkAndTheBytes) {
   EXPECT_TRUE(IsOutOfMemory(bad_alloc));
   EXPECT_EQ(OneLineErrorMessage(bad_alloc, "spade stereo").rfind("not enough memory for spade stereo (", 0), 0u);
   EXPECT_FALSE(IsOutOfMemory(Error("frame.png: cannot open")));
+  // OpenCV 4.6's wording (exit code 4, not 2, in every command).
+  const std::runtime_error cv_oom(
+      "OpenCV(4.6.0) /build/opencv/modules/core/src/alloc.cpp:73: error: (-4:Insufficient memory) Failed to "
+      "allocate 36000000 bytes in function 'OutOfMemoryError'\n");
+  EXPECT_TRUE(IsOutOfMemory(cv_oom));
 }
 
 TEST(ErrorMessage, OpenCvSourcePathIsDroppedAndLinesFolded) {

@@ -216,6 +216,12 @@ def test_points_that_look_like_a_mistake_warn_as_the_command_line_does(flsea_fra
     slip[0, 2] = 1500
     r = est.estimate(rgb, slip, frame=flsea_frame["frame"])
     assert r.alignment.rejected_range == 1 and np.nanmax(r.depth) < 12
+    # frame=(width, height) by mistake: the transposed frame is refused (a quarter of the points fell outside and
+    # the rest were stretched, silently).
+    h, w = flsea_frame["frame"]
+    with pytest.raises(ValueError, match=r"points: the 320x240 frame on the 608x968 image: .* not the image's frame "
+                                         r"\(240x320 would fit: sizes are height x width\)"):
+        est.estimate(rgb, points, frame=(w, h))
     # Given correctly: no warning at all (the filter turns any into an error).
     with warnings.catch_warnings():
         warnings.simplefilter("error")
