@@ -219,6 +219,18 @@ TEST(BadInput, InferOutputsAndOptions) {
                      {in.dir + "/K.txt", "cannot open"}, o);
   ExpectCleanFailure(InferArgs(in, in.image, in.sparse, in.backbone, o + "/d.npy", "--device tpu"),
                      {"tpu"}, o);
+  // A colour range that collapses in float, and a confidence colour view that is a folder: refused before the
+  // depth is written (both failed after it, leaving d.npy behind).
+  ExpectCleanFailure(InferArgs(in, in.image, in.sparse, in.backbone, o + "/d.npy",
+                               "--color " + Quote(o + "/c.png") + " --color-min 3 --color-max 3.0000001"),
+                     {"must exceed --color-min (3 m)"}, "");
+  EXPECT_FALSE(fs::exists(o + "/d.npy"));
+  fs::create_directories(in.dir + "/s_color.png");
+  ExpectCleanFailure(InferArgs(in, in.image, in.sparse, in.backbone, in.dir + "/d.npy",
+                               "--confidence " + Quote(in.dir + "/s.npy")),
+                     {in.dir + "/s_color.png: is a folder"}, "");
+  EXPECT_FALSE(fs::exists(in.dir + "/d.npy"));
+  fs::remove(in.dir + "/s_color.png");
   ExpectCleanFailure(InferArgs(in, in.image, in.sparse, in.backbone, o + "/d.npy", "--precision fp8"),
                      {"fp8"}, o);
   ExpectCleanFailure("infer --sparse " + Quote(in.sparse) + " --backbone " + Quote(in.backbone) + " --out " +
@@ -368,6 +380,24 @@ TEST(BadInput, Stereo) {
                      {"--overlay " + in.image_copy + " is the input --right"}, o);
   ExpectCleanFailure(pair(in.image, in.image_copy, out, "--focal 500 --baseline 0.1 --overlay " + Quote(o + "/o.csv")),
                      {o + "/o.csv: unknown image extension '.csv' for writing"}, o);
+  // Points written as text under a depth-image name could not be read back; an output folder that does not exist
+  // is found before the matching.
+  ExpectCleanFailure(pair(in.image, in.image_copy, o + "/points.png"),
+                     {o + "/points.png: sparse points are written as text"}, o);
+  ExpectCleanFailure(pair(in.image, in.image_copy, o + "/no_such_folder/points.csv"),
+                     {o + "/no_such_folder/points.csv: cannot write", "is not an existing folder"}, o);
+  // Folder mode: a.png and a.jpg would both write a.csv; --overlay belongs to one pair.
+  const std::string twins = o + "_twins";
+  fs::create_directories(twins);
+  WriteBytes(twins + "/a.png", ReadFileToString(in.image));
+  WriteBytes(twins + "/a.jpg", ReadFileToString(in.image));
+  ExpectCleanFailure("stereo --left-dir " + Quote(twins) + " --right-dir " + Quote(twins) + " --out-dir " +
+                         Quote(o + "/csv") + " --focal 500 --baseline 0.1",
+                     {twins + ": a.jpg and a.png would both write a.csv"}, o);
+  ExpectCleanFailure("stereo --left-dir " + Quote(twins) + " --right-dir " + Quote(twins) + " --out-dir " +
+                         Quote(o + "/csv") + " --overlay " + Quote(o + "/ov.png") + " --focal 500 --baseline 0.1",
+                     {"--overlay is for one pair"}, o);
+  fs::remove_all(twins);
   // .bmp is read but not written: refused before the matching, not after.
   ExpectCleanFailure(pair(in.image, in.image_copy, out, "--focal 500 --baseline 0.1 --overlay " + Quote(o + "/o.bmp")),
                      {o + "/o.bmp: unknown image extension '.bmp' for writing"}, o);

@@ -162,6 +162,7 @@ int RunInfer(int argc, char** argv) {
     for (const std::string* out : {&job.depth_out, &job.network_out, &job.color_out, &job.ply_out, &job.confidence_out}) {
       if (!out->empty()) CheckOutputFile(*out);
     }
+    if (!job.confidence_out.empty()) CheckOutputFile(ConfidenceColorPath(job.confidence_out));
     inputs = ReadFrameInputs(job);
   } else {
     SPADE_CHECK(!out_dir.empty(), "--list needs --out-dir");

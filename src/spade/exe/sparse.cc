@@ -29,6 +29,7 @@
 #include "spade/stereo/feature_tracks.h"
 #include "spade/stereo/stereo_calibration.h"
 #include "spade/util/atomic_file.h"
+#include "spade/util/string_util.h"
 #endif
 
 namespace spade {
@@ -119,23 +120,29 @@ int RunTracks(const std::vector<SequenceFrame>& frames, const TrackingOptions& t
     std::printf("calibration: %s\n", rig->rectified().Summary().c_str());
   }
   CreateDirectories(out_dir);
-  long long points = 0, longest = 0;
+  long long points = 0, longest = 0, written = 0, empty_frames = 0;
   ImageSize frame;
   for (const SequenceFrame& f : frames) {
     const TrackedFrame t = rig ? tracker.TrackStereo(ReadRgbImage(f.image, image_read),
                                                      ReadRgbImage(f.right, image_read), *rig, stereo)
                                : tracker.Track(ReadRgbImage(f.image, image_read), ReadDepth(f.depth, depth_read));
     const std::string out = out_dir + "/" + f.name + ".csv";
+    if (t.points.points.empty()) {  // every reader refuses a file without a point: none is written
+      std::printf("%s: %s; no point, %s not written\n", f.name.c_str(), t.Summary().c_str(), out.c_str());
+      ++empty_frames;
+      continue;
+    }
     WriteSparsePointsCsv(out, t.points);
+    ++written;
     std::printf("%s: %s\n", f.name.c_str(), t.Summary().c_str());
     points += static_cast<long long>(t.points.size());
     for (int n : t.track_lengths) longest = std::max<long long>(longest, n);
     frame = t.points.frame;
   }
-  std::printf("tracks: wrote %zu CSVs to %s (%lld points, longest track %lld frames, frame %s, depth from %s)\n",
-              frames.size(), out_dir.c_str(), points, longest, frame.ToString().c_str(),
-              rig ? "stereo" : "ground truth");
-  return 0;
+  std::printf("tracks: wrote %lld CSVs to %s (%lld points, longest track %lld frames, frame %s, depth from %s)%s\n",
+              written, out_dir.c_str(), points, longest, frame.ToString().c_str(), rig ? "stereo" : "ground truth",
+              empty_frames > 0 ? StrCat("; ", empty_frames, " frames without a point not written").c_str() : "");
+  return empty_frames > 0 ? 3 : 0;
 }
 
 RigidTransform PoseFrom(const std::vector<double>& rotation_deg, const std::vector<double>& translation_m) {

@@ -150,7 +150,11 @@ int RunStereo(int argc, char** argv) {
     CheckDistinctPaths({{"--out", out}, {"--overlay", overlay}},
                        {{"--left", left}, {"--right", right}, {"--calib", calib}});
     CheckSparseTextPath(out);
-    if (!overlay.empty()) CheckWritableImagePath(overlay);
+    CheckOutputFile(out);  // its folder exists and is writable: found before the matching, not after
+    if (!overlay.empty()) {
+      CheckWritableImagePath(overlay);
+      CheckOutputFile(overlay);
+    }
   }
 
   // The image size is needed for a rectified rig given on the command line: take it from the first left image.
@@ -187,9 +191,12 @@ int RunStereo(int argc, char** argv) {
     CheckPairSizes(left, left_image, right, right_image);
     const StereoSparseResult r = ComputeStereoSparse(left_image, right_image, rig, o);
     PrintResult(left, r);
-    if (r.too_few_matches) {
-      std::fprintf(stderr, "spade stereo: error: %s; %s not written\n", r.message.c_str(), out.c_str());
-      return 3;
+    // No point at all (--min-matches 0): a file every reader refuses is not written either. A failed run: exit 2
+    // (3 is for folder runs with some failed pairs).
+    if (r.too_few_matches || r.points.points.empty()) {
+      std::fprintf(stderr, "spade stereo: error: %s; %s not written\n",
+                   r.too_few_matches ? r.message.c_str() : "no point", out.c_str());
+      return 2;
     }
     WriteSparsePointsCsv(out, r.points);
     std::printf("wrote %s (%zu points, frame %s)\n", out.c_str(), r.points.size(),
@@ -224,7 +231,7 @@ int RunStereo(int argc, char** argv) {
             std::fprintf(stderr, "\n%s\n", res.notice.c_str());
             noticed = true;
           }
-          if (res.too_few_matches) {
+          if (res.too_few_matches || res.points.points.empty()) {
             ++skipped;
           } else {
             WriteSparsePointsCsv(out_dir + "/" + stem + ".csv", res.points);

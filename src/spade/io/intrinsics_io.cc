@@ -278,12 +278,18 @@ Intrinsics ReadText(const std::string& path) {
   }
   std::vector<double> values;
   size_t used = 0;
-  while (used < rows.size() && values.size() < 9) values.insert(values.end(), rows[used].begin(), rows[used].end()), ++used;
   Intrinsics k;
-  SetFromMatrix(values, path, &k);
+  if (!rows.empty() && rows[0].size() == 4) {  // one line "fx fy cx cy"
+    const std::vector<double>& r = rows[0];
+    SetFromMatrix({r[0], 0, r[2], 0, r[1], r[3], 0, 0, 1}, path, &k);
+    used = 1;
+  } else {
+    while (used < rows.size() && values.size() < 9) values.insert(values.end(), rows[used].begin(), rows[used].end()), ++used;
+    SetFromMatrix(values, path, &k);
+  }
   if (used < rows.size()) {
     SPADE_CHECK(used + 1 == rows.size() && rows[used].size() == 2, path,
-                ": after the 3x3 matrix expected one line 'width height'");
+                ": after the camera matrix expected one line 'width height'");
     SPADE_CHECK(rows[used][0] == std::floor(rows[used][0]) && rows[used][1] == std::floor(rows[used][1]) &&
                     rows[used][0] > 0 && rows[used][1] > 0,
                 path, ": width and height must be positive integers");

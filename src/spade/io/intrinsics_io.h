@@ -8,8 +8,8 @@
 //               A matrix may also be a flat list of 9 numbers or a 3x3 nested list. Plain `fx`, `fy`, `cx`, `cy`
 //               keys are accepted too (so is the same content as .json).
 //   .xml        OpenCV FileStorage XML with the same keys (needs OpenCV).
-//   other (.txt) a 3x3 matrix, 9 numbers separated by spaces/commas over three lines, optionally followed by a
-//               line "width height" (pixels); or a Middlebury 2014 calib.txt (a `cam0=` line, see
+//   other (.txt) a 3x3 matrix, 9 numbers separated by spaces/commas over three lines, or one line "fx fy cx cy",
+//               optionally followed by a line "width height" (pixels); or a Middlebury 2014 calib.txt (a `cam0=` line, see
 //               ReadMiddleburyCalibration): the left camera cam0 with the calib's width and height, so the file
 //               `spade stereo --calib` takes also serves `spade infer --intrinsics`.
 // K = [fx 0 cx; 0 fy cy; 0 0 1] in OpenCV's convention (pixel centres at integers, see core/intrinsics.h).

@@ -74,6 +74,22 @@ TEST(IntrinsicsIo, KTxtWithOptionalSize) {
   ExpectCamera(ReadIntrinsics(dir + "/K_size.txt"), {480, 640}, 0);
 }
 
+// One line "fx fy cx cy" (what docs/reproduce.md suggests for flsea_K.txt), with or without the size.
+TEST(IntrinsicsIo, KTxtWithFourValues) {
+  const std::string dir = testing::TempDir();
+  WriteRaw(dir + "/k4.txt", "# fx fy cx cy\n700 710 483.5 303.5\n968 608\n");
+  const Intrinsics k = ReadIntrinsics(dir + "/k4.txt");
+  EXPECT_EQ(k.fx, 700);
+  EXPECT_EQ(k.fy, 710);
+  EXPECT_EQ(k.cx, 483.5);
+  EXPECT_EQ(k.cy, 303.5);
+  EXPECT_EQ(k.size, (ImageSize{608, 968}));
+  WriteRaw(dir + "/k4b.txt", "700, 700, 483.5, 303.5\n");
+  EXPECT_EQ(ReadIntrinsics(dir + "/k4b.txt").size, (ImageSize{}));
+  WriteRaw(dir + "/k4c.txt", "700 700 483.5 303.5\n1 2 3\n");
+  ExpectError(dir + "/k4c.txt", "after the camera matrix expected one line 'width height'");
+}
+
 TEST(IntrinsicsIo, YamlRoundTrip) {
   const std::string path = testing::TempDir() + "/out.yaml";
   Intrinsics k;

@@ -104,7 +104,8 @@ class DepthEstimator {
   // rgb: 8-bit RGB at any size; sparse: points in their own frame (rescaled to the network size here).
   DepthEstimate Estimate(const ImageU8& rgb, const SparsePoints& sparse, const FrameOptions& frame = {});
   // The same for a batch run through the networks together (images may differ in size; each output is at its
-  // frame's output size). Every estimate carries the batch's timings. `frames` is empty (defaults) or one per
+  // frame's output size). With the networks every estimate carries the batch's timings (weight-free: each its
+  // own, the frames are completed one by one). `frames` is empty (defaults) or one per
   // image; laser frames must all share one camera. Throws when the counts differ or are 0.
   std::vector<DepthEstimate> EstimateBatch(const std::vector<ImageU8>& rgb, const std::vector<SparsePoints>& sparse,
                                            const std::vector<FrameOptions>& frames = {});

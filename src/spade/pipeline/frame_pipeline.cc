@@ -57,8 +57,11 @@ void FrameJob::CheckOptions() const {
               "FrameJob.png_encoding must be mm or kitti");
   SPADE_CHECK(std::isfinite(color_min_m) && std::isfinite(color_max_m) && color_min_m >= 0, "colour range: --color-min (",
               color_min_m, " m) and --color-max (", color_max_m, " m) must be finite depths >= 0 m");
-  SPADE_CHECK((color_min_m == 0 && color_max_m == 0) || color_max_m > color_min_m, "colour range: --color-max (",
-              color_max_m, " m) must exceed --color-min (", color_min_m, " m)");
+  // Compared as the colour map gets them (float): 3 and 3.0000001 are one value there, and were refused only
+  // after the depth had been written.
+  SPADE_CHECK((color_min_m == 0 && color_max_m == 0) ||
+                  static_cast<float>(color_max_m) > static_cast<float>(color_min_m),
+              "colour range: --color-max (", color_max_m, " m) must exceed --color-min (", color_min_m, " m)");
   sparse_read.Check();
 }
 

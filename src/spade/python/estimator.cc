@@ -309,7 +309,7 @@ Returns a spade.Estimate (depth and confidence in metres, NaN where invalid).)do
            py::arg("output_size") = py::none(),
            "The same for a batch run through the networks together: lists of images and of points (each as in "
            "estimate), frames None or one (height, width) / None per image. Returns a list of spade.Estimate, each "
-           "carrying the batch's timings.")
+           "carrying the batch's timings with the networks (its own in weight-free mode).")
       .def_property_readonly(
           "stage2", [](const PyDepthEstimator& self) { return Stage2Name(self.estimator->stage2()); },
           "the stage 2 every frame runs: 'spade', 'ga-scalemap', 'ga' or 'edge-aware'")

@@ -38,9 +38,14 @@ int ToInt(py::handle v, const char* name) {
   if (PyBool_Check(v.ptr()) || !PyIndex_Check(v.ptr()))
     throw py::type_error(StrCat(name, ": expected a (height, width) pair of ints, got a ",
                                 py::str(py::type::handle_of(v).attr("__name__")).cast<std::string>()));
-  const long long x = py::cast<long long>(v);
-  if (x <= 0 || x > std::numeric_limits<int>::max())
-    throw py::value_error(StrCat(name, ": height and width must be positive ints, got ", x));
+  // Through Python's own index conversion: an int past 64 bits (2**70) is named, not pybind11's "Unable to cast".
+  const py::object index = py::reinterpret_steal<py::object>(PyNumber_Index(v.ptr()));
+  if (!index) throw py::error_already_set();
+  int overflow = 0;
+  const long long x = PyLong_AsLongLongAndOverflow(index.ptr(), &overflow);
+  if (overflow != 0 || x <= 0 || x > std::numeric_limits<int>::max())
+    throw py::value_error(StrCat(name, ": height and width must be positive ints up to ",
+                                 std::numeric_limits<int>::max(), ", got ", std::string(py::str(v))));
   return static_cast<int>(x);
 }
 

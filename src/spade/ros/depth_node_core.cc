@@ -259,6 +259,8 @@ void DepthNodeOptions::Check() const {
   streaming.Check();
   stereo.Check();
   SPADE_CHECK(max_stamp_difference_s >= 0, "max_stamp_difference must be >= 0 s, got ", max_stamp_difference_s);
+  SPADE_CHECK(max_sparse_stamp_difference_s >= 0, "max_sparse_stamp_difference must be >= 0 s, got ",
+              max_sparse_stamp_difference_s);
 }
 
 // A frame between push and result, registered under its pipeline frame id before the push (the pipeline's
@@ -399,12 +401,20 @@ int64_t DepthNodeCore::PushStereo(const FrameHeader& header, ImageU8 left, Image
 }
 
 int64_t DepthNodeCore::PushImage(const FrameHeader& header, ImageU8 image, SparsePoints sparse,
-                                 const std::optional<Intrinsics>& camera) {
+                                 const std::optional<Intrinsics>& camera, std::optional<int64_t> sparse_stamp_ns) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     ++counters_.received;
   }
   try {
+    if (sparse_stamp_ns) {
+      const double dt = std::abs(static_cast<double>(*sparse_stamp_ns - header.stamp_ns)) * 1e-9;
+      if (dt > options_.max_sparse_stamp_difference_s) {
+        Reject("unsynchronised", StrCat("image and sparse stamps differ by ", dt * 1e3,
+                                        " ms (> max_sparse_stamp_difference ",
+                                        options_.max_sparse_stamp_difference_s * 1e3, " ms)"));
+      }
+    }
     if (image.Empty()) Reject("size", "empty image");
     if (sparse.points.empty()) Reject("empty_cloud", "no sparse point for the frame");
     if (sparse.frame.Empty()) sparse.frame = image.size;

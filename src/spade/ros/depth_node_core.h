@@ -130,6 +130,9 @@ struct DepthNodeOptions {
   StreamingOptions streaming;       // queue capacity, drop-oldest / block, stereo threads
   StereoSparseOptions stereo;       // the matcher (defaults: `spade stream`'s)
   double max_stamp_difference_s = 0.005;  // stereo: |left − right| stamps above this are unsynchronised
+  // image + sparse input: |image − sparse| stamps above this are unsynchronised (the approximate synchroniser
+  // pairs any two messages, however far apart: a cloud 0.9 s late was used silently)
+  double max_sparse_stamp_difference_s = 0.1;
   void Check() const;
 };
 
@@ -184,9 +187,11 @@ class DepthNodeCore {
   int64_t PushStereo(const FrameHeader& header, ImageU8 left, ImageU8 right, const CameraInfoData& left_info,
                      const CameraInfoData& right_info, int64_t right_stamp_ns);
   // An image with sparse points from any sensor (`sparse.frame` is the frame of their coordinates); `camera`
-  // (optional) is kept for the output cloud. Throws DepthNodeInputError("empty_cloud") without points.
+  // (optional) is kept for the output cloud; `sparse_stamp_ns` is the points' stamp (nullopt: the image's).
+  // Throws DepthNodeInputError("empty_cloud") without points, ("unsynchronised") for stamps further apart than
+  // max_sparse_stamp_difference_s.
   int64_t PushImage(const FrameHeader& header, ImageU8 image, SparsePoints sparse,
-                    const std::optional<Intrinsics>& camera);
+                    const std::optional<Intrinsics>& camera, std::optional<int64_t> sparse_stamp_ns = std::nullopt);
 
   // The next result in push order; waits. Empty once Close() was called and everything was reported.
   std::optional<DepthNodeOutput> Next();

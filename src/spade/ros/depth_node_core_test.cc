@@ -288,6 +288,27 @@ TEST(DepthNodeCore, DropOldestUnderAFlood) {
   EXPECT_THROW(core.PushImage(FrameHeader{}, image, SparsePoints{}, std::nullopt), Error);
 }
 
+// An image and sparse points stamped far apart (a late cloud) are rejected as unsynchronised, not paired.
+TEST(DepthNodeCore, ImageAndSparseStampsFurtherApartThanTheLimitAreRejected) {
+  DepthNodeOptions o;
+  o.estimator.weight_free = true;
+  o.max_sparse_stamp_difference_s = 0.05;
+  DepthNodeCore core(o);
+  const ImageU8 image(ImageSize{60, 80}, 3, 100);
+  SparsePoints sparse;
+  sparse.frame = image.size;
+  for (int i = 0; i < 10; ++i) sparse.points.push_back({5.5f + 7 * i, 4.5f + 5 * i, 2.0f});
+  const int64_t t = 2'000'000'000;
+  core.PushImage(FrameHeader{t, "cam"}, image, sparse, std::nullopt, t + 40'000'000);  // 40 ms: kept
+  EXPECT_EQ(RejectionKind([&] { core.PushImage(FrameHeader{t, "cam"}, image, sparse, std::nullopt, t + 900'000'000); }),
+            "unsynchronised");
+  core.Close(/*drain=*/true);
+  int results = 0;
+  while (std::optional<DepthNodeOutput> out = core.Next()) results += out->ok;
+  EXPECT_EQ(results, 1);
+  EXPECT_EQ(core.Counters().rejected_by_kind.at("unsynchronised"), 1);
+}
+
 TEST(DepthNodeCore, MissingWeightsFallBackToWeightFree) {
   DepthNodeOptions o;
   o.models_dir = testing::TempDir();  // empty

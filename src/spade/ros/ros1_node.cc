@@ -164,6 +164,7 @@ class SpadeRosNode {
     pnh_.param("stereo_min_depth", o.stereo.min_depth_m, o.stereo.min_depth_m);
     pnh_.param("stereo_max_depth", o.stereo.max_depth_m, o.stereo.max_depth_m);
     pnh_.param("max_stamp_difference", o.max_stamp_difference_s, 0.005);
+    pnh_.param("max_sparse_stamp_difference", o.max_sparse_stamp_difference_s, 0.1);
     pnh_.param("approximate_sync", approximate_sync_, false);
     pnh_.param("sync_queue_size", sync_queue_size_, 5);
     pnh_.param("cloud_decimation", cloud_decimation_, 4);
@@ -316,8 +317,9 @@ class SpadeRosNode {
     std::optional<spade::Intrinsics> camera;
   };
 
-  void PushImageFrame(const std_msgs::Header& header, ImageFrame frame) {
-    core_->PushImage(HeaderOf(header), std::move(frame.rgb), std::move(frame.sparse), frame.camera);
+  void PushImageFrame(const std_msgs::Header& header, const std_msgs::Header& sparse_header, ImageFrame frame) {
+    core_->PushImage(HeaderOf(header), std::move(frame.rgb), std::move(frame.sparse), frame.camera,
+                     static_cast<int64_t>(sparse_header.stamp.toNSec()));
   }
 
   void OnImageCloud(const ImageConstPtr& image, const PointCloud2ConstPtr& cloud) {
@@ -332,7 +334,7 @@ class SpadeRosNode {
           f.sparse = spade::ProjectPoints(CloudPoints(*cloud), *f.camera);
           return f;
         },
-        [&](ImageFrame f) { PushImageFrame(image->header, std::move(f)); });
+        [&](ImageFrame f) { PushImageFrame(image->header, cloud->header, std::move(f)); });
   }
 
   void OnImageDepth(const ImageConstPtr& image, const ImageConstPtr& sparse_depth) {
@@ -346,7 +348,7 @@ class SpadeRosNode {
           if (f.camera && f.camera->size != f.rgb.size) f.camera.reset();  // no cloud rather than a wrong one
           return f;
         },
-        [&](ImageFrame f) { PushImageFrame(image->header, std::move(f)); });
+        [&](ImageFrame f) { PushImageFrame(image->header, sparse_depth->header, std::move(f)); });
   }
 
   void PublishLoop() {

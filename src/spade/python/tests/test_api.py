@@ -176,6 +176,9 @@ def test_bad_sizes_are_rejected_by_name(small_estimator):
         small_estimator.estimate(rgb, points, frame="240x320")
     with pytest.raises(ValueError, match="frame: height and width must be positive"):
         small_estimator.estimate(rgb, points, frame=(0, 320))
+    with pytest.raises(ValueError, match=r"output_size: height and width must be positive ints up to 2147483647, got "
+                                         r"1180591620717411303424"):
+        small_estimator.estimate(rgb, points, output_size=(2**70, 320))
     with pytest.raises(TypeError, match="output_size"):
         small_estimator.estimate(rgb, points, output_size=(1.5, 2))
     for bad in [(0, 80), (-60, 80)]:

@@ -593,9 +593,23 @@ class RosNodeTest(unittest.TestCase):
         xyz = np.stack([(cols - CX) * z / FOCAL, (rows - CY) * z / FOCAL, z], axis=-1).reshape(-1, 3)
         self.publish_until(p2, [image_msg(rgb, frame(13), "cam"), cloud_msg(xyz, frame(13), "cam"), info],
                            frame(13))
-        v2 = diag2.wait(lambda v: int(v.get("rejected_empty_cloud", 0)) >= 2)
+        # Layouts whose size checks wrapped in 32 bits and segfaulted the node: rejected as "size", node alive.
+        wrapped = cloud_msg([[0.0, 0.0, 2.0]], frame(14), "cam")
+        wrapped.width, wrapped.point_step, wrapped.row_step, wrapped.data = 65536, 65536, 0, b""
+        far_offset = cloud_msg([[0.0, 0.0, 2.0]], frame(15), "cam")
+        far_offset.fields[2].offset = 0xFFFFFFFC
+        for stamp_index, bad in ((14, wrapped), (15, far_offset)):
+            p2[0].publish(image_msg(rgb, frame(stamp_index), "cam"))
+            p2[1].publish(bad)
+            time.sleep(0.3)
+        # A good pair after them: the approximate synchroniser releases a set once a later message arrives.
+        self.publish_until(p2, [image_msg(rgb, frame(16), "cam"), cloud_msg(xyz, frame(16), "cam"), info],
+                           frame(16))
+        self.assertIsNone(proc2.poll(), "the node died on a malformed cloud")
+        v2 = diag2.wait(lambda v: int(v.get("rejected_empty_cloud", 0)) >= 2 and int(v.get("rejected_size", 0)) >= 2)
         self.assertIsNotNone(v2)
         self.assertGreaterEqual(int(v2.get("rejected_empty_cloud", 0)), 2, v2)
+        self.assertGreaterEqual(int(v2.get("rejected_size", 0)), 2, v2)
         self.assertIsNone(proc2.poll())
 
     def test_rosbag_playback(self):
