@@ -49,7 +49,7 @@ void EvalOptions::Check() const {
   }
   metrics.Check();
   confidence.Check();
-  SPADE_CHECK(sampling.points >= 0, "EvalOptions.sampling.points must be >= 0, got ", sampling.points);
+  SPADE_CHECK(sampling.points >= 0, "EvalOptions.sampling.points (--points) must be >= 0, got ", sampling.points);
   SPADE_CHECK(sampling.points == 0 || sampling.pattern.empty(),
               "EvalOptions.sampling: give either a point count or a pattern, not both");
   if (!sampling.pattern.empty()) CheckPatternName(sampling.pattern);

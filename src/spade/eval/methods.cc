@@ -44,7 +44,7 @@ std::string PredictionNames(const std::string& stem) {
 }  // namespace
 
 void MethodOptions::Check() const {
-  SPADE_CHECK(!name.empty(), "MethodOptions.name is empty: choose a method (", RegisteredNames(), ")");
+  SPADE_CHECK(!name.empty(), "MethodOptions.name (--method) is empty: choose a method (", RegisteredNames(), ")");
   // Checked here, not only when the method is made, so that a command refuses a misspelt name before it starts.
   SPADE_CHECK(IsRegistered(name), "unknown method '", name, "'; available: ", RegisteredNames());
   CheckNetworkSize(network_size, "MethodOptions.network_size (--size)");

@@ -14,9 +14,9 @@ namespace spade {
 void MetricsOptions::Check() const {
   SPADE_CHECK(std::isfinite(min_depth_m) && min_depth_m > 0, "MetricsOptions.min_depth_m must be > 0, got ",
               min_depth_m);
-  SPADE_CHECK(!ranges_m.empty(), "MetricsOptions.ranges_m is empty: give at least one range cap (m)");
+  SPADE_CHECK(!ranges_m.empty(), "MetricsOptions.ranges_m (--ranges) is empty: give at least one range cap (m)");
   for (double r : ranges_m) {
-    SPADE_CHECK(std::isfinite(r) && r > min_depth_m, "MetricsOptions.ranges_m: each cap must be finite and > ",
+    SPADE_CHECK(std::isfinite(r) && r > min_depth_m, "MetricsOptions.ranges_m (--ranges): each cap must be finite and > ",
                 min_depth_m, " m, got ", r);
   }
 }

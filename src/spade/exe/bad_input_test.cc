@@ -328,6 +328,11 @@ TEST(BadInput, Eval) {
     return "eval --list " + Quote(list) + " --method " + method + " --out " + Quote(output) + " " + extra;
   };
   const std::string flsea_list = testing::FlseaDir() + "/list.txt";
+  // A missing --out is a failed run (exit 2) as in every command, not a parser usage error (1).
+  const RunResult no_out = RunSpade("eval --list " + Quote(flsea_list) + " --method nn");
+  EXPECT_EQ(no_out.exit_code, 2) << no_out.output;
+  EXPECT_NE(no_out.output.find("no output folder given (--out)"), std::string::npos) << no_out.output;
+  ExpectCleanFailure(args(flsea_list, "nn", out, "--ranges 0"), {"ranges_m (--ranges)"}, o);
   ExpectCleanFailure(args(in.dir + "/missing_list.txt", "nn", out), {in.dir + "/missing_list.txt", "cannot open"},
                      o);
   const std::string empty_list = in.dir + "/empty_list.txt";

@@ -37,15 +37,14 @@ int RunEval(int argc, char** argv) {
   std::string network_size = method.network_size.ToString(), pred_encoding = "auto", precision = "fp32";
   CLI::App app{"Evaluate depth methods on a frame list (SPADE protocol: per frame, then averaged over frames)",
                "spade eval"};
-  app.add_option("--list", options.list, "frame list, one 'rgb gt sparse' line per frame")->required();
+  app.add_option("--list", options.list, "frame list, one 'rgb gt sparse' line per frame (required)");
   app.add_option("--root", options.root, "folder the list's relative paths refer to (default: the list's folder)");
   app.add_option("--sparse-frame", sparse_frame,
                  "HEIGHTxWIDTH of the frame the sparse text files' coordinates refer to (FLSea CSVs: 240x320); "
                  "default: each image's size, as in every command");
   app.add_option("--method", methods_text,
                  "method(s), comma-separated: weight-free nn, linear, guided, edge-aware; networks ga, ga-scalemap, "
-                 "spade; files (saved predictions, --pred)")
-      ->required();
+                 "spade; files (saved predictions, --pred) (required)");
   app.add_option("--backbone", method.backbone, "network methods: relative-depth backbone weights");
   app.add_option("--weights", method.weights, "network methods: refinement / model weights");
   app.add_option("--models-dir", models_dir,
@@ -81,10 +80,14 @@ int RunEval(int argc, char** argv) {
                  "the laser pattern, which network methods then align with the laser-scaler formula");
   app.add_option("--max-frames", options.max_frames, "evaluate only the first N frames (0 = all)")
       ->capture_default_str();
-  app.add_option("--out", options.out_dir, "output folder: metrics.json, metrics.md, frames.csv, sparsification.png (sweep.png)")
-      ->required();
+  app.add_option("--out", options.out_dir,
+                 "output folder: metrics.json, metrics.md, frames.csv, sparsification.png (sweep.png) (required)");
   AddMaxImagePixelsOption(app, &options.image_read.max_pixels);
   SPADE_PARSE_COMMAND_LINE(app, argc, argv);
+  // Checked here, not by the parser: a missing value is a failed run (exit 2), as in every command.
+  SPADE_CHECK(!options.list.empty(), "no frame list given (--list)");
+  SPADE_CHECK(!Trim(methods_text).empty(), "no method given (--method nn,linear,...)");
+  SPADE_CHECK(!options.out_dir.empty(), "no output folder given (--out)");
 
   if (!sparse_frame.empty()) {
     const auto [fh, fw] = ParseHeightWidth(sparse_frame, "--sparse-frame");

@@ -277,8 +277,17 @@ int RunSparse(int argc, char** argv) {
   }
   const DepthMap scene = ReadDepth(depth_path, depth_read);
   Intrinsics k = ReadIntrinsics(intrinsics_path);
-  SPADE_CHECK(k.size.Empty() || k.size == scene.size, intrinsics_path, ": intrinsics are for ", k.size.ToString(),
-              ", the depth map ", depth_path, " is ", scene.size.ToString());
+  // A calibration of another resolution is rescaled to the depth map (Intrinsics::ScaledTo), as infer --ply does;
+  // one of another camera (transposed, aspect more than 2x off) is refused.
+  if (!k.size.Empty() && k.size != scene.size) {
+    std::string seen;
+    const FrameFit fit = FitFrameToImage(k.size, scene.size, &seen, "calibration");
+    SPADE_CHECK(fit == FrameFit::kFits || fit == FrameFit::kStretched, intrinsics_path, ": ", seen, " (", depth_path,
+                "): give the intrinsics of the depth map's camera");
+    std::printf("intrinsics: %s rescaled from %s to the depth map's %s\n", intrinsics_path.c_str(),
+                k.size.ToString().c_str(), scene.size.ToString().c_str());
+    k = k.ScaledTo(scene.size);
+  }
   const SensorEmulationResult r = EmulateSensor(beams, pose, scene, k, march);
   // Every reader refuses a file without a point: say so now rather than leave one for the next command.
   SPADE_CHECK(!r.points.points.empty(), from, ": ", r.Summary(), ": no point, ", out,

@@ -14,6 +14,7 @@
 #include "spade/io/image_io.h"
 #include "spade/io/sparse_io.h"
 #include "spade/testing/testing.h"
+#include "spade/util/string_util.h"
 #include "spade/util/atomic_file.h"
 
 namespace spade {
@@ -132,12 +133,23 @@ TEST(SparseCommand, UsageMistakesAreOneLineErrors) {
   const auto source = RunSpade("--from lidar --out " + dir + "/x.csv");
   EXPECT_EQ(source.exit_code, 1) << source.output;  // a CLI11 usage error (kExitUsage)
   EXPECT_NE(source.output.find("lidar not in {tracks,sonar,dvl,laser}"), std::string::npos) << source.output;
-  // Intrinsics for another frame than the depth map's.
-  WriteBytesAtomically(dir + "/K2.txt", "500 0 319.5\n0 480 239.5\n0 0 1\n320 240\n");
-  const auto size = RunSpade("--from dvl --depth " + depth + " --intrinsics " + dir + "/K2.txt --out " + dir +
+  // Intrinsics of the same camera at half the resolution: rescaled to the depth map (as infer --ply), the same
+  // points as with the full-resolution calibration; a transposed calibration is refused.
+  WriteBytesAtomically(dir + "/K2.txt", "250 0 159.5\n0 240 119.5\n0 0 1\n320 240\n");
+  const auto half = RunSpade("--from dvl --depth " + depth + " --intrinsics " + dir + "/K2.txt --out " + dir +
+                             "/half.csv");
+  ASSERT_EQ(half.exit_code, 0) << half.output;
+  EXPECT_NE(half.output.find("K2.txt rescaled from 240x320 to the depth map's 480x640"), std::string::npos)
+      << half.output;
+  ASSERT_EQ(RunSpade("--from dvl --depth " + depth + " --intrinsics " + k + " --out " + dir + "/full.csv").exit_code, 0);
+  EXPECT_EQ(ReadFileToString(dir + "/half.csv"), ReadFileToString(dir + "/full.csv"));
+  WriteBytesAtomically(dir + "/K3.txt", "500 0 239.5\n0 480 319.5\n0 0 1\n480 640\n");
+  const auto size = RunSpade("--from dvl --depth " + depth + " --intrinsics " + dir + "/K3.txt --out " + dir +
                              "/x.csv");
   EXPECT_EQ(size.exit_code, 2);
-  EXPECT_NE(size.output.find("K2.txt: intrinsics are for 240x320"), std::string::npos) << size.output;
+  EXPECT_NE(size.output.find("K3.txt: the 640x480 calibration on the 480x640 image: its height and width are the "
+                             "image's swapped"), std::string::npos) << size.output;
+  EXPECT_FALSE(FileExists(dir + "/x.csv"));
 }
 
 // Value noise: random values on a coarse grid, bilinearly interpolated, plus a finer octave (SIFT-friendly blobs).

@@ -26,8 +26,9 @@ void DepthEstimatorOptions::Check() const {
   const bool files = !weights_path.empty() || !backbone_path.empty();
   SPADE_CHECK(int{files} + int{!hashinit_table.empty()} + int{random_weights} + int{weight_free} <= 1,
               "DepthEstimatorOptions: give weight files, hashinit_table, random_weights or weight_free, not several");
-  SPADE_CHECK(!stage2 || (*stage2 == Stage2Method::kEdgeAwareCompletion) == weight_free,
-              "DepthEstimatorOptions: stage 2 'edge-aware' is the weight_free mode (and weight_free runs only it)");
+  SPADE_CHECK(!stage2 || (*stage2 == Stage2Method::kEdgeAwareCompletion) == weight_free, "DepthEstimatorOptions: ",
+              weight_free ? StrCat("weight_free runs only stage 2 'edge-aware', not '", Stage2Name(*stage2), "'")
+                          : std::string("stage 2 'edge-aware' is the weight_free mode: set weight_free"));
   preprocess.Check();
   const c10::Device parsed = ParseDevice(device);
   if (cuda_graphs) {

@@ -301,7 +301,7 @@ cuda_graphs: on CUDA, replay both networks from CUDA graphs captured at the firs
 rgb: HxWx3 uint8 C-contiguous array, RGB order.
 points: an Nx3 float32/float64 array of (row, column, depth in metres), corner-origin pixel coordinates of the
   frame `frame` = (height, width) (default: the image's size; FLSea's CSVs: (240, 320)); or an H'xW' float32
-  sparse depth map in metres (0 = empty; W' >= 4, as an array with 3 columns is read as points), which is its own
+  sparse depth map in metres (0 = empty; H', W' >= 8, as an array with 3 columns is read as points), which is its own
   frame, a point at each non-empty pixel's centre. NaN / inf values raise ValueError.
 output_size: (height, width) of the returned maps (default: the image's size).
 Returns a spade.Estimate (depth and confidence in metres, NaN where invalid).)doc")

@@ -41,7 +41,7 @@ std::vector<float> FloatMapFromArray(py::handle obj, const char* name, ImageSize
 // N×3 float32/float64 rows (row, column, depth m) in `frame`; throws ValueError naming `name` and the row when a
 // value is NaN or infinite.
 SparsePoints PointsFromRows(py::handle obj, const char* name, ImageSize frame);
-// Either N×3 rows in `frame` (default: `image`), or an H'×W' float32 sparse depth map with W' >= 4 (0 or less =
+// Either N×3 rows in `frame` (default: `image`), or an H'×W' float32 sparse depth map with H', W' >= 8 (0 or less =
 // empty; its own frame, a point at each non-empty pixel's centre); see docs/python.md.
 SparsePoints PointsFromArray(py::handle obj, const char* name, const std::optional<ImageSize>& frame,
                              ImageSize image);
