@@ -78,8 +78,8 @@ fi
 
 GEN=()
 command -v ninja >/dev/null && GEN=(-G Ninja)
-# PyTorch's CMake config finds the CUDA toolkit (find_package(CUDAToolkit)): name the nvcc that matches the
-# driver, so that a second CUDA (pip's wheels) is not picked, and say which one it is.
+# PyTorch's CMake config finds the CUDA toolkit (find_package(CUDAToolkit)): name the machine's nvcc (PATH, else
+# /usr/local/cuda*) so that a second CUDA (pip's wheels) is not picked, and print its version beside torch's.
 CUDA_CMAKE=()
 if [ "$DEVICE" != cpu ]; then
   if ! command -v nvcc >/dev/null; then
@@ -132,7 +132,7 @@ build() {
 }
 build
 rc=$?
-if [ $rc -ne 0 ] && [ $rc -ne 124 ] && [ $GRAPHS = ON ] && grep -qE '^FAILED: .*cuda_graph\.cc\.o|cuda_graph\.cc:[0-9]+:[0-9]+: (fatal )?error' "$RESULTS/build.log"; then
+if [ $rc -ne 0 ] && [ $rc -ne 124 ] && [ $GRAPHS = ON ] && grep -qE '^FAILED: .*cuda_graph\.cc\.o|cuda_graph\.cc\.o\] Error|cuda_graph\.cc:[0-9]+:[0-9]+: (fatal )?error' "$RESULTS/build.log"; then
   # Only nn/cuda_graph.cc sees LibTorch's CUDA headers: without it the rest is already built.
   echo "falling back to SPADE_WITH_CUDA_GRAPHS=OFF (nn/cuda_graph.cc did not build; eager only)"
   grep -E 'error' "$RESULTS/build.log" | head -20

@@ -240,9 +240,10 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
         sparse_read.image.max_pixels = options.image_read.max_pixels;
         sparse_read.image_size = frame.rgb.size;
         file_points = ReadSparsePoints(entry.sparse, sparse_frame, sparse_read, &rejections, &report);
+        // Scaled onto the image: the rule infer applies (text points in --sparse-frame, a map in its own frame).
         std::string seen;
         const FrameFit fit = report.text ? FitFrameToImage(sparse_frame, frame.rgb.size, &seen, "--sparse-frame")
-                                         : FrameFit::kFits;
+                                         : FitFrameToImage(file_points.frame, frame.rgb.size, &seen);
         SPADE_CHECK(fit == FrameFit::kFits || fit == FrameFit::kStretched, entry.sparse, ": ", seen);
         const std::string w = SparseFrameWarning(report, rejections, frame.rgb.size);
         if (!w.empty() && frame_warnings++ == 0) frame_warning = entry.sparse + ": " + w;

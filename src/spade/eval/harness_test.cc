@@ -234,13 +234,18 @@ TEST(Harness, SkippedFramesRecordTheirReason) {
   std::filesystem::create_directories(tmp + "/a");
   std::filesystem::create_directories(tmp + "/b");
   std::filesystem::create_directories(tmp + "/c");
+  std::filesystem::create_directories(tmp + "/d");
   std::filesystem::copy_file(rgb, tmp + "/a/deep_sparse.tiff");
   std::filesystem::copy_file(rgb, tmp + "/b/far_gt.tiff");
   std::filesystem::copy_file(rgb, tmp + "/c/zero_gt.tiff");
+  std::filesystem::copy_file(rgb, tmp + "/d/transposed_gt.tiff");
+  // Ground truth of the image's size transposed: resized onto the image it scored 0.42 m MAE, silently.
+  WriteDepth(tmp + "/transposed.npy", DepthMap::FromMetres(ImageSize{968, 608}, std::vector<float>(968 * 608, 2.0f)));
   WriteBytesAtomically(tmp + "/list.txt", rgb + " " + gt + " " + csv + "\n" +                         //
                                               "a/deep_sparse.tiff " + gt + " deep.csv\n" +              //
                                               "b/far_gt.tiff far.npy " + csv + "\n" +                   //
-                                              "c/zero_gt.tiff zero.npy " + csv + "\n");
+                                              "c/zero_gt.tiff zero.npy " + csv + "\n" +                 //
+                                              "d/transposed_gt.tiff transposed.npy " + csv + "\n");
   EvalOptions o;
   o.list = tmp + "/list.txt";
   MethodOptions m;
@@ -249,7 +254,7 @@ TEST(Harness, SkippedFramesRecordTheirReason) {
   o.out_dir = tmp + "/out";
   const EvalResult r = RunEvaluation(o);
   ASSERT_EQ(r.runs[0].frames.size(), 1u);
-  ASSERT_EQ(r.runs[0].skipped.size(), 3u);
+  ASSERT_EQ(r.runs[0].skipped.size(), 4u);
   EXPECT_EQ(r.runs[0].skipped[0].id, "deep_sparse");
   EXPECT_NE(r.runs[0].skipped[0].reason.find("no sparse point in [0.1, 18] m (of 2)"), std::string::npos)
       << r.runs[0].skipped[0].reason;
@@ -258,10 +263,14 @@ TEST(Harness, SkippedFramesRecordTheirReason) {
       << r.runs[0].skipped[1].reason;
   EXPECT_EQ(r.runs[0].skipped[2].id, "zero_gt");
   EXPECT_NE(r.runs[0].skipped[2].reason.find("ground truth unusable"), std::string::npos) << r.runs[0].skipped[2].reason;
+  EXPECT_EQ(r.runs[0].skipped[3].id, "transposed_gt");
+  EXPECT_NE(r.runs[0].skipped[3].reason.find("ground truth unusable: the 968x608 ground truth on the 608x968 image"),
+            std::string::npos)
+      << r.runs[0].skipped[3].reason;
   std::ifstream in(o.out_dir + "/metrics.json");
   const nlohmann::json j = nlohmann::json::parse(in);
   EXPECT_EQ(j.at("runs").at(0).at("frames_used"), 1);
-  EXPECT_EQ(j.at("runs").at(0).at("frames_skipped").size(), 3u);
+  EXPECT_EQ(j.at("runs").at(0).at("frames_skipped").size(), 4u);
   EXPECT_EQ(j.at("runs").at(0).at("frames_skipped").at(1).at("id"), "far_gt");
 }
 

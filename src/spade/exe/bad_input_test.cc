@@ -504,6 +504,12 @@ TEST(BadInput, StereoSwappedPairAndBaselineInMillimetres) {
                       "are probably swapped",
                       out + " not written"},
                      o);
+  // The left image as both: no point at all, even with --min-matches 0. A failed run (exit 2), no empty file that
+  // every reader would refuse.
+  const RunResult none = RunSpade(MotorcycleArgs(left, left, out) + " --min-matches 0");
+  EXPECT_EQ(none.exit_code, 2) << none.output;
+  EXPECT_NE(none.output.find("no point; " + out + " not written"), std::string::npos) << none.output;
+  EXPECT_FALSE(fs::exists(out));
   // 193.001 mm given as metres: every depth is 1000 times too deep.
   ExpectCleanFailure(MotorcycleArgs(left, right, out, "193.001"),
                      {"matches are deeper than max_depth_m (12 m; median ",

@@ -189,7 +189,10 @@ int RunInfer(int argc, char** argv) {
                     job.sparse_frame.ToString(), " applies to text point files only: drop it");
       }
     }
-    if (!job.ply_out.empty()) CheckInputFile(job.intrinsics_path, "intrinsics (--intrinsics)");
+    if (!job.ply_out.empty()) {
+      SPADE_CHECK(!job.intrinsics_path.empty(), "--ply needs --intrinsics (fx, fy, cx, cy)");
+      CheckInputFile(job.intrinsics_path, "intrinsics (--intrinsics)");
+    }
     CreateDirectories(out_dir);
     CheckWritableFolder(out_dir, out_dir);
   }

@@ -29,6 +29,7 @@
 #include "spade/stereo/feature_tracks.h"
 #include "spade/stereo/stereo_calibration.h"
 #include "spade/util/atomic_file.h"
+#include "spade/util/logging.h"
 #include "spade/util/string_util.h"
 #endif
 
@@ -128,6 +129,8 @@ int RunTracks(const std::vector<SequenceFrame>& frames, const TrackingOptions& t
                                : tracker.Track(ReadRgbImage(f.image, image_read), ReadDepth(f.depth, depth_read));
     const std::string out = out_dir + "/" + f.name + ".csv";
     if (t.points.points.empty()) {  // every reader refuses a file without a point: none is written
+      std::error_code ignored;
+      std::filesystem::remove(out, ignored);  // nor is an earlier run's left to pass for this one's
       std::printf("%s: %s; no point, %s not written\n", f.name.c_str(), t.Summary().c_str(), out.c_str());
       ++empty_frames;
       continue;
@@ -284,6 +287,7 @@ int RunSparse(int argc, char** argv) {
     const FrameFit fit = FitFrameToImage(k.size, scene.size, &seen, "calibration");
     SPADE_CHECK(fit == FrameFit::kFits || fit == FrameFit::kStretched, intrinsics_path, ": ", seen, " (", depth_path,
                 "): give the intrinsics of the depth map's camera");
+    if (fit == FrameFit::kStretched) LogWarning(intrinsics_path, ": ", seen);
     std::printf("intrinsics: %s rescaled from %s to the depth map's %s\n", intrinsics_path.c_str(),
                 k.size.ToString().c_str(), scene.size.ToString().c_str());
     k = k.ScaledTo(scene.size);

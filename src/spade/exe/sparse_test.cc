@@ -236,6 +236,18 @@ TEST(SparseCommand, TracksWithGroundTruthDepth) {
   for (const SparsePoint& q : sp.points) z.push_back(q.depth_m);
   std::sort(z.begin(), z.end());
   EXPECT_NEAR(z[z.size() / 2], 5.0, 0.05);
+  // A frame whose ground truth holds no depth where the features are: no empty CSV, and the earlier run's f001.csv
+  // is removed rather than left to pass for this run's; the run exits 3 (a frame failed).
+  ASSERT_TRUE(FileExists(out + "/f001.csv"));
+  DepthMap corner(ImageSize{h, w});
+  corner.Set(0, 0, 2.0f);
+  WriteDepth(dir + "/gt/f001_depth.tiff", corner);
+  const auto empty = RunSpade("--from tracks --frames " + dir + "/frames --depth-dir " + dir + "/gt --out-dir " + out);
+  EXPECT_EQ(empty.exit_code, 3) << empty.output;
+  EXPECT_NE(empty.output.find("f001: "), std::string::npos) << empty.output;
+  EXPECT_NE(empty.output.find("no point, " + out + "/f001.csv not written"), std::string::npos) << empty.output;
+  EXPECT_NE(empty.output.find("tracks: wrote 2 CSVs"), std::string::npos) << empty.output;
+  EXPECT_FALSE(FileExists(out + "/f001.csv"));
   // A frame without a depth map is named.
   std::remove((dir + "/gt/f001_depth.tiff").c_str());
   const auto gap = RunSpade("--from tracks --frames " + dir + "/frames --depth-dir " + dir + "/gt --out-dir " + out);

@@ -279,7 +279,8 @@ Intrinsics ReadText(const std::string& path) {
   std::vector<double> values;
   size_t used = 0;
   Intrinsics k;
-  if (!rows.empty() && rows[0].size() == 4) {  // one line "fx fy cx cy"
+  // One line "fx fy cx cy" (optionally then "width height"); a 3x4 P or a 4x4 matrix also starts with 4 numbers.
+  if (!rows.empty() && rows[0].size() == 4 && (rows.size() == 1 || (rows.size() == 2 && rows[1].size() == 2))) {
     const std::vector<double>& r = rows[0];
     SetFromMatrix({r[0], 0, r[2], 0, r[1], r[3], 0, 0, 1}, path, &k);
     used = 1;

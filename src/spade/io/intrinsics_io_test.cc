@@ -86,8 +86,9 @@ TEST(IntrinsicsIo, KTxtWithFourValues) {
   EXPECT_EQ(k.size, (ImageSize{608, 968}));
   WriteRaw(dir + "/k4b.txt", "700, 700, 483.5, 303.5\n");
   EXPECT_EQ(ReadIntrinsics(dir + "/k4b.txt").size, (ImageSize{}));
-  WriteRaw(dir + "/k4c.txt", "700 700 483.5 303.5\n1 2 3\n");
-  ExpectError(dir + "/k4c.txt", "after the camera matrix expected one line 'width height'");
+  // A 3x4 projection matrix is not four intrinsics: the matrix reader's message.
+  WriteRaw(dir + "/p34.txt", "700 0 483.5 0\n0 700 303.5 0\n0 0 1 0\n");
+  ExpectError(dir + "/p34.txt", "needs 9 values, got 12");
 }
 
 TEST(IntrinsicsIo, YamlRoundTrip) {

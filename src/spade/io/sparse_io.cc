@@ -148,9 +148,10 @@ SparsePoints ReadSparsePoints(const std::string& path, ImageSize frame, const Sp
       if (!fields.empty() && !ParseField(fields[0], &probe)) {
         header = true;
         // Names by role, most specific first: a SLAM export with pixel and camera-frame columns
-        // (u,v,depth,x,y,z) takes u, v and depth; two columns of one rank (x,x) are ambiguous and refused.
+        // (u,v,depth,x,y,z) takes u, v and depth; z outranks d (disparity in stereo exports u,v,d,x,y,z); two
+        // columns of one rank (depth and depth_m) are ambiguous and refused.
         static const std::vector<std::vector<std::string>> kNames[3] = {
-            {{"row"}, {"v"}, {"y"}}, {{"column", "col"}, {"u"}, {"x"}}, {{"depth", "depth_m"}, {"d"}, {"z"}}};
+            {{"row"}, {"v"}, {"y"}}, {{"column", "col"}, {"u"}, {"x"}}, {{"depth", "depth_m"}, {"z"}, {"d"}}};
         size_t found[3] = {SIZE_MAX, SIZE_MAX, SIZE_MAX};
         size_t found_rank[3] = {SIZE_MAX, SIZE_MAX, SIZE_MAX};
         for (size_t i = 0; i < fields.size(); ++i) {
@@ -195,6 +196,7 @@ SparsePoints ReadSparsePoints(const std::string& path, ImageSize frame, const Sp
       local.max_u = std::max(local.max_u, p.u);
       local.min_v = std::min(local.min_v, p.v);
       local.min_u = std::min(local.min_u, p.u);
+      local.negative_coordinates += p.v < 0 || p.u < 0;
     }
     raw.points.push_back(p);
   }
@@ -258,7 +260,9 @@ std::string SparseFrameWarning(const SparseReadReport& report, const SparseRejec
   const std::string frame = report.frame.ToString();
   const std::string extent = StrCat("rows reach ", Number(report.max_v), ", columns ", Number(report.max_u));
   if (2 * rejections.outside_frame > report.finite_coordinates) {
-    if (std::min(report.min_v, report.min_u) < 0) {  // no frame fits: the origin is not the top-left corner
+    // Most of those outside are negative: no frame fits, the origin is not the top-left corner (one stray -0.3
+    // among points of a larger frame keeps the frame advice below).
+    if (2 * report.negative_coordinates > rejections.outside_frame) {
       return StrCat(rejections.outside_frame, " of ", report.finite_coordinates, " points lie outside the ", frame,
                     " frame they were read in (smallest row ", Number(report.min_v), ", smallest column ",
                     Number(report.min_u), "): coordinates are "

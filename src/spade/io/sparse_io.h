@@ -2,9 +2,10 @@
 //
 // Text formats (.csv, .txt, .tsv, .dat, or any other extension not listed below):
 //   CSV with a header naming the columns, e.g. "row,column,depth" (FLSea, SPADE authors); accepted names:
-//   row = "row" | "v" | "y", column = "column" | "col" | "u" | "x", depth = "depth" | "depth_m" | "d" | "z"
+//   row = "row" | "v" | "y", column = "column" | "col" | "u" | "x", depth = "depth" | "depth_m" | "z" | "d"
 //   (case-insensitive, any order, extra columns ignored). Where a header has several names of one role, the
-//   earlier name in that list wins (u,v,depth,x,y,z: u, v, depth); two of one rank (x and x) are refused.
+//   earlier rank wins (ranks: row; v; y — column, col; u; x — depth, depth_m; z; d), so u,v,depth,x,y,z reads u,
+//   v, depth and u,v,d,x,y,z reads z (d is often disparity there); two of one rank (depth and depth_m) are refused.
 //   Values are floats (sub-pixel), spaces around fields
 //   and CRLF line ends are fine.
 //   Whitespace-separated text with the same header ("row column depth", TartanAir) or without a header, in
@@ -54,6 +55,7 @@ struct SparseReadReport {
   long long finite_coordinates = 0;
   float max_v = -1, max_u = -1;
   float min_v = 0, min_u = 0;  // the smallest row and column seen (0 when none is negative)
+  long long negative_coordinates = 0;  // rows with a negative row or column
   // How the warnings below name the fix: command-line options (--sparse-frame 240x320) or the Python module's
   // arguments (frame=(240, 320)), for points given as an array there.
   enum class HintSyntax { kCommandLine, kPython };

@@ -68,6 +68,8 @@ TEST(SparseIo, HeaderWithPixelAndCameraFrameColumnsTakesThePixels) {
     EXPECT_FLOAT_EQ(p.points[0].v, 30.0f) << file;
     EXPECT_FLOAT_EQ(p.points[0].depth_m, 2.5f) << file;
   }
+  WriteRaw(dir + "/disparity.csv", "u,v,d,x,y,z\n40,30,61.5,-1.2,0.7,2.5\n");  // d: a disparity, z: the depth
+  EXPECT_FLOAT_EQ(ReadSparsePoints(dir + "/disparity.csv", kFrame).points[0].depth_m, 2.5f);
   WriteRaw(dir + "/xyz.csv", "x,y,z\n4,3,2\n");  // only the generic names: still read as column, row, depth
   EXPECT_FLOAT_EQ(ReadSparsePoints(dir + "/xyz.csv", kFrame).points[0].u, 4.0f);
   WriteRaw(dir + "/two.csv", "u,v,depth,U\n1,2,3,4\n");
@@ -323,6 +325,9 @@ TEST(SparseIo, FrameWarningNamesTheFrameThatFitsThePoints) {
   testing::ExpectErrorContaining([&] { ReadSparsePoints(path, kFrame); },
                                  {path, "smallest row -100, smallest column -150", "never negative",
                                   "add cy to rows and cx to columns"});
+  // One stray negative among points of a larger frame: the frame advice, not the origin one.
+  WriteRaw(path, "row,column,depth\n-0.3,5,2\n300,400,2\n350,450,2\n400,420,3\n");
+  testing::ExpectErrorContaining([&] { ReadSparsePoints(path, kFrame); }, {path, "refer to a larger frame"});
   // Too few points to judge a corner; depth images are in their own frame.
   WriteRaw(path, "row,column,depth\n1,1,2\n5,5,3\n");
   ReadSparsePoints(path, {608, 968}, {}, &rejections, &report);

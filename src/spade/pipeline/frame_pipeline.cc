@@ -55,7 +55,9 @@ void FrameJob::CheckDistinctPaths() const {
 void FrameJob::CheckOptions() const {
   SPADE_CHECK(png_encoding == DepthEncoding::kMillimetresU16 || png_encoding == DepthEncoding::kKittiU16,
               "FrameJob.png_encoding must be mm or kitti");
-  SPADE_CHECK(std::isfinite(color_min_m) && std::isfinite(color_max_m) && color_min_m >= 0, "colour range: --color-min (",
+  SPADE_CHECK(std::isfinite(static_cast<float>(color_min_m)) && std::isfinite(static_cast<float>(color_max_m)) &&
+                  color_min_m >= 0,
+              "colour range: --color-min (",
               color_min_m, " m) and --color-max (", color_max_m, " m) must be finite depths >= 0 m");
   // Compared as the colour map gets them (float): 3 and 3.0000001 are one value there, and were refused only
   // after the depth had been written.

@@ -123,6 +123,7 @@ void WarnAboutPoints(const py::object& points, const SparsePoints& sparse, Image
     report.max_v = std::max(report.max_v, p.v);
     report.min_u = std::min(report.min_u, p.u);
     report.min_v = std::min(report.min_v, p.v);
+    report.negative_coordinates += p.u < 0 || p.v < 0;
   }
   report.finite_coordinates = static_cast<long long>(sparse.size());  // PointsFromArray refuses non-finite rows
   SparseRejections rejections;  // outside_frame counted as the file readers count it

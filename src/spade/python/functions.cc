@@ -111,7 +111,7 @@ py::tuple WriteColorPy(const py::object& path, const py::object& depth, const st
   std::vector<float> values = FloatMapFromArray(depth, "depth", &size);
   if (min.has_value() != max.has_value())
     throw py::value_error("min, max: give both (a fixed range, metres) or neither (the 2nd-98th percentile)");
-  if (min && !(std::isfinite(*min) && std::isfinite(*max)))
+  if (min && !(std::isfinite(static_cast<float>(*min)) && std::isfinite(static_cast<float>(*max))))
     throw py::value_error(StrCat("min, max: expected finite depths (metres), got ", *min, " and ", *max));
   // Compared as the colour map gets them (float32).
   if (min && !(static_cast<float>(*max) > static_cast<float>(*min)))

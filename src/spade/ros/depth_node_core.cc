@@ -176,9 +176,7 @@ SparsePoints SparseFromDepthImage(const ImageView& view) {
 void CheckSparseMapFitsImage(ImageSize sparse, ImageSize image) {
   std::string seen;
   const FrameFit fit = FitFrameToImage(sparse, image, &seen, "sparse depth image");
-  if (fit == FrameFit::kTransposed || fit == FrameFit::kIncompatible) {
-    Reject("size", seen + ": not the image's frame");
-  }
+  if (fit == FrameFit::kTransposed || fit == FrameFit::kIncompatible) Reject("size", seen);
 }
 
 std::vector<CameraPoint> CloudXyzPoints(const CloudView& cloud) {
@@ -408,7 +406,7 @@ int64_t DepthNodeCore::PushImage(const FrameHeader& header, ImageU8 image, Spars
   }
   try {
     if (sparse_stamp_ns) {
-      const double dt = std::abs(static_cast<double>(*sparse_stamp_ns - header.stamp_ns)) * 1e-9;
+      const double dt = std::abs(static_cast<double>(*sparse_stamp_ns) - static_cast<double>(header.stamp_ns)) * 1e-9;
       if (dt > options_.max_sparse_stamp_difference_s) {
         Reject("unsynchronised", StrCat("image and sparse stamps differ by ", dt * 1e3,
                                         " ms (> max_sparse_stamp_difference ",

@@ -132,7 +132,7 @@ struct DepthNodeOptions {
   double max_stamp_difference_s = 0.005;  // stereo: |left − right| stamps above this are unsynchronised
   // image + sparse input: |image − sparse| stamps above this are unsynchronised (the approximate synchroniser
   // pairs any two messages, however far apart: a cloud 0.9 s late was used silently)
-  double max_sparse_stamp_difference_s = 0.1;
+  double max_sparse_stamp_difference_s = 0.25;
   void Check() const;
 };
 

@@ -164,7 +164,7 @@ class SpadeRosNode {
     pnh_.param("stereo_min_depth", o.stereo.min_depth_m, o.stereo.min_depth_m);
     pnh_.param("stereo_max_depth", o.stereo.max_depth_m, o.stereo.max_depth_m);
     pnh_.param("max_stamp_difference", o.max_stamp_difference_s, 0.005);
-    pnh_.param("max_sparse_stamp_difference", o.max_sparse_stamp_difference_s, 0.1);
+    pnh_.param("max_sparse_stamp_difference", o.max_sparse_stamp_difference_s, 0.25);
     pnh_.param("approximate_sync", approximate_sync_, false);
     pnh_.param("sync_queue_size", sync_queue_size_, 5);
     pnh_.param("cloud_decimation", cloud_decimation_, 4);
