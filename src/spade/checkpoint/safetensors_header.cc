@@ -46,8 +46,8 @@ SafetensorsHeader ParseSafetensorsHeader(std::string_view bytes, const std::stri
   try {
     // A tensor name given twice would silently keep one of the two entries: refused.
     std::unordered_set<std::string> names;
-    const Json::parser_callback_t refuse_duplicates = [&](int depth, Json::parse_event_t event, Json& parsed) {
-      if (event == Json::parse_event_t::key && depth == 1 && parsed.is_string()) {
+    const Json::parser_callback_t refuse_duplicates = [&](int level, Json::parse_event_t event, Json& parsed) {
+      if (event == Json::parse_event_t::key && level == 1 && parsed.is_string()) {
         SPADE_CHECK(names.insert(parsed.get<std::string>()).second, path, ": safetensors header names '",
                     AbbreviateMiddle(parsed.get<std::string>(), 200), "' twice");
       }
