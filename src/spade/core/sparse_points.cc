@@ -93,4 +93,12 @@ FrameFit FitFrameToImage(ImageSize frame, ImageSize image, std::string* message,
   return fit;
 }
 
+std::string CheckFrameFits(ImageSize frame, ImageSize image, const std::string& what, const std::string& owner,
+                           const std::string& advice) {
+  std::string seen;
+  const FrameFit fit = FitFrameToImage(frame, image, &seen, what);
+  SPADE_CHECK(fit == FrameFit::kFits || fit == FrameFit::kStretched, owner, ": ", seen, advice);
+  return fit == FrameFit::kStretched ? seen : std::string();
+}
+
 }  // namespace spade

@@ -55,5 +55,10 @@ enum class FrameFit {
 // `message` (may be null) gets what was seen, e.g. "the 968x608 map on the 608x968 image: its height and width
 // are the image's swapped (transposed map?)"; `what` names the frame's owner ("map", "calibration").
 FrameFit FitFrameToImage(ImageSize frame, ImageSize image, std::string* message, const std::string& what = "map");
+// FitFrameToImage as the rule every reader applies: throws spade::Error "<owner>: <what was seen><advice>" when
+// the frame is transposed or incompatible; returns what was seen when it is stretched (a warning for the caller
+// to show) and "" when it fits.
+std::string CheckFrameFits(ImageSize frame, ImageSize image, const std::string& what, const std::string& owner,
+                           const std::string& advice = "");
 
 }  // namespace spade

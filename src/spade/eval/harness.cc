@@ -241,10 +241,11 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
         sparse_read.image_size = frame.rgb.size;
         file_points = ReadSparsePoints(entry.sparse, sparse_frame, sparse_read, &rejections, &report);
         // Scaled onto the image: the rule infer applies (text points in --sparse-frame, a map in its own frame).
-        std::string seen;
-        const FrameFit fit = report.text ? FitFrameToImage(sparse_frame, frame.rgb.size, &seen, "--sparse-frame")
-                                         : FitFrameToImage(file_points.frame, frame.rgb.size, &seen);
-        SPADE_CHECK(fit == FrameFit::kFits || fit == FrameFit::kStretched, entry.sparse, ": ", seen);
+        if (report.text) {
+          CheckFrameFits(sparse_frame, frame.rgb.size, "--sparse-frame", entry.sparse);
+        } else {
+          CheckFrameFits(file_points.frame, frame.rgb.size, "map", entry.sparse);
+        }
         const std::string w = SparseFrameWarning(report, rejections, frame.rgb.size);
         if (!w.empty() && frame_warnings++ == 0) frame_warning = entry.sparse + ": " + w;
       } catch (const std::exception& e) {
@@ -283,10 +284,8 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
             const auto t0 = std::chrono::steady_clock::now();
             DepthMap sigma;
             const DepthMap pred = method->PredictWithConfidence(frame, &sigma);
-            std::string seen;
-            const FrameFit fit = FitFrameToImage(pred.size, frame.gt.size, &seen, "prediction");
-            SPADE_CHECK(fit == FrameFit::kFits || fit == FrameFit::kStretched, entry.id, ": ", seen,
-                        " (ground truth ", entry.gt, "): not scored");
+            CheckFrameFits(pred.size, frame.gt.size, "prediction", entry.id,
+                           StrCat(" (ground truth ", entry.gt, "): not scored"));
             run.predict_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
             if (options.methods[method_index].name == "files") {
               unit_ratios[this_run].push_back(MedianDepthRatio(pred, frame.gt));

@@ -12,6 +12,7 @@
 #include "spade/exe/cli.h"
 #include "spade/exe/run_functions.h"
 #include "spade/util/check.h"
+#include "spade/util/error_message.h"
 
 #ifdef SPADE_HAVE_OPENCV
 #include <algorithm>
@@ -145,7 +146,7 @@ int RunTracks(const std::vector<SequenceFrame>& frames, const TrackingOptions& t
   std::printf("tracks: wrote %lld CSVs to %s (%lld points, longest track %lld frames, frame %s, depth from %s)%s\n",
               written, out_dir.c_str(), points, longest, frame.ToString().c_str(), rig ? "stereo" : "ground truth",
               empty_frames > 0 ? StrCat("; ", empty_frames, " frames without a point not written").c_str() : "");
-  return empty_frames > 0 ? 3 : 0;
+  return empty_frames > 0 ? kExitSomeFailed : kExitSuccess;
 }
 
 RigidTransform PoseFrom(const std::vector<double>& rotation_deg, const std::vector<double>& translation_m) {
@@ -283,11 +284,9 @@ int RunSparse(int argc, char** argv) {
   // A calibration of another resolution is rescaled to the depth map (Intrinsics::ScaledTo), as infer --ply does;
   // one of another camera (transposed, aspect more than 2x off) is refused.
   if (!k.size.Empty() && k.size != scene.size) {
-    std::string seen;
-    const FrameFit fit = FitFrameToImage(k.size, scene.size, &seen, "calibration");
-    SPADE_CHECK(fit == FrameFit::kFits || fit == FrameFit::kStretched, intrinsics_path, ": ", seen, " (", depth_path,
-                "): give the intrinsics of the depth map's camera");
-    if (fit == FrameFit::kStretched) LogWarning(intrinsics_path, ": ", seen);
+    const std::string stretched = CheckFrameFits(k.size, scene.size, "calibration", intrinsics_path,
+                                                 StrCat(" (", depth_path, "): give the intrinsics of the depth map's camera"));
+    if (!stretched.empty()) LogWarning(intrinsics_path, ": ", stretched);
     std::printf("intrinsics: %s rescaled from %s to the depth map's %s\n", intrinsics_path.c_str(),
                 k.size.ToString().c_str(), scene.size.ToString().c_str());
     k = k.ScaledTo(scene.size);

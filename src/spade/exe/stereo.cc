@@ -196,7 +196,7 @@ int RunStereo(int argc, char** argv) {
     if (r.too_few_matches || r.points.points.empty()) {
       std::fprintf(stderr, "spade stereo: error: %s; %s not written\n",
                    r.too_few_matches ? r.message.c_str() : "no point", out.c_str());
-      return 2;
+      return kExitError;
     }
     WriteSparsePointsCsv(out, r.points);
     std::printf("wrote %s (%zu points, frame %s)\n", out.c_str(), r.points.size(),

@@ -77,13 +77,8 @@ TEST(IntrinsicsIo, KTxtWithOptionalSize) {
 // One line "fx fy cx cy" (what docs/reproduce.md suggests for flsea_K.txt), with or without the size.
 TEST(IntrinsicsIo, KTxtWithFourValues) {
   const std::string dir = testing::TempDir();
-  WriteRaw(dir + "/k4.txt", "# fx fy cx cy\n700 710 483.5 303.5\n968 608\n");
-  const Intrinsics k = ReadIntrinsics(dir + "/k4.txt");
-  EXPECT_EQ(k.fx, 700);
-  EXPECT_EQ(k.fy, 710);
-  EXPECT_EQ(k.cx, 483.5);
-  EXPECT_EQ(k.cy, 303.5);
-  EXPECT_EQ(k.size, (ImageSize{608, 968}));
+  WriteRaw(dir + "/k4.txt", "# fx fy cx cy\n525.5 524.25 319.75 239.5\n968 608\n");
+  ExpectCamera(ReadIntrinsics(dir + "/k4.txt"), ImageSize{608, 968}, 0);
   WriteRaw(dir + "/k4b.txt", "700, 700, 483.5, 303.5\n");
   EXPECT_EQ(ReadIntrinsics(dir + "/k4b.txt").size, (ImageSize{}));
   // A 3x4 projection matrix is not four intrinsics: the matrix reader's message.

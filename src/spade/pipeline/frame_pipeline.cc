@@ -91,12 +91,12 @@ FrameInputs ReadFrameInputs(const FrameJob& job) {
     in.intrinsics = ReadIntrinsics(job.intrinsics_path);
     // The calibration is rescaled to the image (Intrinsics::ScaledTo): fine for a resized image, wrong for one
     // calibrated with width and height swapped; and the cloud is a pinhole back-projection.
-    std::string seen;
     const Intrinsics& k = in.intrinsics;
-    const FrameFit fit = k.size.Empty() ? FrameFit::kFits : FitFrameToImage(k.size, in.rgb.size, &seen, "calibration");
-    SPADE_CHECK(fit == FrameFit::kFits || fit == FrameFit::kStretched, job.intrinsics_path, ": ", seen,
-                ": give the intrinsics of this camera (the point cloud would be distorted)");
-    if (fit == FrameFit::kStretched) in.warnings.push_back({"intrinsics", job.intrinsics_path + ": " + seen});
+    const std::string stretched =
+        k.size.Empty() ? std::string()
+                       : CheckFrameFits(k.size, in.rgb.size, "calibration", job.intrinsics_path,
+                                        ": give the intrinsics of this camera (the point cloud would be distorted)");
+    if (!stretched.empty()) in.warnings.push_back({"intrinsics", job.intrinsics_path + ": " + stretched});
     if (std::any_of(k.distortion.begin(), k.distortion.end(), [](double d) { return d != 0; })) {
       in.warnings.push_back({"intrinsics", StrCat(job.intrinsics_path, ": its ", k.distortion.size(),
                                                   " distortion coefficients are not applied: the point cloud "
@@ -105,18 +105,15 @@ FrameInputs ReadFrameInputs(const FrameJob& job) {
   }
 
   // Sanity of the points: their frame and their unit (the alignment's valid range, SPEC §3).
-  if (!in.sparse_report.text) {  // a sparse depth map: its own frame, scaled onto the image
-    std::string seen;
-    const FrameFit fit = FitFrameToImage(in.sparse.frame, in.rgb.size, &seen);
-    SPADE_CHECK(fit == FrameFit::kFits || fit == FrameFit::kStretched, job.sparse_path, ": ", seen,
-                ": give a sparse depth map of the image's frame (", job.image_path, ")");
-    if (fit == FrameFit::kStretched) in.warnings.push_back({"sparse-frame", job.sparse_path + ": " + seen});
-  } else if (!job.sparse_frame.Empty()) {  // text points in a frame given by --sparse-frame: the same rule
-    std::string seen;
-    const FrameFit fit = FitFrameToImage(job.sparse_frame, in.rgb.size, &seen, "--sparse-frame");
-    SPADE_CHECK(fit == FrameFit::kFits || fit == FrameFit::kStretched, job.sparse_path, ": ", seen,
-                ": give the frame the points were measured in (height x width)");
-    if (fit == FrameFit::kStretched) in.warnings.push_back({"sparse-frame", job.sparse_path + ": " + seen});
+  // A sparse depth map (its own frame) or text points in a --sparse-frame: both are scaled onto the image.
+  const bool map = !in.sparse_report.text;
+  if (map || !job.sparse_frame.Empty()) {
+    const std::string stretched =
+        map ? CheckFrameFits(in.sparse.frame, in.rgb.size, "map", job.sparse_path,
+                             StrCat(": give a sparse depth map of the image's frame (", job.image_path, ")"))
+            : CheckFrameFits(job.sparse_frame, in.rgb.size, "--sparse-frame", job.sparse_path,
+                             ": give the frame the points were measured in (height x width)");
+    if (!stretched.empty()) in.warnings.push_back({"sparse-frame", job.sparse_path + ": " + stretched});
   }
   if (const std::string w = SparseFrameWarning(in.sparse_report, in.sparse_rejections, in.rgb.size); !w.empty()) {
     in.warnings.push_back({"sparse-frame", job.sparse_path + ": " + w});

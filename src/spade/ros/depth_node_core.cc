@@ -13,6 +13,16 @@ namespace {
 
 [[noreturn]] void Reject(const char* kind, const std::string& message) { throw DepthNodeInputError(kind, message); }
 
+// Throws DepthNodeInputError("unsynchronised") when two stamps (ns) differ by more than max_s seconds; `pair`
+// names the two messages, `option` the limit's parameter.
+void CheckStampsWithin(int64_t a_ns, int64_t b_ns, double max_s, const char* pair, const char* option) {
+  // In long double: exact for any two int64 stamps, and no overflow for stamps far apart.
+  const double dt = static_cast<double>(std::abs(static_cast<long double>(a_ns) - static_cast<long double>(b_ns))) * 1e-9;
+  if (dt > max_s) {
+    Reject("unsynchronised", StrCat(pair, " stamps differ by ", dt * 1e3, " ms (> ", option, " ", max_s * 1e3, " ms)"));
+  }
+}
+
 bool Finite(std::initializer_list<double> values) {
   for (double v : values) {
     if (!std::isfinite(v)) return false;
@@ -362,11 +372,8 @@ int64_t DepthNodeCore::PushStereo(const FrameHeader& header, ImageU8 left, Image
     ++counters_.received;
   }
   try {
-    const double dt = std::abs(static_cast<double>(right_stamp_ns - header.stamp_ns)) * 1e-9;
-    if (dt > options_.max_stamp_difference_s) {
-      Reject("unsynchronised", StrCat("left and right stamps differ by ", dt * 1e3, " ms (> max_stamp_difference ",
-                                      options_.max_stamp_difference_s * 1e3, " ms)"));
-    }
+    CheckStampsWithin(header.stamp_ns, right_stamp_ns, options_.max_stamp_difference_s, "left and right",
+                      "max_stamp_difference");
     if (left.size != right.size) {
       Reject("size", StrCat("left ", left.size.width, "x", left.size.height, " and right ", right.size.width, "x",
                             right.size.height, " images differ in size"));
@@ -406,12 +413,8 @@ int64_t DepthNodeCore::PushImage(const FrameHeader& header, ImageU8 image, Spars
   }
   try {
     if (sparse_stamp_ns) {
-      const double dt = std::abs(static_cast<double>(*sparse_stamp_ns) - static_cast<double>(header.stamp_ns)) * 1e-9;
-      if (dt > options_.max_sparse_stamp_difference_s) {
-        Reject("unsynchronised", StrCat("image and sparse stamps differ by ", dt * 1e3,
-                                        " ms (> max_sparse_stamp_difference ",
-                                        options_.max_sparse_stamp_difference_s * 1e3, " ms)"));
-      }
+      CheckStampsWithin(header.stamp_ns, *sparse_stamp_ns, options_.max_sparse_stamp_difference_s, "image and sparse",
+                        "max_sparse_stamp_difference");
     }
     if (image.Empty()) Reject("size", "empty image");
     if (sparse.points.empty()) Reject("empty_cloud", "no sparse point for the frame");
