@@ -156,9 +156,12 @@ install(EXPORT spadeTargets NAMESPACE spade:: DESTINATION ${SPADE_CMAKE_DIR})
 find_package(ZLIB QUIET)  # io links it when found (io/CMakeLists.txt: .npz inflation); the package must find it too
 set(SPADE_PACKAGE_NEEDS_ZLIB ${ZLIB_FOUND})
 set(SPADE_PACKAGE_NEEDS_OPENEXR ${SPADE_HAVE_OPENEXR})
-configure_package_config_file(cmake/spadeConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/spadeConfig.cmake
+# Generated for the install tree only, into a folder find_package does not search: at the build folder's top a
+# -DCMAKE_PREFIX_PATH=build found this config without its targets file (only installed) and failed on it.
+set(SPADE_PACKAGE_STAGING ${CMAKE_CURRENT_BINARY_DIR}/install-package)
+configure_package_config_file(cmake/spadeConfig.cmake.in ${SPADE_PACKAGE_STAGING}/spadeConfig.cmake
                               INSTALL_DESTINATION ${SPADE_CMAKE_DIR})
-write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/spadeConfigVersion.cmake
+write_basic_package_version_file(${SPADE_PACKAGE_STAGING}/spadeConfigVersion.cmake
                                  COMPATIBILITY SameMinorVersion)
-install(FILES ${CMAKE_CURRENT_BINARY_DIR}/spadeConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/spadeConfigVersion.cmake
+install(FILES ${SPADE_PACKAGE_STAGING}/spadeConfig.cmake ${SPADE_PACKAGE_STAGING}/spadeConfigVersion.cmake
         DESTINATION ${SPADE_CMAKE_DIR})

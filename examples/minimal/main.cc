@@ -1,10 +1,12 @@
 // A minimal program using the installed SPADE library: metric depth from one RGB image and sparse metric points.
 //
-//   spade_minimal BACKBONE [WEIGHTS] [IMAGE SPARSE.csv]
+//   spade_minimal BACKBONE|--weight-free [WEIGHTS|-] [IMAGE SPARSE.csv [HEIGHTxWIDTH]]
 //
 // BACKBONE: depth_anything_v2_vits.pth (Depth Anything V2 Small); WEIGHTS: the SPADE checkpoint, or "-" for none
-// (stage 2 is then the weight-free filtered scale map). Without IMAGE the program makes a 120x160 test image and
-// 25 points on a tilted plane, so it runs with no data at all.
+// (stage 2 is then the weight-free filtered scale map). --weight-free: no networks and no weight files (the edge-
+// aware completion of the points). HEIGHTxWIDTH: the frame the CSV's row/column refer to (FLSea: 240x320);
+// default: the image's size. Without IMAGE the program makes a 120x160 test image and 25 points on a tilted
+// plane, so it runs with no data at all.
 #include <cstdio>
 #include <exception>
 #include <string>
@@ -15,16 +17,21 @@
 #include "spade/io/image_io.h"
 #endif
 #include "spade/pipeline/depth_estimator.h"
+#include "spade/util/string_util.h"  // ParseHeightWidth
 
 int main(int argc, char** argv) {
   if (argc < 2) {
-    std::fprintf(stderr, "usage: %s BACKBONE [WEIGHTS|-] [IMAGE SPARSE.csv]\n", argv[0]);
+    std::fprintf(stderr, "usage: %s BACKBONE|--weight-free [WEIGHTS|-] [IMAGE SPARSE.csv [HEIGHTxWIDTH]]\n", argv[0]);
     return 1;
   }
   try {
     spade::DepthEstimatorOptions options;
-    options.backbone_path = argv[1];
-    if (argc > 2 && std::string(argv[2]) != "-") options.weights_path = argv[2];
+    if (std::string(argv[1]) == "--weight-free") {
+      options.weight_free = true;
+    } else {
+      options.backbone_path = argv[1];
+      if (argc > 2 && std::string(argv[2]) != "-") options.weights_path = argv[2];
+    }
     spade::DepthEstimator estimator(options);  // loads and checks the weights
 
     spade::ImageU8 image;
@@ -35,7 +42,13 @@ int main(int argc, char** argv) {
 #else
       throw spade::Error("this SPADE package was built without OpenCV: it cannot read images");
 #endif
-      points = spade::ReadSparsePoints(argv[4], image.size);  // row,column,depth (metres) in the image's frame
+      // row,column,depth (metres) in the frame of argv[5] (e.g. FLSea's 240x320 CSVs), else in the image's
+      spade::ImageSize frame = image.size;
+      if (argc > 5) {
+        const auto [height, width] = spade::ParseHeightWidth(argv[5], "HEIGHTxWIDTH");
+        frame = {height, width};
+      }
+      points = spade::ReadSparsePoints(argv[4], frame);
     } else {
       image = spade::ImageU8(spade::ImageSize{120, 160}, 3);
       for (int r = 0; r < 120; ++r)
@@ -50,6 +63,7 @@ int main(int argc, char** argv) {
     }
 
     const spade::DepthEstimate estimate = estimator.Estimate(image, points);
+    for (const std::string& w : estimate.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
     double sum = 0;
     long long n = 0;
     for (size_t i = 0; i < estimate.depth.depth_m.size(); ++i)

@@ -106,7 +106,8 @@ void DemoOptions::Check() const {
   SPADE_CHECK(!fallback_method.empty(), "DemoOptions.fallback_method is empty");
   SPADE_CHECK(!network_size.Empty(), "DemoOptions.network_size is empty");
   SPADE_CHECK(figure_panel_height >= 64, "DemoOptions.figure_panel_height must be >= 64, got ", figure_panel_height);
-  SPADE_CHECK(num_threads >= 0, "DemoOptions.num_threads must be >= 0, got ", num_threads);
+  SPADE_CHECK(num_threads >= 0 && num_threads <= kMaxCpuThreads, "DemoOptions.num_threads must be in 0..",
+              kMaxCpuThreads, " (0 = LibTorch's default), got ", num_threads);
   synthetic.Check();
   stereo.Check();
   metrics.Check();

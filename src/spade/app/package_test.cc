@@ -64,6 +64,11 @@ TEST(Package, ExampleConsumerBuildsAndRunsAgainstTheInstalledPackage) {
   EXPECT_NE(out.find("19200 valid pixels of 120x160"), std::string::npos) << out;
   EXPECT_NE(out.find("alignment used 25 points"), std::string::npos) << out;
   EXPECT_NE(out.find("GA + filtered scale map"), std::string::npos) << out;
+  // No weight files at all: the weight-free mode.
+  ASSERT_EQ(RunShell(Quote(build + "/spade_minimal") + " --weight-free", log), 0) << ReadFileToString(log);
+  const std::string free_out = ReadFileToString(log);
+  EXPECT_NE(free_out.find("19200 valid pixels of 120x160"), std::string::npos) << free_out;
+  EXPECT_NE(free_out.find("no weights"), std::string::npos) << free_out;
 }
 
 }  // namespace

@@ -34,6 +34,17 @@ struct Image {
   Image(ImageSize s, int c, T fill = T()) : size(s), channels(c), data(s.NumPixels() * c, fill) {}
 
   bool Empty() const { return data.empty(); }
+  // Throws spade::Error "<what>: ..." unless the size is positive, channels is 1..4 and data holds exactly
+  // height·width·channels values (an image wrapped around a camera buffer with row padding does not).
+  void CheckLayout(const std::string& what) const {
+    SPADE_CHECK(!size.Empty() && !data.empty(), what, ": the image is empty (", size.ToString(), ", ", data.size(),
+                " values)");
+    SPADE_CHECK(channels >= 1 && channels <= 4, what, ": ", channels, " channels (1 to 4 expected)");
+    const auto expected = static_cast<unsigned long long>(size.NumPixels()) * static_cast<unsigned long long>(channels);
+    SPADE_CHECK(data.size() == expected, what, ": data holds ", data.size(), " values, but a ", size.ToString(), "x",
+                channels, " image needs height x width x channels = ", expected,
+                " (rows are packed: no stride or padding)");
+  }
   T& at(int row, int col, int ch = 0) { return data[(static_cast<size_t>(row) * size.width + col) * channels + ch]; }
   const T& at(int row, int col, int ch = 0) const {
     return data[(static_cast<size_t>(row) * size.width + col) * channels + ch];

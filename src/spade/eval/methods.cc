@@ -48,6 +48,8 @@ void MethodOptions::Check() const {
   // Checked here, not only when the method is made, so that a command refuses a misspelt name before it starts.
   SPADE_CHECK(IsRegistered(name), "unknown method '", name, "'; available: ", RegisteredNames());
   CheckNetworkSize(network_size, "MethodOptions.network_size (--size)");
+  SPADE_CHECK(num_threads >= 0 && num_threads <= kMaxCpuThreads, "MethodOptions.num_threads (--threads) must be in 0..",
+              kMaxCpuThreads, ", got ", num_threads);
   if (name == "files") {
     SPADE_CHECK(!pred_dir.empty(), "MethodOptions.pred_dir: method 'files' needs the prediction folder (--pred)");
     SPADE_CHECK(IsDirectory(pred_dir), "MethodOptions.pred_dir: '", pred_dir, "' is not a folder");

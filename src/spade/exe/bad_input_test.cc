@@ -374,6 +374,15 @@ TEST(BadInput, Stereo) {
                      {in.dir + "/missing_calib.yaml"}, o);
   ExpectCleanFailure(pair(in.image, in.image, out, "--calib " + Quote(in.garbage)), {in.garbage}, o);
   ExpectCleanFailure(pair(in.image, in.image, in.regular + "/points.csv"), {in.regular + "/points.csv"}, o);
+  // Each matcher has its own ratio option: the other's would be ignored in silence.
+  ExpectCleanFailure(pair(in.image, in.image, out, "--focal 500 --baseline 0.1 --ratio 0.3"),
+                     {"--ratio is the ratio test of --matcher global", "--band-ratio"}, o);
+  ExpectCleanFailure(pair(in.image, in.image, out, "--focal 500 --baseline 0.1 --matcher global --band-ratio 0.3"),
+                     {"--band-ratio is the band matcher's ratio test"}, o);
+  // Thread counts beyond any machine (OpenMP would start them all): refused.
+  ExpectCleanFailure("infer --image " + Quote(in.image) + " --sparse x.csv --out " + Quote(o + "/d.npy") +
+                         " --threads 100000",
+                     {"--threads", "not in range 0 to 1024"}, o);
   ExpectCleanFailure("stereo --left-dir " + Quote(in.dir + "/no_left") + " --right-dir " + Quote(in.dir) +
                          " --out-dir " + Quote(o) + " --focal 500 --baseline 0.1",
                      {in.dir + "/no_left"}, o);

@@ -54,8 +54,9 @@ int RunBench(int argc, char** argv) {
   app.add_option("--device", est.device, "cpu, cuda or cuda:N")->capture_default_str();
   app.add_option("--precision", precision, "network precision: fp32, bf16 (CPU and CUDA), fp16 (CUDA only)")
       ->capture_default_str();
-  app.add_option("--threads", est.num_threads, "CPU threads for LibTorch (default: all cores)")
-      ->check(NonNegativeInt())
+  app.add_option("--threads", est.num_threads,
+                 "CPU threads for LibTorch, at most 1024 (default: all cores; 0 = OMP_NUM_THREADS or all cores)")
+      ->check(CpuThreadCount())
       ->capture_default_str();
   app.add_option("--size", size, "network input HEIGHTxWIDTH, pixels")->capture_default_str();
   app.add_option("--frame", frame, "camera frame HEIGHTxWIDTH the images are resized to, pixels")

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "spade/io/image_header.h"
+#include "spade/nn/inference_options.h"
 #include "spade/util/error_message.h"
 
 namespace spade {
@@ -27,6 +28,7 @@ int UsageError(const std::string& command, const std::string& problem) {
 }  // namespace
 
 CLI::Validator NonNegativeInt() { return CLI::Range(0, std::numeric_limits<int>::max()); }
+CLI::Validator CpuThreadCount() { return CLI::Range(0, kMaxCpuThreads); }
 CLI::Validator PositiveInt64() { return CLI::Range(int64_t{1}, std::numeric_limits<int64_t>::max()); }
 
 void AddMaxImagePixelsOption(CLI::App& app, int64_t* max_pixels) {

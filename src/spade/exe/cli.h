@@ -15,6 +15,7 @@ void AddMaxImagePixelsOption(CLI::App& app, int64_t* max_pixels);
 // upper bound, the largest double, out in 309 digits.
 CLI::Validator NonNegativeInt();   // 0 .. INT_MAX
 CLI::Validator PositiveInt64();    // 1 .. INT64_MAX
+CLI::Validator CpuThreadCount();   // --threads: 0 .. kMaxCpuThreads (nn/inference_options.h)
 
 // Parses argv (argv[0] = the sub-command's name) into `app`. Returns -1 when the command should go on, else the
 // exit code to return: 0 after --help, kExitUsage after a usage mistake, printed as one line

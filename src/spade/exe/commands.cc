@@ -12,7 +12,7 @@ std::vector<Command> AllCommands() {
       {"relative", "Depth Anything V2 relative inverse depth of an image (.npy)", RunRelative},
       {"eval", "evaluate depth methods on a frame list (metrics per range, sparsity sweeps)", RunEval},
       {"inspect-checkpoint", "list a checkpoint's tensors, parameter count, format and model", RunInspectCheckpoint},
-      {"stereo", "sparse metric depth points (CSV) from a stereo pair or a folder of pairs (ORB or SIFT)", RunStereo},
+      {"stereo", "sparse metric depth points (CSV) from a stereo pair or a folder of pairs (SIFT, ORB, AKAZE, BRISK)", RunStereo},
       {"sparse", "sparse metric depth points (CSV) from feature tracks or an emulated sonar / DVL / laser scaler",
        RunSparse},
       {"demo", "the main job: the whole pipeline on a real stereo pair and a synthetic scene, with ground truth",

@@ -48,8 +48,9 @@ int RunDemo(int argc, char** argv) {
   app.add_flag("--synthetic-only", only_synthetic, "skip the Motorcycle case (no python3-skimage needed)");
   app.add_option("--seed", o.synthetic.seed, "seed of the synthetic scene")->capture_default_str();
   app.add_option("--device", o.device, "network device: cpu, cuda or cuda:N")->capture_default_str();
-  app.add_option("--threads", o.num_threads, "CPU threads for LibTorch (0 = its default)")
-      ->check(NonNegativeInt())
+  app.add_option("--threads", o.num_threads,
+                 "CPU threads for LibTorch, at most 1024 (0 = OMP_NUM_THREADS or all cores)")
+      ->check(CpuThreadCount())
       ->capture_default_str();
   SPADE_PARSE_COMMAND_LINE(app, argc, argv);
   o.use_weights = !no_weights;

@@ -52,7 +52,9 @@ int RunEval(int argc, char** argv) {
   app.add_option("--device", method.device, "network methods: cpu, cuda, cuda:N")->capture_default_str();
   app.add_option("--precision", precision, "network methods: fp32, bf16 (CPU and CUDA), fp16 (CUDA)")
       ->capture_default_str();
-  app.add_option("--threads", method.num_threads, "network methods: CPU threads for LibTorch (0 = all cores)")
+  app.add_option("--threads", method.num_threads,
+                 "network methods: CPU threads for LibTorch, at most 1024 (0 = OMP_NUM_THREADS or all cores)")
+      ->check(CpuThreadCount())
       ->capture_default_str();
   app.add_option("--size", network_size, "network input / baseline working size HEIGHTxWIDTH (pixels)")
       ->capture_default_str();
@@ -146,6 +148,19 @@ int RunEval(int argc, char** argv) {
     failures += static_cast<long long>(run.failed.size());
   }
   for (const std::string& f : result.files_written) std::printf("wrote %s\n", f.c_str());
+  // Tables of nothing are no result: a script must not take them for one.
+  bool any_evaluated = false;
+  for (const EvalRun& run : result.runs) any_evaluated |= !run.frames.empty();
+  if (!any_evaluated) {
+    const EvalRun* first = result.runs.empty() ? nullptr : &result.runs.front();
+    const SkippedFrame* why = first == nullptr ? nullptr
+                              : !first->skipped.empty() ? &first->skipped.front()
+                              : !first->failed.empty()  ? &first->failed.front()
+                                                        : nullptr;
+    std::fprintf(stderr, "spade eval: no frame was evaluated%s%s%s%s\n", why ? " (first: " : "",
+                 why ? why->id.c_str() : "", why ? ": " : "", why ? (why->reason + ")").c_str() : "");
+    return 3;
+  }
   if (failures > 0) {
     std::fprintf(stderr, "spade eval: %lld frame evaluation(s) failed (metrics cover the others)\n", failures);
     return 3;

@@ -115,5 +115,18 @@ TEST(EvalCommand, BadMethodOrLaserWithoutIntrinsicsFailsBeforeAnyFrame) {
   EXPECT_EQ(r.output.find("0/1"), std::string::npos) << r.output;
 }
 
+// Every frame skipped (ground truth in millimetres: none inside the range) gives tables of nothing: exit 3 with
+// the reason, not 0.
+TEST(EvalCommand, NoFrameEvaluatedIsNotASuccess) {
+  const std::string dir = testing::TempDir();
+  WriteTinyFrame(dir);
+  WriteFloatMapNpy(dir + "/gt.npy", ImageSize{4, 4}, std::vector<float>(16, 2000.0f));  // millimetres
+  const testing::CommandResult r =
+      RunSpade("eval --list " + dir + "/list.txt --sparse-frame 4x4 --method nn --out " + dir + "/out");
+  EXPECT_EQ(r.exit_code, 3) << r.output;
+  EXPECT_NE(r.output.find("spade eval: no frame was evaluated (first: f: no ground truth"), std::string::npos)
+      << r.output;
+}
+
 }  // namespace
 }  // namespace spade

@@ -93,7 +93,8 @@ int RunInfer(int argc, char** argv) {
   app.add_option("--models-dir", models_dir,
                  "folder searched for the weights not given, before $SPADE_MODELS_DIR and ./models");
   app.add_option("--out", job.depth_out,
-                 "output metric depth, metres, format from the extension: .npy / .tif(f) float32, .png uint16 (--png-unit)");
+                 "output metric depth, metres, format from the extension: .npy / .tif(f) / .pfm / .exr float32, .png "
+                 "uint16 (--png-unit)");
   std::string png_unit = "mm";
   app.add_option("--png-unit", png_unit, "unit of a .png depth output: mm (millimetres) or kitti (metres x 256)")
       ->capture_default_str();
@@ -118,12 +119,13 @@ int RunInfer(int argc, char** argv) {
   app.add_option("--list", list, "instead of --image/--sparse: a list file, one frame a line 'rgb gt sparse'");
   app.add_option("--root", root, "folder the list's paths are relative to (default: the list's folder)");
   app.add_option("--out-dir", out_dir, "with --list: folder for <id>_depth<ext> (and _color.png with --color)");
-  app.add_option("--out-ext", depth_ext, "with --list: depth file extension (.npy, .tiff, .png)")->capture_default_str();
+  app.add_option("--out-ext", depth_ext, "with --list: depth file extension (.npy, .tif/.tiff, .png, .pfm, .exr)")->capture_default_str();
   app.add_option("--device", est.device, "cpu, cuda or cuda:N")->capture_default_str();
   app.add_option("--precision", precision, "network precision: fp32, bf16 (CPU and CUDA), fp16 (CUDA)")
       ->capture_default_str();
-  app.add_option("--threads", est.num_threads, "CPU threads (0 = LibTorch default)")
-      ->check(NonNegativeInt())
+  app.add_option("--threads", est.num_threads,
+                 "CPU threads for LibTorch, at most 1024 (0 = OMP_NUM_THREADS or all cores)")
+      ->check(CpuThreadCount())
       ->capture_default_str();
   bool weight_free = false;
   app.add_flag("--weight-free", weight_free,
@@ -168,7 +170,10 @@ int RunInfer(int argc, char** argv) {
     SPADE_CHECK(!out_dir.empty(), "--list needs --out-dir");
     SPADE_CHECK(IsDepthFileExtension(depth_ext), "--out-ext '", depth_ext,
                 "': use .npy, .tiff, .tif, .png, .pfm or .exr (with the dot)");
+    SPADE_CHECK(job.depth_out.empty(), "--out names one frame's depth file; with --list each frame's is <id>_depth",
+                depth_ext, " in --out-dir (--out-ext chooses the format)");
     job.CheckOptions();
+    job.CheckOutputFormats();  // the other outputs: any name, but the format is the extension's
     frames = ReadFrameList(list, root);
     const MissingListFiles missing = FindMissingListFiles(frames, list, root, ListField::kUnused, ListField::kRequired);
     SPADE_CHECK(!missing.All(), missing.message);

@@ -5,6 +5,7 @@
 
 #include <cstdio>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "spade/checkpoint/hashinit.h"
@@ -131,6 +132,19 @@ TEST(InferCommand, ListModeWritesOneFilePerFrame) {
                                    "--out-dir " + out + "/twins");
   EXPECT_NE(twins.exit_code, 0) << twins.output;
   EXPECT_NE(twins.output.find("lines 1 and 2 are different images with one name"), std::string::npos) << twins.output;
+  // Outputs whose format the list mode would not honour: refused, not written as something else.
+  const std::string list_run = "infer --list " + out + "/list.txt --sparse-frame 240x320 --weight-free --out-dir " +
+                               out + "/formats ";
+  for (const auto& [option, expected] : std::vector<std::pair<std::string, std::string>>{
+           {"--out d.xyz", "--out names one frame's depth file; with --list each frame's is <id>_depth.npy"},
+           {"--color c.bmp", "c.bmp"},
+           {"--net-out n.tiff", "n.tiff: the network-size output is written as .npy"},
+           {"--ply q.xyz --intrinsics " + out + "/K.txt", "q.xyz: --ply: the point cloud is written as PLY (.ply)"}}) {
+    const RunResult refused = RunSpade(list_run + option);
+    EXPECT_EQ(refused.exit_code, 2) << option << ": " << refused.output;
+    EXPECT_NE(refused.output.find(expected), std::string::npos) << option << ": " << refused.output;
+  }
+  EXPECT_FALSE(FileExists(out + "/formats/" + kFrame + "_depth.npy"));
 }
 
 TEST(InferCommand, MissingWeightsAndBadFrameAreExplained) {

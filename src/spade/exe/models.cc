@@ -89,7 +89,13 @@ int Download(std::vector<std::string> names, const std::string& dir, const std::
               "them in ", dir, " and check them with `spade models verify FILE`");
   if (names.size() == 1 && names[0] == "all") names = DefaultDownloadModels();
   std::vector<const KnownModel*> models;
-  for (const std::string& n : names) models.push_back(&FindKnownModel(n));
+  for (const std::string& n : names) {
+    const KnownModel& m = FindKnownModel(n);
+    // 'trained' is known (listed, verified) but made here by `spade train`, not published anywhere.
+    SPADE_CHECK(!m.url.empty() || !url.empty(), "model '", n, "' has no download address (", m.description,
+                "); downloadable: dav2-small, dav2-small-hf, spade, or 'all'");
+    models.push_back(&m);
+  }
   SPADE_CHECK(url.empty() || models.size() == 1, "--url names the source of one model, got ", models.size());
   dl.ca_bundle = cacert;
   if (dl.ca_bundle.empty())

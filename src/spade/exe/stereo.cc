@@ -80,11 +80,15 @@ int RunStereo(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--out", out, "output CSV (row,column,depth in metres), written atomically");
   app.add_option("--out-dir", out_dir, "folder mode: output folder, <name>.csv per pair");
-  app.add_option("--overlay", overlay, "also write the points coloured by depth (turbo) over the left image, with a depth legend in metres, PNG");
+  app.add_option("--overlay", overlay,
+                 "also write the points coloured by depth (turbo) over the left image, with a depth legend in metres "
+                 "(format by the extension: .png, .jpg, .tif, .ppm)");
   app.add_option("--overlay-dir", overlay_dir, "folder mode: overlays as <name>.png");
   app.add_option("--min-depth", o.min_depth_m, "keep depths >= this, metres")->capture_default_str();
   app.add_option("--max-depth", o.max_depth_m, "keep depths <= this, metres")->capture_default_str();
-  app.add_option("--ratio", o.ratio, "Lowe's ratio test threshold")->capture_default_str();
+  app.add_option("--ratio", o.ratio,
+                 "Lowe's ratio test threshold of --matcher global (the band matcher, the default, has --band-ratio)")
+      ->capture_default_str();
   app.add_option("--epipolar-px", o.epipolar_px, "max |y_left - y_right|, pixels")->capture_default_str();
   app.add_flag("--ransac", o.ransac, "RANSAC on the essential matrix (p 0.999, 1 px)");
   app.add_option("--ransac-px", o.ransac_threshold_px, "RANSAC inlier threshold, pixels")->capture_default_str();
@@ -125,6 +129,11 @@ int RunStereo(int argc, char** argv) {
   SPADE_PARSE_COMMAND_LINE(app, argc, argv);
   o.detector = ParseStereoDetector(detector);
   o.matcher = ParseStereoMatcher(matcher);
+  // Each matcher has its own ratio test: the other's option would be ignored, silently.
+  SPADE_CHECK(o.matcher == StereoMatcher::kGlobal || app.count("--ratio") == 0,
+              "--ratio is the ratio test of --matcher global; the band matcher (the default) takes --band-ratio");
+  SPADE_CHECK(o.matcher == StereoMatcher::kBand || app.count("--band-ratio") == 0,
+              "--band-ratio is the band matcher's ratio test; --matcher global takes --ratio");
 
   const bool folder = !left_dir.empty() || !right_dir.empty();
   if (folder) {

@@ -76,8 +76,9 @@ int RunStream(int argc, char** argv) {
                  "weights given or found: the weight-free completion");
   app.add_option("--device", est.device, "cpu, cuda or cuda:N")->capture_default_str();
   app.add_option("--precision", precision, "fp32, bf16, fp16 (CUDA)")->capture_default_str();
-  app.add_option("--threads", est.num_threads, "CPU threads for LibTorch (default: all cores)")
-      ->check(NonNegativeInt())
+  app.add_option("--threads", est.num_threads,
+                 "CPU threads for LibTorch, at most 1024 (default: all cores; 0 = OMP_NUM_THREADS or all cores)")
+      ->check(CpuThreadCount())
       ->capture_default_str();
   app.add_option("--queue", so.queue_capacity, "frames waiting for the network at most")->capture_default_str();
   app.add_option("--policy", policy, "full queue: block (process every frame) or drop-oldest (real time)")

@@ -1,7 +1,9 @@
 // `spade train`: trains SPADE's refinement network from a config file (train/trainer.h).
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
 #include <cstdio>
+#include <limits>
 #include <string>
 
 #include "spade/exe/cli.h"
@@ -32,7 +34,8 @@ int RunTrain(int argc, char** argv) {
   app.add_option("--config", config, "training config (.json, or YAML)")->required();
   app.add_flag("--resume", resume, "continue from OUT/checkpoint_last.pt (same config) to the same result");
   app.add_option("--out", out_dir, "output folder (overrides the config's out_dir; default runs/spade)");
-  app.add_option("--steps", steps, "stop after N optimiser steps in total (overrides max_steps; 0 = all epochs)");
+  app.add_option("--steps", steps, "stop after N optimiser steps in total (overrides max_steps; 0 = all epochs)")
+      ->check(CLI::Range(0LL, std::numeric_limits<long long>::max()));
   app.add_option("--backbone", backbone,
                  "DA V2 Small checkpoint (.pth), or 'hashinit' / 'random-init' (smoke tests only); overrides the "
                  "config");
@@ -66,12 +69,16 @@ int RunTrain(int argc, char** argv) {
 
   std::unique_ptr<ProgressBar> bar;
   double rate_window = 0;
+  const Trainer* trainer_for_bar = nullptr;  // set once made: the bar's total is the steps left to train
   // Only rank 0 reports; the other ranks speak only through their errors.
   TrainCallbacks cb;
   if (rank0) cb.on_message = [](const std::string& m) { LogInfo(m); };
   if (rank0) cb.on_warning = [](const std::string& m) { LogWarning(m); };
   if (rank0) cb.on_step = [&](const StepStats& s) {
-    if (!bar) bar = std::make_unique<ProgressBar>("train", 0, "step");
+    if (!bar) {  // at the first step of this run (a resumed run starts past 1): the rest, with rate and ETA
+      const long long left = trainer_for_bar ? trainer_for_bar->total_steps() - s.step + 1 : 0;
+      bar = std::make_unique<ProgressBar>("train", std::max(left, 0LL), "step");
+    }
     rate_window = rate_window == 0 ? s.seconds : 0.9 * rate_window + 0.1 * s.seconds;
     char suffix[160];
     std::snprintf(suffix, sizeof suffix, "step %lld epoch %lld loss %.4f (rmse %.3f silog %.3f grad %.3f) lr %.2e %.2f s/step",
@@ -86,6 +93,7 @@ int RunTrain(int argc, char** argv) {
   };
   if (rank0) cb.on_checkpoint = [](const std::string& path) { LogInfo("checkpoint ", path); };
   Trainer trainer(options, cb, comm);
+  trainer_for_bar = &trainer;
   const TrainResult r = trainer.Run();
   if (bar) bar->Finish();
   if (rank0)

@@ -37,6 +37,7 @@ const char* AlignmentModeName(AlignmentMode mode) {
     case AlignmentMode::kScaleOnly: return "scale-only";
     case AlignmentMode::kDegenerate: return "degenerate";
     case AlignmentMode::kLaser: return "laser";
+    case AlignmentMode::kNone: return "none";
   }
   return "unknown";
 }

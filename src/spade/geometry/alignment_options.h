@@ -58,9 +58,10 @@ enum class AlignmentMode {
   kScaleOnly,   // t = 0, s = Σz·v / Σz² (negative full-solve scale, too few points, or one depth plane)
   kDegenerate,  // nothing to fit (no valid point, or all valid points have z = 0): s = 1, t = 0, flagged
   kLaser,       // scale from the two laser spots, t = 0
+  kNone,        // no alignment ran: the weight-free mode completes the metric points directly (s = 1, t = 0)
 };
 
-const char* AlignmentModeName(AlignmentMode mode);  // "affine", "scale-only", "degenerate", "laser"
+const char* AlignmentModeName(AlignmentMode mode);  // "affine", "scale-only", "degenerate", "laser", "none"
 
 // One per batch element.
 struct AlignmentResult {

@@ -34,7 +34,14 @@ std::vector<FrameEntry> ReadFrameList(const std::string& path, const std::string
     SPADE_CHECK(line.find('\0') == std::string::npos, path, ": line ", number, ": binary data, not a frame list");
     const std::string trimmed = Trim(line);
     if (trimmed.empty() || trimmed[0] == '#') continue;
-    const auto fields = SplitWhitespace(trimmed);
+    auto fields = SplitWhitespace(trimmed);
+    // An end-of-line comment: a field that starts with '#' ends the line (a '#' inside a path is kept).
+    for (size_t i = 0; i < fields.size(); ++i) {
+      if (fields[i][0] == '#') {
+        fields.resize(i);
+        break;
+      }
+    }
     SPADE_CHECK(fields.size() <= 3, path, ": line ", number, ": expected 'rgb [gt [sparse]]', got ", fields.size(),
                 " fields: ", trimmed);
     FrameEntry e;

@@ -19,7 +19,8 @@ void ExpectError(const std::string& path, const std::string& problem) {
 TEST(FrameList, ResolvesAgainstListFolderOrRoot) {
   const std::string dir = testing::TempDir();
   WriteRaw(dir + "/list.txt",
-           "# frames\r\n\r\nrgb/a.tiff gt/a_depth.tif sparse/a.csv\r\n  rgb/b.png\t/abs/b.tif\n rgb/c.jpg \n");
+           "# frames\r\n\r\nrgb/a.tiff gt/a_depth.tif sparse/a.csv  # dive 3\r\n  rgb/b.png\t/abs/b.tif #no gt\n"
+           " rgb/c.jpg \n");
   const auto list = ReadFrameList(dir + "/list.txt");
   ASSERT_EQ(list.size(), 3u);
   EXPECT_EQ(list[0].id, "a");
@@ -30,6 +31,12 @@ TEST(FrameList, ResolvesAgainstListFolderOrRoot) {
   EXPECT_EQ(list[1].gt, "/abs/b.tif");
   EXPECT_EQ(list[1].sparse, "");
   EXPECT_EQ(list[2].gt, "");
+  // A '#' inside a path is part of it; a field starting with '#' begins an end-of-line comment.
+  WriteRaw(dir + "/hash.txt", "rgb/take#2.png gt/x.tif # comment with four words\n");
+  const auto hashed = ReadFrameList(dir + "/hash.txt");
+  ASSERT_EQ(hashed.size(), 1u);
+  EXPECT_EQ(hashed[0].rgb, dir + "/rgb/take#2.png");
+  EXPECT_EQ(hashed[0].sparse, "");
   const auto rooted = ReadFrameList(dir + "/list.txt", "/data/flsea");
   EXPECT_EQ(rooted[0].rgb, "/data/flsea/rgb/a.tiff");
 }

@@ -49,6 +49,8 @@ std::string Number(double v) {
 std::string FrameHint(const SparseReadReport& report, ImageSize frame) {
   if (report.hints == SparseReadReport::HintSyntax::kPython)
     return StrCat("frame=(", frame.height, ", ", frame.width, ")");
+  if (report.hints == SparseReadReport::HintSyntax::kCpp)
+    return StrCat("SparsePoints.frame = {", frame.height, ", ", frame.width, "}");
   return "--sparse-frame " + frame.ToString();
 }
 
@@ -296,6 +298,8 @@ std::string UnitHint(const SparseReadReport& report, bool above) {
   const DepthEncoding e = report.encoding;
   if (report.hints == SparseReadReport::HintSyntax::kPython)
     return above ? "millimetres? give metres (points[:, 2] / 1000)" : "the depths must be metres";
+  if (report.hints == SparseReadReport::HintSyntax::kCpp)
+    return above ? "millimetres? SparsePoint.depth_m is metres" : "SparsePoint.depth_m must be metres";
   if (report.text) {
     switch (e) {
       case DepthEncoding::kMillimetresU16:
@@ -321,6 +325,34 @@ std::string UnitHint(const SparseReadReport& report, bool above) {
 }
 
 }  // namespace
+
+InMemoryPointsCheck CheckPointsForImage(const SparsePoints& sparse, ImageSize image,
+                                        SparseReadReport::HintSyntax hints, bool own_frame, double min_m,
+                                        double max_m) {
+  SparseReadReport report;
+  report.hints = hints;
+  report.text = !own_frame;  // coordinates in a frame the caller names (a sparse depth map's are its own)
+  report.frame = sparse.frame;
+  report.kept = static_cast<long long>(sparse.size());
+  for (const SparsePoint& p : sparse.points) {
+    if (!std::isfinite(p.u) || !std::isfinite(p.v)) continue;
+    ++report.finite_coordinates;
+    report.max_u = std::max(report.max_u, p.u);
+    report.max_v = std::max(report.max_v, p.v);
+    report.min_u = std::min(report.min_u, p.u);
+    report.min_v = std::min(report.min_v, p.v);
+    report.negative_coordinates += p.u < 0 || p.v < 0;
+  }
+  SparseRejections rejections;  // outside_frame counted as the file readers count it
+  CleanSparsePoints(sparse, &rejections);
+  InMemoryPointsCheck c;
+  c.fit = FitFrameToImage(sparse.frame, image, &c.fit_message, own_frame ? "map" : "frame");
+  if (std::string w = SparseFrameWarning(report, rejections, image); !w.empty()) c.warnings.push_back(std::move(w));
+  if (c.fit == FrameFit::kStretched) c.warnings.push_back(c.fit_message);
+  const SparseRangeCheck depths = CheckSparseDepthRange(sparse, report, min_m, max_m);
+  if (!depths.message.empty()) c.warnings.push_back(depths.message);
+  return c;
+}
 
 SparseRangeCheck CheckSparseDepthRange(const SparsePoints& points, const SparseReadReport& report, double min_m,
                                        double max_m) {

@@ -18,6 +18,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "spade/core/sparse_points.h"
 #include "spade/io/depth_io.h"
@@ -56,9 +57,10 @@ struct SparseReadReport {
   float max_v = -1, max_u = -1;
   float min_v = 0, min_u = 0;  // the smallest row and column seen (0 when none is negative)
   long long negative_coordinates = 0;  // rows with a negative row or column
-  // How the warnings below name the fix: command-line options (--sparse-frame 240x320) or the Python module's
-  // arguments (frame=(240, 320)), for points given as an array there.
-  enum class HintSyntax { kCommandLine, kPython };
+  // How the warnings below name the fix: command-line options (--sparse-frame 240x320), the Python module's
+  // arguments (frame=(240, 320)), for points given as an array there, or the C++ API's fields
+  // (SparsePoints.frame = {240, 320}).
+  enum class HintSyntax { kCommandLine, kPython, kCpp };
   HintSyntax hints = HintSyntax::kCommandLine;
 };
 
@@ -82,6 +84,20 @@ ImageSize SuggestSparseFrame(float max_v, float max_u, ImageSize image = {}, Ima
 // images never warn: their points are in their own frame.
 std::string SparseFrameWarning(const SparseReadReport& report, const SparseRejections& rejections,
                                ImageSize image = {});
+
+// The checks the readers apply to a file, for points handed over in memory (DepthEstimator, the Python module):
+// `fit` / `fit_message` compare sparse.frame with the image (FitFrameToImage; the caller refuses kTransposed and
+// kIncompatible in its own words), `warnings` holds SparseFrameWarning's message (coordinates that do not look
+// like pixels of sparse.frame; not for points of a sparse depth map, `own_frame`), a stretched frame's, and
+// CheckSparseDepthRange's (depths against min_m < d < max_m, metres), in that order. Hints in `hints` syntax.
+struct InMemoryPointsCheck {
+  FrameFit fit = FrameFit::kFits;
+  std::string fit_message;
+  std::vector<std::string> warnings;
+};
+InMemoryPointsCheck CheckPointsForImage(const SparsePoints& sparse, ImageSize image,
+                                        SparseReadReport::HintSyntax hints, bool own_frame, double min_m,
+                                        double max_m);
 
 // The read points against the valid depth range (min_m < d < max_m, metres: the alignment's range).
 struct SparseRangeCheck {

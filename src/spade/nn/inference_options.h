@@ -6,6 +6,11 @@
 
 namespace spade {
 
+// The most LibTorch CPU threads a num_threads / --threads / ~threads / threads= may ask for. More is surely a
+// mistake, and costly: OpenMP starts that many threads at the first parallel region (100000 made `spade bench`
+// hang for minutes on 2 cores instead of failing).
+inline constexpr int kMaxCpuThreads = 1024;
+
 enum class Precision { kFloat32, kBFloat16, kFloat16 };
 Precision ParsePrecision(const std::string& name);  // "fp32", "bf16", "fp16" (or "float32", ...)
 const char* PrecisionName(Precision precision);     // "fp32", "bf16", "fp16"

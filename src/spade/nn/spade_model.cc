@@ -246,9 +246,10 @@ SpadeWeightsReport LoadSpadeWeights(SpadeModelImpl& model, const SpadeWeightsOpt
   }
   SPADE_CHECK(report.backbone_loaded,
               "no Depth Anything V2 weights: ",
-              options.weights_path.empty() ? std::string("no --weights given")
+              options.weights_path.empty() ? std::string("no weights file given (weights_path, --weights)")
                                            : options.weights_path + " holds only the refinement network",
-              "; pass --backbone depth_anything_v2_vits.pth (or the Hugging Face model.safetensors)");
+              "; give the Depth Anything V2 Small checkpoint as backbone_path (--backbone): "
+              "depth_anything_v2_vits.pth or the Hugging Face model.safetensors");
   return report;
 }
 

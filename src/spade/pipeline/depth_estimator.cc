@@ -4,14 +4,17 @@
 
 #include <chrono>
 #include <cmath>
+#include <mutex>
 
 #include "spade/checkpoint/hashinit.h"
 #include "spade/checkpoint/load.h"
+#include "spade/geometry/alignment.h"
 #include "spade/geometry/depth_confidence.h"
 #include "spade/geometry/edge_aware_completion.h"
 #include "spade/geometry/patterns.h"
 #include "spade/geometry/sparse_raster.h"
 #include "spade/geometry/tensor_convert.h"
+#include "spade/io/sparse_io.h"
 #include "spade/nn/cuda_graph.h"
 #include "spade/nn/device.h"
 #include "spade/nn/preprocess.h"
@@ -22,7 +25,8 @@
 namespace spade {
 
 void DepthEstimatorOptions::Check() const {
-  SPADE_CHECK(num_threads >= 0, "DepthEstimatorOptions.num_threads must be >= 0, got ", num_threads);
+  SPADE_CHECK(num_threads >= 0 && num_threads <= kMaxCpuThreads, "DepthEstimatorOptions.num_threads must be in 0..",
+              kMaxCpuThreads, " (0 = leave LibTorch's setting), got ", num_threads);
   const bool files = !weights_path.empty() || !backbone_path.empty();
   SPADE_CHECK(int{files} + int{!hashinit_table.empty()} + int{random_weights} + int{weight_free} <= 1,
               "DepthEstimatorOptions: give weight files, hashinit_table, random_weights or weight_free, not several");
@@ -30,6 +34,7 @@ void DepthEstimatorOptions::Check() const {
               weight_free ? StrCat("weight_free runs only stage 2 'edge-aware', not '", Stage2Name(*stage2), "'")
                           : std::string("stage 2 'edge-aware' is the weight_free mode: set weight_free"));
   preprocess.Check();
+  alignment.Check();
   const c10::Device parsed = ParseDevice(device);
   if (cuda_graphs) {
     SPADE_CHECK(parsed.is_cuda(), "DepthEstimatorOptions.cuda_graphs (--cuda-graphs) needs a CUDA device, got '",
@@ -46,6 +51,7 @@ struct DepthEstimator::Impl {
   SpadeModel model{nullptr};
   SpadeWeightsReport weights;
   Stage2Method stage2 = Stage2Method::kRefinement;
+  std::mutex network_mutex;  // one network call at a time (the model's buffers, CUDA graphs)
 };
 
 DepthEstimator::DepthEstimator(const DepthEstimatorOptions& options) : impl_(std::make_unique<Impl>()) {
@@ -61,6 +67,7 @@ DepthEstimator::DepthEstimator(const DepthEstimatorOptions& options) : impl_(std
   SpadeModelOptions model_options;
   model_options.refinement.input_height = options.preprocess.fixed_size.height;
   model_options.refinement.input_width = options.preprocess.fixed_size.width;
+  model_options.alignment = options.alignment;
   impl_->model = SpadeModel(model_options);
   auto& w = impl_->weights;
   if (!options.hashinit_table.empty()) {
@@ -79,7 +86,8 @@ DepthEstimator::DepthEstimator(const DepthEstimatorOptions& options) : impl_(std
   }
   if (options.stage2) {
     SPADE_CHECK(*options.stage2 != Stage2Method::kRefinement || w.refinement_loaded,
-                "stage 2 'spade' needs the refinement network's weights (--weights SPADE.pt); ",
+                "stage 2 'spade' needs the refinement network's weights (DepthEstimatorOptions.weights_path, "
+                "--weights SPADE.pt); ",
                 options.weights_path.empty() ? std::string("none given")
                                              : options.weights_path + " has no scale_map_learner.* keys",
                 ". Without them use the weight-free stage 2 (ga-scalemap)");
@@ -104,6 +112,8 @@ DepthEstimator::DepthEstimator(const DepthEstimatorOptions& options) : impl_(std
 }
 
 DepthEstimator::~DepthEstimator() = default;
+DepthEstimator::DepthEstimator(DepthEstimator&&) noexcept = default;
+DepthEstimator& DepthEstimator::operator=(DepthEstimator&&) noexcept = default;
 
 bool DepthEstimator::HasRefinement() const { return impl_->weights.refinement_loaded; }
 Stage2Method DepthEstimator::stage2() const { return impl_->stage2; }
@@ -146,8 +156,13 @@ std::optional<LaserCamera> LaserInput(const std::vector<SparsePoints>& sparse, c
     const Intrinsics k = frames[i].laser_camera->ScaledTo(net_size);
     SPADE_CHECK(i == 0 || (k.fx == laser.fx && k.cx == laser.cx),
                 "DepthEstimator: laser frames of one batch must share one camera");
+    SPADE_CHECK(i == 0 || (frames[i].laser.baseline_m == laser.options.baseline_m &&
+                           frames[i].laser.max_depth_m == laser.options.max_depth_m),
+                "DepthEstimator: laser frames of one batch must share one FrameOptions.laser");
+    frames[i].laser.Check();
     laser.fx = k.fx;
     laser.cx = k.cx;
+    laser.options = frames[i].laser;
     laser.spots.push_back(LaserSpotsIn(sparse[i], net_size));
   }
   return laser;
@@ -174,22 +189,67 @@ std::vector<float> TensorValues(const at::Tensor& map) {
   return std::vector<float>(c.data_ptr<float>(), c.data_ptr<float>() + c.numel());
 }
 
+// " (batch element 2)" in a batch of several, else "".
+std::string ElementSuffix(size_t i, size_t n) { return n > 1 ? StrCat(" (batch element ", i, ")") : std::string(); }
+
+// Why a frame has no usable point, e.g. "DepthEstimator (batch element 1): metric depth needs at least one sparse
+// point inside the image with a depth in (0.1, 12) m; got 40 points: 40 outside the frame or invalid, 0 outside
+// the depth range".
+std::string NoUsablePointMessage(const std::string& where, const char* what, size_t points, long long dropped,
+                                 long long out_of_range, const GlobalAlignmentOptions& range) {
+  return StrCat(where, ": ", what, " needs at least one sparse point inside the image with a depth in (",
+                range.min_depth_m, ", ", range.max_depth_m, ") m; got ", points, " points: ", dropped,
+                " outside the frame or invalid, ", out_of_range, " outside the depth range");
+}
+
+// Every element's inputs, checked before anything runs: the image's layout, the points' frame against the image
+// (the readers' rule, io/sparse_io.h), the laser option against the mode. Returns each element's warnings.
+std::vector<std::vector<std::string>> CheckInputs(const std::vector<ImageU8>& rgb,
+                                                  const std::vector<SparsePoints>& sparse,
+                                                  const std::vector<FrameOptions>& frames,
+                                                  const DepthEstimatorOptions& options) {
+  std::vector<std::vector<std::string>> warnings(rgb.size());
+  for (size_t i = 0; i < rgb.size(); ++i) {
+    const std::string where = "DepthEstimator" + ElementSuffix(i, rgb.size());
+    rgb[i].CheckLayout(where + ": rgb");
+    SPADE_CHECK(options.weight_free || rgb[i].channels == 3, where, ": rgb has ", rgb[i].channels,
+                " channels; the networks take RGB (3 channels, R, G, B order)");
+    SPADE_CHECK(!sparse[i].frame.Empty(), where, ": SparsePoints.frame is ", sparse[i].frame.ToString(),
+                ": set it to the size (height, width) of the image the points' coordinates refer to (usually the "
+                "rgb image's size)");
+    const bool laser = !frames.empty() && frames[i].laser_camera.has_value();
+    SPADE_CHECK(!laser || !options.weight_free, where, ": FrameOptions.laser_camera needs the networks (the laser "
+                "formula scales Depth Anything's relative depth); the weight-free mode runs none");
+    InMemoryPointsCheck check =
+        CheckPointsForImage(sparse[i], rgb[i].size, SparseReadReport::HintSyntax::kCpp, /*own_frame=*/false,
+                            options.alignment.min_depth_m, options.alignment.max_depth_m);
+    SPADE_CHECK(check.fit == FrameFit::kFits || check.fit == FrameFit::kStretched, where, ": SparsePoints.frame: ",
+                check.fit_message, "; set it to {height, width} of the frame the points were measured in");
+    if (laser) {  // two spots: only the frame's fit says something (their depths do not enter the formula)
+      if (check.fit == FrameFit::kStretched) warnings[i].push_back(check.fit_message);
+    } else {
+      warnings[i] = std::move(check.warnings);
+    }
+  }
+  return warnings;
+}
+
 // The weight-free path: no network, the same rasterisation and output upsampling as the network path.
 std::vector<DepthEstimate> EstimateWeightFree(const std::vector<ImageU8>& rgb, const std::vector<SparsePoints>& sparse,
-                                              const std::vector<FrameOptions>& frames, const PreprocessOptions& pre) {
+                                              const std::vector<FrameOptions>& frames,
+                                              const DepthEstimatorOptions& options) {
   using Clock = std::chrono::steady_clock;
   std::vector<DepthEstimate> estimates(rgb.size());
-  const ImageSize net_size = pre.fixed_size;
+  const ImageSize net_size = options.preprocess.fixed_size;
   const EdgeAwareCompletionOptions completion;
   const SupportConfidenceOptions confidence = ConfidenceOptionsFor(Stage2Name(Stage2Method::kEdgeAwareCompletion));
-  const GlobalAlignmentOptions range;
+  const GlobalAlignmentOptions& range = options.alignment;
   for (size_t i = 0; i < rgb.size(); ++i) {
     const auto start = Clock::now();
     const auto ms = [](Clock::time_point a, Clock::time_point b) {
       return std::chrono::duration<double, std::milli>(b - a).count();
     };
     DepthEstimate& e = estimates[i];
-    SPADE_CHECK(!rgb[i].Empty(), "DepthEstimator: batch element ", i, " has an empty image");
     // The network path's valid range (SPEC §3) here too: one depth in millimetres, or a 1e30 from a broken
     // driver, would otherwise spread over its neighbourhood, and both modes use the same points.
     SparsePoints in_range;
@@ -205,11 +265,9 @@ std::vector<DepthEstimate> EstimateWeightFree(const std::vector<ImageU8>& rgb, c
     const std::vector<float> sparse_m = TensorValues(RasterizeSparse(in_range, net_size, &raster));
     e.sparse_pixels = raster.written - raster.overwritten;
     e.sparse_dropped = raster.dropped_outside + raster.dropped_invalid;
-    SPADE_CHECK(e.sparse_pixels > 0, "weight-free depth needs at least one sparse point inside the image with a "
-                "depth in (", range.min_depth_m, ", ", range.max_depth_m, ") m",
-                rgb.size() > 1 ? StrCat(" (batch element ", i, ")") : std::string(), "; got ", sparse[i].size(),
-                " points: ", e.sparse_dropped, " outside the frame or invalid, ", e.alignment.rejected_range,
-                " outside the depth range");
+    SPADE_CHECK(e.sparse_pixels > 0,
+                NoUsablePointMessage("DepthEstimator" + ElementSuffix(i, rgb.size()), "weight-free depth",
+                                     sparse[i].size(), e.sparse_dropped, e.alignment.rejected_range, range));
     const ImageF guide = GuideImage(rgb[i], net_size);
     const auto prepared = Clock::now();
     const EdgeAwareCompletion c = CompleteDepthEdgeAware(sparse_m, guide, completion);
@@ -228,6 +286,8 @@ std::vector<DepthEstimate> EstimateWeightFree(const std::vector<ImageU8>& rgb, c
     inverse.values.resize(c.depth_m.size());
     for (size_t p = 0; p < c.depth_m.size(); ++p) inverse.values[p] = c.depth_m[p] > 0 ? 1.0f / c.depth_m[p] : 0.0f;
     e.network_inverse = std::move(inverse);
+    e.alignment.mode = AlignmentMode::kNone;
+    e.alignment.reason = "weight-free: the points completed directly, no alignment";
     e.alignment.points_used = e.sparse_pixels;
     e.stage2 = Stage2Method::kEdgeAwareCompletion;
     const auto end = Clock::now();
@@ -256,7 +316,13 @@ std::vector<DepthEstimate> DepthEstimator::EstimateBatch(const std::vector<Image
                 o.ToString(), rgb.size() > 1 ? StrCat(" (batch element ", i, ")") : std::string(),
                 " must be positive and at most ", FrameOptions::kMaxOutputPixels, " pixels");
   }
-  if (impl_->options.weight_free) return EstimateWeightFree(rgb, sparse, frames, impl_->options.preprocess);
+  std::vector<std::vector<std::string>> warnings = CheckInputs(rgb, sparse, frames, impl_->options);
+  if (impl_->options.weight_free) {
+    std::vector<DepthEstimate> estimates = EstimateWeightFree(rgb, sparse, frames, impl_->options);
+    for (size_t i = 0; i < estimates.size(); ++i) estimates[i].warnings = std::move(warnings[i]);
+    return estimates;
+  }
+  const std::lock_guard<std::mutex> one_network_call(impl_->network_mutex);
   torch::NoGradGuard no_grad;
   auto& model = impl_->model;
   const auto& device = impl_->device;
@@ -283,11 +349,23 @@ std::vector<DepthEstimate> DepthEstimator::EstimateBatch(const std::vector<Image
                 " has network size ", images[i].sizes(), ", element 0 ", images[0].sizes());
   }
   const ImageSize net_size{static_cast<int>(images[0].size(2)), static_cast<int>(images[0].size(3))};
+  const GlobalAlignmentOptions& range = impl_->options.alignment;
   for (size_t i = 0; i < n; ++i) {
     RasterStats raster;
     rasters[i] = RasterizeSparse(sparse[i], net_size, &raster);
     estimates[i].sparse_pixels = raster.written - raster.overwritten;
     estimates[i].sparse_dropped = raster.dropped_outside + raster.dropped_invalid;
+    estimates[i].warnings = std::move(warnings[i]);
+    // Without a point in the valid range the alignment has nothing to scale by (the reference returns 1/12 m⁻¹
+    // everywhere): refused before the networks run. Laser frames are scaled by their spots' positions.
+    if (frames.empty() || !frames[i].laser_camera) {
+      const int64_t usable = ValidSparseMask(rasters[i], range).sum().item<int64_t>();
+      if (usable == 0) {
+        const int64_t out_of_range = (rasters[i] != 0).sum().item<int64_t>();
+        throw Error(NoUsablePointMessage("DepthEstimator" + ElementSuffix(i, n), "metric depth", sparse[i].size(),
+                                         estimates[i].sparse_dropped, out_of_range, range));
+      }
+    }
   }
   // One host→device copy per input (no cat for a single frame); the dtype cast rides on the same copy.
   const auto image = (n == 1 ? images[0] : torch::cat(images, 0)).to(device, backbone_dtype);
@@ -336,6 +414,10 @@ std::vector<DepthEstimate> DepthEstimator::EstimateBatch(const std::vector<Image
     estimates[i].network_inverse = TensorToInverseDepth(inverse.slice(0, k, k + 1), /*metric=*/true);
     estimates[i].relative = TensorToInverseDepth(relative.slice(0, k, k + 1), /*metric=*/false);
     estimates[i].alignment = out.alignment[i];
+    // The alignment's own fallback when nothing could be fitted (every point at relative depth 0, a laser scale
+    // that is not positive): scale 1 is no metric depth, so no estimate.
+    SPADE_CHECK(out.alignment[i].mode != AlignmentMode::kDegenerate, "DepthEstimator", ElementSuffix(i, n),
+                ": no metric scale: ", out.alignment[i].reason);
     estimates[i].stage2 = forward.stage2;
   }
   timings.postprocess_ms = lap();

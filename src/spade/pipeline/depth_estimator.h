@@ -45,6 +45,10 @@ struct DepthEstimatorOptions {
   // with weight_free). kRefinement without refinement weights is an error.
   std::optional<Stage2Method> stage2;
   PreprocessOptions preprocess;  // SPADE: fixed 336x448 input
+  // Global alignment (SPEC §3; geometry/alignment.h): the valid sparse depths min_depth_m < d < max_depth_m
+  // (0.1, 12 m), the output clamp [1/12, 10] 1/m, the affine fit's fallbacks (min_points) and the optional robust
+  // fit. Every path uses only the points inside the valid range (the weight-free one and σ's support too).
+  GlobalAlignmentOptions alignment;
   // CUDA only: replay both networks from CUDA graphs captured at the first frame of each batch size (one
   // launch instead of ~1000 per network; nn/cuda_graph.h). Same results as the eager path, which stays the
   // default and the reference. Needs a CUDA device and a build with CUDA graph support (a CUDA LibTorch).
@@ -75,8 +79,12 @@ struct FrameOptions {
   ImageSize output_size;  // size of the returned depth map; 0x0 = the image's size
   static constexpr long long kMaxOutputPixels = 1LL << 30;  // 4 GiB per float map: beyond it, surely a mistake
   // Set: the sparse points are the two spots of a laser scaler (SPEC §3) and stage 1 aligns by the laser
-  // formula with this camera (intrinsics of the input image, pixels) instead of least squares.
+  // formula with this camera (intrinsics of the input image, pixels) instead of least squares:
+  //   s = ((u2 − cx)/(fx·z2) − (u1 − cx)/(fx·z1)) / B,   depth = 1/(s·z)   (B = laser.baseline_m)
+  // Only the spots' positions enter the formula; their depth_m values are not used by it (they still feed the
+  // scale map of stage 2 like any sparse point). Needs the networks (not weight_free).
   std::optional<Intrinsics> laser_camera;
+  LaserAlignmentOptions laser;  // with laser_camera: the beams' baseline (0.10 m) and trusted range (3 m)
 };
 
 struct DepthEstimate {
@@ -86,13 +94,24 @@ struct DepthEstimate {
   DepthMap sigma;
   InverseDepthMap network_inverse;  // z^ at the network size, 1/m
   InverseDepthMap relative;         // z at the network size (relative inverse depth, no unit)
-  AlignmentResult alignment;        // mode (affine, scale-only, degenerate), scale, shift, points used
+  // Mode (affine, scale-only, laser; "none" in the weight-free mode), scale, shift, points used. An estimate is
+  // never degenerate: a frame without a usable point throws instead (its depth would have no metric scale).
+  AlignmentResult alignment;
   long long sparse_pixels = 0;      // non-empty pixels of the rasterised sparse map
   long long sparse_dropped = 0;     // points outside the frame or invalid during rasterisation
   Stage2Method stage2 = Stage2Method::kRefinement;  // what ran after alignment (Stage2Description for logs)
   StageTimings timings;
+  // What looked wrong in the inputs without stopping the estimate, one sentence each: coordinates that do not
+  // look like pixels of SparsePoints.frame (all in its top-left corner, most outside it), a frame stretched
+  // against the image's aspect ratio, depths outside the valid range (millimetres?). Empty when all is well.
+  std::vector<std::string> warnings;
 };
 
+// Threads: Estimate / EstimateBatch may be called from several threads on one estimator; the network calls run
+// one at a time (each already uses LibTorch's intra-op threads), the weight-free path runs concurrently. Several
+// estimators may run at once. Destroying an estimator while a call on it runs is undefined behaviour (as for
+// any object). Errors are spade::Error (util/check.h) naming the batch element and the field; the estimator
+// stays usable after one.
 class DepthEstimator {
  public:
   // Loads the weights (strictly; errors name missing or misshaped keys) and moves the model to the device.
@@ -100,13 +119,21 @@ class DepthEstimator {
   ~DepthEstimator();
   DepthEstimator(const DepthEstimator&) = delete;
   DepthEstimator& operator=(const DepthEstimator&) = delete;
+  // Movable (std::optional, containers); a moved-from estimator may only be destroyed or assigned to.
+  DepthEstimator(DepthEstimator&&) noexcept;
+  DepthEstimator& operator=(DepthEstimator&&) noexcept;
 
-  // rgb: 8-bit RGB at any size; sparse: points in their own frame (rescaled to the network size here).
+  // rgb: 8-bit RGB (weight-free: also grey, 1 channel), packed HWC at any size; sparse: points in their own frame
+  // sparse.frame (rescaled to the network size here). Throws when the image's data does not match its size, when
+  // sparse.frame is empty, the image's size transposed or of another aspect ratio (more than 2x), and when no
+  // point is usable (inside the frame, finite, min_depth_m < depth < max_depth_m): a depth map without one would
+  // have no metric scale. Milder doubts go to DepthEstimate::warnings.
   DepthEstimate Estimate(const ImageU8& rgb, const SparsePoints& sparse, const FrameOptions& frame = {});
   // The same for a batch run through the networks together (images may differ in size; each output is at its
   // frame's output size). With the networks every estimate carries the batch's timings (weight-free: each its
   // own, the frames are completed one by one). `frames` is empty (defaults) or one per
-  // image; laser frames must all share one camera. Throws when the counts differ or are 0.
+  // image; laser frames must all share one camera and laser options. Throws when the counts differ or are 0, and
+  // for any element Estimate would throw for (before the networks run, where it can tell).
   std::vector<DepthEstimate> EstimateBatch(const std::vector<ImageU8>& rgb, const std::vector<SparsePoints>& sparse,
                                            const std::vector<FrameOptions>& frames = {});
 

@@ -6,7 +6,11 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <cmath>
+#include <thread>
+#include <type_traits>
+#include <vector>
 
 #include "spade/nn/cuda_graph.h"
 #include "spade/nn/device.h"
@@ -145,19 +149,133 @@ TEST(DepthEstimator, Stage2ChoiceAndOutputSize) {
   EXPECT_STREQ(Stage2Description(Stage2Method::kRefinement), "refinement network");
 }
 
-// No usable point: the depth is not metric (degenerate alignment), so σ must not claim any certainty.
-TEST(DepthEstimator, NoUsablePointLeavesConfidenceUnknown) {
+// No usable point: the depth would have no metric scale (the reference's degenerate scale 1 gives 1/12 m⁻¹, a
+// wall 12 m away, marked valid): an error naming why, before the networks run; a batch names its element.
+TEST(DepthEstimator, NoUsablePointIsAnErrorNotAMap) {
   DepthEstimator& estimator = SharedEstimator();
   const BenchmarkInput a = SyntheticBenchmarkInput({120, 160}, 40, 1);
   SparsePoints none;
   none.frame = a.left.size;
-  const DepthEstimate e = estimator.Estimate(a.left, none);
-  EXPECT_EQ(e.alignment.mode, AlignmentMode::kDegenerate);
-  EXPECT_EQ(e.depth.size, a.left.size);
-  EXPECT_EQ(e.sigma.size, a.left.size);
-  EXPECT_EQ(e.sigma.NumValid(), 0);
-  // With points, σ is there (the control).
-  EXPECT_GT(estimator.Estimate(a.left, a.sparse).sigma.NumValid(), a.left.size.NumPixels() / 2);
+  testing::ExpectErrorContaining([&] { estimator.Estimate(a.left, none); },
+                                 {"metric depth needs at least one sparse point", "got 0 points"});
+  SparsePoints millimetres = a.sparse;
+  for (SparsePoint& p : millimetres.points) p.depth_m *= 1000;
+  testing::ExpectErrorContaining([&] { estimator.Estimate(a.left, millimetres); },
+                                 {"in (0.1, 12) m", "40 outside the depth range"});
+  SparsePoints outside = a.sparse;
+  for (SparsePoint& p : outside.points) p.u += 1000;
+  testing::ExpectErrorContaining([&] { estimator.EstimateBatch({a.left, a.left}, {a.sparse, outside}); },
+                                 {"(batch element 1)", "40 outside the frame or invalid"});
+  // The control: with points, a metric map with σ.
+  const DepthEstimate e = estimator.Estimate(a.left, a.sparse);
+  EXPECT_NE(e.alignment.mode, AlignmentMode::kDegenerate);
+  EXPECT_GT(e.sigma.NumValid(), a.left.size.NumPixels() / 2);
+  EXPECT_TRUE(e.warnings.empty()) << e.warnings.front();
+}
+
+// An image whose data does not match its size (a camera buffer with row padding, a truncated copy) is refused:
+// it read out of bounds (a segfault, or silently garbage for a small mismatch). So is a frame-less point set.
+TEST(DepthEstimator, ImageLayoutAndPointFrameAreChecked) {
+  DepthEstimator& estimator = SharedEstimator();
+  const BenchmarkInput a = SyntheticBenchmarkInput({120, 160}, 40, 1);
+  ImageU8 short_data = a.left;
+  short_data.data.resize(100);
+  testing::ExpectErrorContaining([&] { estimator.Estimate(short_data, a.sparse); },
+                                 {"DepthEstimator: rgb: data holds 100 values, but a 120x160x3 image needs", "57600"});
+  ImageU8 big;
+  big.size = {4000, 4000};
+  big.channels = 3;
+  big.data.assign(3, 1);
+  EXPECT_THROW(estimator.Estimate(big, a.sparse), Error);
+  testing::ExpectErrorContaining([&] { estimator.Estimate(ImageU8{}, a.sparse); }, {"rgb: the image is empty"});
+  ImageU8 grey(a.left.size, 1, 128);
+  testing::ExpectErrorContaining([&] { estimator.Estimate(grey, a.sparse); }, {"rgb has 1 channels"});
+  SparsePoints frameless = a.sparse;
+  frameless.frame = {};
+  testing::ExpectErrorContaining([&] { estimator.Estimate(a.left, frameless); }, {"SparsePoints.frame is 0x0"});
+  // The estimator is still usable.
+  EXPECT_GT(estimator.Estimate(a.left, a.sparse).depth.NumValid(), 0);
+}
+
+// The points' frame against the image, as the file readers check it: transposed or another aspect ratio is an
+// error; points all in the top-left corner of a frame set to the image's size (FLSea's 240x320 CSVs on their
+// 608x968 images), or millimetre depths among metres, are warnings in the estimate.
+TEST(DepthEstimator, SparseFrameMistakesAreErrorsOrWarnings) {
+  DepthEstimator& estimator = SharedEstimator();
+  const BenchmarkInput a = SyntheticBenchmarkInput({120, 160}, 40, 1);
+  SparsePoints transposed = a.sparse;
+  transposed.frame = {160, 120};
+  testing::ExpectErrorContaining([&] { estimator.Estimate(a.left, transposed); },
+                                 {"SparsePoints.frame: the 160x120 frame on the 120x160 image", "swapped"});
+  SparsePoints wide = a.sparse;
+  wide.frame = {40, 160};
+  testing::ExpectErrorContaining([&] { estimator.Estimate(a.left, wide); }, {"not the image's frame"});
+  // The same 40 points said to be in a frame 4x larger than the one they were measured in.
+  SparsePoints small_frame = a.sparse;
+  small_frame.frame = {480, 640};
+  const DepthEstimate corner = estimator.Estimate(a.left, small_frame);
+  ASSERT_EQ(corner.warnings.size(), 1u);
+  EXPECT_NE(corner.warnings[0].find("all 40 points lie in the top-left"), std::string::npos) << corner.warnings[0];
+  EXPECT_NE(corner.warnings[0].find("SparsePoints.frame = {"), std::string::npos) << corner.warnings[0];
+  SparsePoints some_mm = a.sparse;
+  for (size_t i = 0; i < 25; ++i) some_mm.points[i].depth_m *= 1000;  // most: then it is worth a word
+  const DepthEstimate mm = estimator.Estimate(a.left, some_mm);
+  ASSERT_EQ(mm.warnings.size(), 1u);
+  EXPECT_NE(mm.warnings[0].find("25 of 40 depths are at or above 12 m"), std::string::npos) << mm.warnings[0];
+  EXPECT_NE(mm.warnings[0].find("SparsePoint.depth_m is metres"), std::string::npos) << mm.warnings[0];
+}
+
+// The alignment's options are the estimator's: a narrower valid range drops the points beyond it.
+TEST(DepthEstimator, AlignmentOptionsAreReachable) {
+  const BenchmarkInput a = SyntheticBenchmarkInput({120, 160}, 40, 1);
+  DepthEstimator& estimator = SharedEstimator();
+  const DepthEstimate all = estimator.Estimate(a.left, a.sparse);
+  float median_depth = 0;
+  {
+    std::vector<float> d;
+    for (const SparsePoint& p : a.sparse.points) d.push_back(p.depth_m);
+    std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+    median_depth = d[d.size() / 2];
+  }
+  long long nearer = 0;
+  for (const SparsePoint& p : a.sparse.points) nearer += p.depth_m < median_depth;
+  DepthEstimatorOptions o = SmallRandom();
+  o.alignment.max_depth_m = median_depth;
+  torch::manual_seed(0);
+  DepthEstimator narrow(o);
+  const DepthEstimate part = narrow.Estimate(a.left, a.sparse);
+  EXPECT_EQ(all.alignment.points_used, 40);
+  EXPECT_EQ(part.alignment.points_used, nearer);
+  EXPECT_GT(part.alignment.rejected_range, 0);
+  o.alignment.min_depth_m = -1;
+  EXPECT_THROW(o.Check(), Error);
+}
+
+// Moving an estimator keeps its model (std::optional, containers).
+TEST(DepthEstimator, IsMovable) {
+  static_assert(std::is_nothrow_move_constructible_v<DepthEstimator>);
+  static_assert(std::is_nothrow_move_assignable_v<DepthEstimator>);
+  DepthEstimatorOptions o;
+  o.weight_free = true;
+  o.preprocess.fixed_size = {60, 80};
+  DepthEstimator first(o);
+  const BenchmarkInput in = SyntheticBenchmarkInput({120, 160}, 40, 3);
+  const DepthEstimate before = first.Estimate(in.left, in.sparse);
+  std::vector<DepthEstimator> held;
+  held.push_back(std::move(first));
+  EXPECT_EQ(held[0].Estimate(in.left, in.sparse).depth.depth_m, before.depth.depth_m);
+}
+
+// Several threads on one estimator: the network calls take turns, the results are those of one thread.
+TEST(DepthEstimator, ConcurrentCallsOnOneEstimatorGiveTheSerialResults) {
+  DepthEstimator& estimator = SharedEstimator();
+  const BenchmarkInput a = SyntheticBenchmarkInput({120, 160}, 40, 1);
+  const DepthEstimate serial = estimator.Estimate(a.left, a.sparse);
+  std::vector<DepthEstimate> results(3);
+  std::vector<std::thread> threads;
+  for (auto& r : results) threads.emplace_back([&] { r = estimator.Estimate(a.left, a.sparse); });
+  for (auto& t : threads) t.join();
+  for (const auto& r : results) EXPECT_EQ(r.depth.depth_m, serial.depth.depth_m);
 }
 
 // Depths outside the alignment's valid range (0.1 < d < 12 m) are not used by it, nor as σ's support: adding a
@@ -203,11 +321,21 @@ TEST(DepthEstimator, LaserCameraSelectsTheLaserAlignment) {
   k.size = a.left.size;
   frame.laser_camera = k;
   const DepthEstimate laser = estimator.Estimate(a.left, spots, frame);
-  // Random weights may give the spots a relative depth that makes the laser scale non-positive: then the laser
-  // fit itself reports the degenerate case.
-  EXPECT_TRUE(laser.alignment.mode == AlignmentMode::kLaser || laser.alignment.reason.find("laser") != std::string::npos)
-      << laser.alignment.reason;
+  EXPECT_EQ(laser.alignment.mode, AlignmentMode::kLaser) << laser.alignment.reason;
   EXPECT_EQ(laser.alignment.shift, 0.0);
+  // s = ((u2 − cx)/(fx·z2) − (u1 − cx)/(fx·z1)) / B: twice the baseline, half the scale, twice the depth.
+  FrameOptions wide = frame;
+  wide.laser.baseline_m = 2 * frame.laser.baseline_m;
+  const DepthEstimate wider = estimator.Estimate(a.left, spots, wide);
+  EXPECT_NEAR(wider.alignment.scale, laser.alignment.scale / 2, 1e-6 * laser.alignment.scale);
+  // The batch shares one laser setting; the weight-free mode has no relative depth to scale.
+  EXPECT_THROW(estimator.EstimateBatch({a.left, a.left}, {spots, spots}, {frame, wide}), Error);
+  DepthEstimatorOptions wf;
+  wf.weight_free = true;
+  wf.preprocess.fixed_size = {60, 80};
+  DepthEstimator weight_free(wf);
+  testing::ExpectErrorContaining([&] { weight_free.Estimate(a.left, spots, frame); },
+                                 {"FrameOptions.laser_camera needs the networks"});
   const DepthEstimate ls = estimator.Estimate(a.left, spots);
   EXPECT_NE(ls.alignment.mode, AlignmentMode::kLaser);
   EXPECT_EQ(ls.alignment.reason.find("laser"), std::string::npos) << ls.alignment.reason;
@@ -281,6 +409,8 @@ TEST(DepthEstimator, WeightFreeModeNeedsNoWeightsAndReturnsConfidence) {
   const BenchmarkInput in = SyntheticBenchmarkInput({120, 160}, 40, 3);
   const DepthEstimate e = estimator.Estimate(in.left, in.sparse);
   EXPECT_EQ(e.stage2, Stage2Method::kEdgeAwareCompletion);
+  EXPECT_EQ(e.alignment.mode, AlignmentMode::kNone);  // nothing aligned, and not "degenerate"
+  EXPECT_STREQ(AlignmentModeName(e.alignment.mode), "none");
   ASSERT_EQ(e.depth.size, (ImageSize{120, 160}));
   ASSERT_EQ(e.sigma.size, e.depth.size);
   EXPECT_EQ(e.depth.NumValid(), 120 * 160);

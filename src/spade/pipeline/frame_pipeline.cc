@@ -24,16 +24,7 @@ void FrameJob::Check() const {
   SPADE_CHECK(!depth_out.empty(), "no output path given (--out)");
   SPADE_CHECK(ply_out.empty() || !intrinsics_path.empty(), "--ply needs --intrinsics (fx, fy, cx, cy)");
   CheckNotAFolder(depth_out);
-  SPADE_CHECK(IsDepthFileExtension(FileExtension(depth_out)), depth_out,
-              ": --out: metric depth is written as .npy, .tif/.tiff, .png, .pfm or .exr (by the extension)");
-  if (!color_out.empty()) CheckColorPicturePath(color_out);
-  SPADE_CHECK(network_out.empty() || FileExtension(network_out) == ".npy", network_out,
-              ": the network-size output is written as .npy");
-  if (!confidence_out.empty()) {
-    const std::string ext = FileExtension(confidence_out);
-    SPADE_CHECK(ext == ".npy" || ext == ".tif" || ext == ".tiff", confidence_out,
-                ": the confidence (sigma, float32 metres) is written as .npy or .tif(f)");
-  }
+  CheckOutputFormats();
   SPADE_CHECK(sparse_frame.Empty() || !IsSparseDepthImagePath(sparse_path), sparse_path,
               ": a sparse depth image holds its points in its own frame; --sparse-frame ", sparse_frame.ToString(),
               " applies to text point files only: drop it");
@@ -50,6 +41,21 @@ void FrameJob::CheckDistinctPaths() const {
        {"--confidence's colour view", confidence_out.empty() ? "" : ConfidenceColorPath(confidence_out)},
        {"--ply", ply_out}},
       {{"--image", image_path}, {"--sparse", sparse_path}, {"--intrinsics", intrinsics_path}});
+}
+
+void FrameJob::CheckOutputFormats() const {
+  SPADE_CHECK(depth_out.empty() || IsDepthFileExtension(FileExtension(depth_out)), depth_out,
+              ": --out: metric depth is written as .npy, .tif/.tiff, .png, .pfm or .exr (by the extension)");
+  if (!color_out.empty()) CheckColorPicturePath(color_out);
+  SPADE_CHECK(network_out.empty() || FileExtension(network_out) == ".npy", network_out,
+              ": the network-size output is written as .npy");
+  if (!confidence_out.empty()) {
+    const std::string ext = FileExtension(confidence_out);
+    SPADE_CHECK(ext == ".npy" || ext == ".tif" || ext == ".tiff", confidence_out,
+                ": the confidence (sigma, float32 metres) is written as .npy or .tif(f)");
+  }
+  SPADE_CHECK(ply_out.empty() || FileExtension(ply_out) == ".ply", ply_out,
+              ": --ply: the point cloud is written as PLY (.ply)");
 }
 
 void FrameJob::CheckOptions() const {

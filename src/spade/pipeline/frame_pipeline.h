@@ -38,6 +38,8 @@ struct FrameJob {
   // frame's paths (for a list of frames, checked once).
   void Check() const;
   void CheckOptions() const;
+  // The outputs' formats by extension (--out, --color, --net-out, --confidence, --ply), those that are given.
+  void CheckOutputFormats() const;
   // No two outputs on one file (ConfidenceColorPath included), and no output on an input (same file through
   // another spelling or a symbolic link too).
   void CheckDistinctPaths() const;

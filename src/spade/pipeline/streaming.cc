@@ -162,6 +162,8 @@ void Pipeline::StereoWorker() {
       slot->sparse = stereo_(slot->id, slot->image, slot->right);
     } catch (const std::exception& e) {
       slot->error = "stereo: " + OneLineErrorMessage(e, "the stereo stage");
+    } catch (...) {  // a caller's function may throw anything; on a worker thread it would end the process
+      slot->error = "stereo: the stereo function threw an exception that is not a std::exception";
     }
     const auto end = Clock::now();
     slot->right = ImageU8();  // not needed any more
@@ -201,6 +203,8 @@ void Pipeline::NetworkWorker() {
         r.ok = true;
       } catch (const std::exception& e) {
         r.error = "network: " + OneLineErrorMessage(e, "the network stage");
+      } catch (...) {
+        r.error = "network: the estimate function threw an exception that is not a std::exception";
       }
     }
     const auto done = Clock::now();

@@ -238,6 +238,39 @@ TEST(StreamingPipeline, ErrorsInOneFrameAreReportedNotFatal) {
   EXPECT_EQ(p.Counts().completed, 2);
 }
 
+// A caller's function that throws something other than a std::exception (an int, a custom type) fails its frame
+// like any error instead of ending the process from the worker thread (std::terminate).
+TEST(StreamingPipeline, NonStandardExceptionsFailTheFrameOnly) {
+  StreamingOptions o;
+  o.queue_capacity = 8;
+  const EstimateFunction throws_int = [](const ImageU8& rgb, const SparsePoints&) {
+    if (TagOf(rgb) == 2) throw 42;
+    DepthEstimate e;
+    e.alignment.points_used = TagOf(rgb);
+    return e;
+  };
+  const StereoSparseFunction stereo = [](const ImageU8&, const ImageU8& right) {
+    if (TagOf(right) == 0) throw std::string("not an exception class");
+    return Points(TagOf(right));
+  };
+  Pipeline p(o, throws_int, stereo);
+  p.PushStereo(Tagged(1), Tagged(3));
+  p.PushStereo(Tagged(2), Tagged(3));
+  p.PushStereo(Tagged(3), Tagged(0));
+  p.PushStereo(Tagged(4), Tagged(3));
+  p.Close();
+  const auto r = Drain(p);
+  ASSERT_EQ(r.size(), 4u);
+  EXPECT_TRUE(r[0].ok);
+  EXPECT_FALSE(r[1].ok);
+  EXPECT_NE(r[1].error.find("network: the estimate function threw an exception that is not a std::exception"),
+            std::string::npos) << r[1].error;
+  EXPECT_FALSE(r[2].ok);
+  EXPECT_NE(r[2].error.find("stereo: the stereo function threw"), std::string::npos) << r[2].error;
+  EXPECT_TRUE(r[3].ok);
+  EXPECT_EQ(r[3].estimate.alignment.points_used, 4);
+}
+
 TEST(StreamingPipeline, RejectsBadOptionsAndMissingStereo) {
   StreamingOptions o;
   o.queue_capacity = 0;

@@ -92,8 +92,9 @@ std::unique_ptr<PyDepthEstimator> MakeEstimator(const py::object& weights, const
         "DepthEstimator: no weights given: pass weights= (the SPADE checkpoint) and/or backbone= (Depth Anything V2 "
         "Small), hashinit_table= (deterministic test weights), or weight_free=True for the network-free "
         "edge-aware completion (docs/weight-free.md); the method is never chosen for you");
-  if (threads < 0)
-    throw py::value_error(StrCat("threads: expected >= 0 (0 = leave LibTorch's setting), got ", threads));
+  if (threads < 0 || threads > kMaxCpuThreads)
+    throw py::value_error(StrCat("threads: expected 0..", kMaxCpuThreads, " (0 = leave LibTorch's setting), got ",
+                                 threads));
   o.device = device;
   o.precision = ParsePrecision(precision);
   o.num_threads = threads;
@@ -114,35 +115,17 @@ std::unique_ptr<PyDepthEstimator> MakeEstimator(const py::object& weights, const
 // alignment's range (millimetres for metres; both modes use only the depths in that range).
 void WarnAboutPoints(const py::object& points, const SparsePoints& sparse, ImageSize image, const std::string& name) {
   const auto a = py::reinterpret_borrow<py::array>(points);
-  SparseReadReport report;
-  report.hints = SparseReadReport::HintSyntax::kPython;
-  report.text = a.ndim() == 2 && a.shape(1) == 3;  // rows in a caller's frame (a sparse depth map is its own)
-  report.frame = sparse.frame;
-  for (const SparsePoint& p : sparse.points) {
-    report.max_u = std::max(report.max_u, p.u);
-    report.max_v = std::max(report.max_v, p.v);
-    report.min_u = std::min(report.min_u, p.u);
-    report.min_v = std::min(report.min_v, p.v);
-    report.negative_coordinates += p.u < 0 || p.v < 0;
-  }
-  report.finite_coordinates = static_cast<long long>(sparse.size());  // PointsFromArray refuses non-finite rows
-  SparseRejections rejections;  // outside_frame counted as the file readers count it
-  CleanSparsePoints(sparse, &rejections);
-  std::vector<std::string> warnings;
+  const bool rows = a.ndim() == 2 && a.shape(1) == 3;  // rows in a caller's frame (a sparse depth map is its own)
+  const GlobalAlignmentOptions range;
+  const InMemoryPointsCheck check = CheckPointsForImage(sparse, image, SparseReadReport::HintSyntax::kPython,
+                                                        /*own_frame=*/!rows, range.min_depth_m, range.max_depth_m);
   // Rows in a frame= of their own: the rule of sparse depth maps (and of spade infer --sparse-frame); frame=(W, H)
   // for (H, W) dropped a quarter of FLSea's points and stretched the rest, silently.
-  std::string seen;
-  const FrameFit fit = FitFrameToImage(sparse.frame, image, &seen, report.text ? "frame" : "map");
-  if (report.text && (fit == FrameFit::kTransposed || fit == FrameFit::kIncompatible)) {
-    throw py::value_error(StrCat(name, ": ", seen, ": give frame=(height, width), the frame the points were "
-                                 "measured in"));
+  if (rows && (check.fit == FrameFit::kTransposed || check.fit == FrameFit::kIncompatible)) {
+    throw py::value_error(StrCat(name, ": ", check.fit_message, ": give frame=(height, width), the frame the points "
+                                 "were measured in"));
   }
-  if (std::string w = SparseFrameWarning(report, rejections, image); !w.empty()) warnings.push_back(std::move(w));
-  if (fit == FrameFit::kStretched) warnings.push_back(seen);
-  const GlobalAlignmentOptions range;
-  const SparseRangeCheck depths = CheckSparseDepthRange(sparse, report, range.min_depth_m, range.max_depth_m);
-  if (!depths.message.empty()) warnings.push_back(depths.message);
-  for (const std::string& w : warnings) {
+  for (const std::string& w : check.warnings) {
     const std::string text = name + ": " + w;
     if (PyErr_WarnEx(PyExc_UserWarning, text.c_str(), 1) != 0) throw py::error_already_set();  // filter "error"
   }
@@ -231,7 +214,8 @@ void BindEstimator(py::module_& m) {
                               "z~ = scale·z + shift (inverse depth, 1/m).")
       .def_property_readonly(
           "mode", [](const AlignmentResult& a) { return AlignmentModeName(a.mode); },
-          "'affine', 'scale-only', 'degenerate' or 'laser' (weight-free mode: 'degenerate', nothing aligned)")
+          "'affine', 'scale-only' or 'laser'; 'none' in the weight-free mode (nothing aligned). A frame without a "
+          "usable point raises spade.Error instead of returning a depth without metric scale")
       .def_readonly("scale", &AlignmentResult::scale, "s, (1/m) per unit of relative inverse depth")
       .def_readonly("shift", &AlignmentResult::shift, "t, 1/m")
       .def_readonly("points_used", &AlignmentResult::points_used,

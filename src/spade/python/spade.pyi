@@ -28,7 +28,7 @@ class Alignment:
     """Global alignment z~ = scale * z + shift (inverse depth, 1/m)."""
 
     @property
-    def mode(self) -> str: ...  # 'affine', 'scale-only', 'degenerate', 'laser'
+    def mode(self) -> str: ...  # 'affine', 'scale-only', 'laser'; 'none' weight-free
     @property
     def scale(self) -> float: ...  # (1/m) per unit of relative inverse depth
     @property

@@ -63,7 +63,7 @@ if(SPADE_BUILD_TESTS)
     message(STATUS "spade_ros: no rosmaster, or ${_ros_python} lacks rospy/rosbag/numpy/PIL/sensor_msgs/diagnostic_msgs (Debian: python3-rospy python3-rosbag python3-sensor-msgs python3-diagnostic-msgs): ROS node tests not added")
   else()
     foreach(_case stereo_exact image_sparse_depth image_cloud flood_drop_oldest bad_messages rosbag_playback
-                  launch_file)
+                  launch_file bad_parameters)
       add_test(NAME ros_node_${_case}
                COMMAND ${_ros_python} ${CMAKE_CURRENT_SOURCE_DIR}/test/ros_node_test.py RosNodeTest.test_${_case})
       set_tests_properties(ros_node_${_case} PROPERTIES TIMEOUT 180 SKIP_RETURN_CODE 77 ENVIRONMENT

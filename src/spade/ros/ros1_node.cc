@@ -19,8 +19,10 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <sstream>
 #include <string>
 #include <thread>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -119,9 +121,52 @@ std::vector<spade::CameraPoint> CloudPoints(const PointCloud2& cloud) {
   return spade::CloudXyzPoints(view);
 }
 
+const char* XmlRpcTypeName(XmlRpc::XmlRpcValue::Type type) {
+  using V = XmlRpc::XmlRpcValue;
+  switch (type) {
+    case V::TypeBoolean: return "a boolean";
+    case V::TypeInt: return "an integer";
+    case V::TypeDouble: return "a number";
+    case V::TypeString: return "a string";
+    case V::TypeArray: return "a list";
+    case V::TypeStruct: return "a dictionary";
+    default: return "a value of another type";
+  }
+}
+
+// Reads the private parameter ~name into *value, which holds the default and keeps it when the parameter is not
+// set. A parameter of the wrong type is an error: roscpp's NodeHandle::param() would silently use the default
+// (`_threads:=four`, `_stereo_subpixel:=1`, `threads: "4"` in a launch file). A double also takes an integer.
+template <typename T>
+void ReadParam(ros::NodeHandle& pnh, const std::string& name, T* value) {
+  XmlRpc::XmlRpcValue raw;
+  if (!pnh.getParam(name, raw)) return;
+  using V = XmlRpc::XmlRpcValue;
+  const char* expected = nullptr;
+  if constexpr (std::is_same_v<T, bool>) {
+    if (raw.getType() == V::TypeBoolean) return void(*value = static_cast<bool>(raw));
+    expected = "true or false";
+  } else if constexpr (std::is_same_v<T, int>) {
+    if (raw.getType() == V::TypeInt) return void(*value = static_cast<int>(raw));
+    expected = "a whole number";
+  } else if constexpr (std::is_same_v<T, double>) {
+    if (raw.getType() == V::TypeDouble) return void(*value = static_cast<double>(raw));
+    if (raw.getType() == V::TypeInt) return void(*value = static_cast<int>(raw));
+    expected = "a number";
+  } else {
+    static_assert(std::is_same_v<T, std::string>, "ReadParam: bool, int, double or std::string");
+    if (raw.getType() == V::TypeString) return void(*value = static_cast<std::string>(raw));
+    expected = "a string (quote it in YAML or a launch file: type=\"str\")";
+  }
+  std::ostringstream got;
+  raw.write(got);
+  throw spade::Error("~" + name + " must be " + expected + ", got " + got.str() + " (" +
+                     XmlRpcTypeName(raw.getType()) + ")");
+}
+
 std::string Param(ros::NodeHandle& pnh, const std::string& name, const std::string& fallback) {
-  std::string v;
-  pnh.param<std::string>(name, v, fallback);
+  std::string v = fallback;
+  ReadParam(pnh, name, &v);
   return v;
 }
 
@@ -148,29 +193,42 @@ class SpadeRosNode {
     o.models_dir = Param(pnh_, "models_dir", "");
     o.estimator.device = Param(pnh_, "device", "cpu");
     o.estimator.precision = spade::ParsePrecision(Param(pnh_, "precision", "fp32"));
-    pnh_.param("weight_free", o.estimator.weight_free, false);
-    pnh_.param("fallback_to_weight_free", o.fallback_to_weight_free, true);
+    o.estimator.weight_free = false;
+    ReadParam(pnh_, "weight_free", &o.estimator.weight_free);
+    o.fallback_to_weight_free = true;
+    ReadParam(pnh_, "fallback_to_weight_free", &o.fallback_to_weight_free);
     int threads = 0;
-    pnh_.param("threads", threads, 0);
+    ReadParam(pnh_, "threads", &threads);
+    if (threads < 0 || threads > spade::kMaxCpuThreads) {
+      throw spade::Error("~threads must be in 0.." + std::to_string(spade::kMaxCpuThreads) +
+                         " (0 = all cores), got " + std::to_string(threads));
+    }
     o.estimator.num_threads = threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency());
     o.estimator.retain_freed_memory = true;
-    pnh_.param("queue_size", o.streaming.queue_capacity, 4);
+    o.streaming.queue_capacity = 4;
+    ReadParam(pnh_, "queue_size", &o.streaming.queue_capacity);
     o.streaming.policy = spade::ParseOverflowPolicy(Param(pnh_, "policy", "drop-oldest"));
-    pnh_.param("stereo_threads", o.streaming.stereo_threads, 1);
+    o.streaming.stereo_threads = 1;
+    ReadParam(pnh_, "stereo_threads", &o.streaming.stereo_threads);
     // Defaults: the library's (stereo/stereo_sparse.h), as `spade stereo` and `spade stream`.
     o.stereo.detector = spade::ParseStereoDetector(
         Param(pnh_, "stereo_detector", spade::StereoDetectorName(o.stereo.detector)));
-    pnh_.param("stereo_subpixel", o.stereo.subpixel, o.stereo.subpixel);
-    pnh_.param("stereo_min_depth", o.stereo.min_depth_m, o.stereo.min_depth_m);
-    pnh_.param("stereo_max_depth", o.stereo.max_depth_m, o.stereo.max_depth_m);
-    pnh_.param("max_stamp_difference", o.max_stamp_difference_s, 0.005);
-    pnh_.param("max_sparse_stamp_difference", o.max_sparse_stamp_difference_s, 0.25);
-    pnh_.param("approximate_sync", approximate_sync_, false);
-    pnh_.param("sync_queue_size", sync_queue_size_, 5);
-    pnh_.param("cloud_decimation", cloud_decimation_, 4);
-    pnh_.param("diagnostics_period", diagnostics_period_, 1.0);
+    ReadParam(pnh_, "stereo_subpixel", &o.stereo.subpixel);
+    ReadParam(pnh_, "stereo_min_depth", &o.stereo.min_depth_m);
+    ReadParam(pnh_, "stereo_max_depth", &o.stereo.max_depth_m);
+    o.max_stamp_difference_s = 0.005;
+    ReadParam(pnh_, "max_stamp_difference", &o.max_stamp_difference_s);
+    o.max_sparse_stamp_difference_s = 0.25;
+    ReadParam(pnh_, "max_sparse_stamp_difference", &o.max_sparse_stamp_difference_s);
+    ReadParam(pnh_, "approximate_sync", &approximate_sync_);
+    ReadParam(pnh_, "sync_queue_size", &sync_queue_size_);
+    ReadParam(pnh_, "cloud_decimation", &cloud_decimation_);
+    ReadParam(pnh_, "diagnostics_period", &diagnostics_period_);
     if (sync_queue_size_ < 1) throw spade::Error("~sync_queue_size must be >= 1");
     if (cloud_decimation_ < 0) throw spade::Error("~cloud_decimation must be >= 0 (0 = no points cloud)");
+    if (!std::isfinite(diagnostics_period_)) {
+      throw spade::Error("~diagnostics_period must be a finite number of seconds (<= 0 = no diagnostics)");
+    }
 
     core_ = std::make_unique<spade::DepthNodeCore>(o);
     for (const std::string& note : core_->startup_notes()) {

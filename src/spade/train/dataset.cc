@@ -15,9 +15,11 @@
 #include "spade/geometry/sparse_raster.h"
 #include "spade/io/depth_io.h"
 #include "spade/io/frame_list.h"
+#include "spade/io/image_header.h"
 #include "spade/io/image_io.h"
 #include "spade/io/sparse_io.h"
 #include "spade/util/check.h"
+#include "spade/util/string_util.h"
 
 namespace spade {
 
@@ -158,6 +160,53 @@ FrameListDataset::FrameListDataset(const std::string& list_path, const FrameList
   for (const FrameEntry& e : impl->frames)
     SPADE_CHECK(!e.gt.empty() && !e.sparse.empty(), "frame list ", list_path, ": frame ", e.id,
                 " needs rgb, gt and sparse files for training");
+  // A missing file would stop the run at the batch that holds it, hours in.
+  const MissingListFiles missing =
+      FindMissingListFiles(impl->frames, list_path, options.root, ListField::kRequired, ListField::kRequired);
+  SPADE_CHECK(missing.frames == 0, missing.message, " (training needs every frame's rgb, gt and sparse files)");
+  const size_t probed = std::min(impl->frames.size(), FrameListOptions::kFramesCheckedAtStart);
+  std::string points_warning;
+  size_t misplaced = 0;
+  for (size_t i = 0; i < probed; ++i) {
+    const FrameEntry& e = impl->frames[i];
+    const ImageHeader header = ReadImageFileHeader(e.rgb);
+    const ImageSize image{static_cast<int>(header.height), static_cast<int>(header.width)};
+    const DepthMap gt = ReadDepth(e.gt);
+    CheckFrameFits(gt.size, image, "ground truth", StrCat(list_path, ": line ", e.line, ": ", e.gt));
+    long long usable = 0;
+    for (size_t p = 0; p < gt.depth_m.size(); ++p) {
+      usable += gt.valid[p] && gt.depth_m[p] > options.gt_min_m && gt.depth_m[p] < options.gt_max_m;
+    }
+    if (usable == 0) {
+      std::vector<float> valid;
+      for (size_t p = 0; p < gt.depth_m.size(); ++p) {
+        if (gt.valid[p]) valid.push_back(gt.depth_m[p]);
+      }
+      std::string median = "no valid pixel";
+      if (!valid.empty()) {
+        std::nth_element(valid.begin(), valid.begin() + valid.size() / 2, valid.end());
+        median = StrCat("median ", valid[valid.size() / 2], " m");
+      }
+      SPADE_THROW(list_path, ": line ", e.line, ": ", e.gt, ": no ground-truth depth in (", options.gt_min_m, ", ",
+                  options.gt_max_m, ") m (", median, "): the loss would see no pixel. Millimetres? The ground truth "
+                  "must be metres (or raise gt_max_m)");
+    }
+    SparseReadOptions read;
+    read.image_size = image;
+    SparseRejections rejections;
+    SparseReadReport report;
+    ReadSparsePoints(e.sparse, options.points_frame, read, &rejections, &report);
+    const std::string w = SparseFrameWarning(report, rejections, image);
+    if (!w.empty()) {
+      ++misplaced;
+      if (points_warning.empty()) points_warning = StrCat(e.sparse, ": ", w);
+    }
+  }
+  // Every checked frame's points look like another frame's: points_frame is wrong for this list (one odd frame
+  // is not reason enough to stop).
+  SPADE_CHECK(misplaced == 0 || misplaced < probed, list_path, ": the first ", probed, " frames' points do not fit ",
+              "points_frame ", options.points_frame.ToString(), " (first: ", points_warning, "); set train_data."
+              "points_frame (val_data.points_frame) in the config to the frame the points were measured in");
   impl_ = impl;
 }
 

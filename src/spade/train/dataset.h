@@ -81,10 +81,16 @@ class TartanAirDataset : public Dataset {
 };
 
 // A frame list ("rgb gt sparse" lines, io/frame_list.h), e.g. FLSea; every frame needs all three files.
+// The constructor checks every line's files exist, and reads the first kFramesCheckedAtStart frames in full:
+// mistakes that concern every frame (points in another frame than points_frame, ground truth in millimetres or
+// transposed) are errors there, in seconds, instead of a training run on misplaced points or an empty loss.
 struct FrameListOptions {
   std::string root;                  // resolves relative paths ("" = the list's folder)
   ImageSize points_frame{240, 320};  // frame of text sparse files (FLSea: 240x320)
   SparseAugmentOptions sparse;
+  double gt_min_m = 0.1;             // ground truth the loss can use: gt_min_m < d < gt_max_m (metres)
+  double gt_max_m = 20.0;
+  static constexpr size_t kFramesCheckedAtStart = 4;
   void Check() const;
 };
 class FrameListDataset : public Dataset {

@@ -10,7 +10,10 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <string>
+#include <vector>
 
+#include "spade/io/depth_io.h"
 #include "spade/io/image_io.h"
 #include "spade/io/npy.h"
 #include "spade/testing/testing.h"
@@ -280,6 +283,56 @@ TEST(BatchLoader, AFailedThreadStartIsAnErrorNotATerminate) {
   EXPECT_EXIT(start_under_a_limit(), ::testing::ExitedWithCode(0),
               "could not start 256 data-loader threads \\([0-9]+ started; lower num_workers\\): ");
 #endif
+}
+
+// A frame list for training: mistakes that concern every frame fail when the data set is made, not as a
+// silent wrong training (misplaced points, an empty loss) or a failure hours in.
+TEST(FrameList, MistakesThatConcernEveryFrameFailAtTheStart) {
+  SPADE_REQUIRE_SHARED();
+  const std::string flsea = testing::FlseaDir();
+  const std::string dir = testing::TempDir();
+  std::ifstream in(flsea + "/list.txt");
+  std::vector<std::string> lines;
+  for (std::string line; std::getline(in, line) && lines.size() < 5;) lines.push_back(line);
+  ASSERT_EQ(lines.size(), 5u);
+  const auto write_list = [&](const std::string& name, const std::vector<std::string>& l) {
+    std::string text;
+    for (const std::string& x : l) text += x + "\n";
+    std::ofstream(dir + "/" + name) << text;
+    return dir + "/" + name;
+  };
+  FrameListOptions o;
+  o.root = flsea;
+  EXPECT_EQ(FrameListDataset(write_list("good.txt", lines), o).Size(), 5u);
+  // FLSea's 240x320 point files read as in the images' 608x968 frame: every point in the top-left corner.
+  FrameListOptions image_frame = o;
+  image_frame.points_frame = {608, 968};
+  testing::ExpectErrorContaining([&] { FrameListDataset(write_list("frame.txt", lines), image_frame); },
+                                 {"the first 4 frames' points do not fit points_frame 608x968",
+                                  "set train_data.points_frame"});
+  // One missing file: refused before training, naming its line.
+  std::vector<std::string> missing = lines;
+  missing[3] = "rgb/nope.tiff" + missing[3].substr(missing[3].find(' '));
+  testing::ExpectErrorContaining([&] { FrameListDataset(write_list("missing.txt", missing), o); },
+                                 {"1 of 5 frames name files that do not exist", "line 4"});
+  // Ground truth in millimetres, and transposed ground truth.
+  const std::string first_rgb = flsea + "/" + lines[0].substr(0, lines[0].find(' '));
+  const std::string sparse = flsea + "/" + lines[0].substr(lines[0].rfind(' ') + 1);
+  const ImageU8 rgb = ReadRgbImage(first_rgb);
+  DepthMap mm(rgb.size);
+  std::fill(mm.depth_m.begin(), mm.depth_m.end(), 3000.0f);
+  std::fill(mm.valid.begin(), mm.valid.end(), 1);
+  WriteDepth(dir + "/mm.npy", mm);
+  testing::ExpectErrorContaining([&] {
+    FrameListDataset(write_list("mm.txt", {first_rgb + " " + dir + "/mm.npy " + sparse}), o);
+  }, {"mm.npy: no ground-truth depth in (0.1, 20) m (median 3000 m)", "Millimetres?"});
+  DepthMap transposed(ImageSize{rgb.size.width, rgb.size.height});
+  std::fill(transposed.depth_m.begin(), transposed.depth_m.end(), 3.0f);
+  std::fill(transposed.valid.begin(), transposed.valid.end(), 1);
+  WriteDepth(dir + "/t.npy", transposed);
+  testing::ExpectErrorContaining([&] {
+    FrameListDataset(write_list("t.txt", {first_rgb + " " + dir + "/t.npy " + sparse}), o);
+  }, {"t.npy", "transposed ground truth?"});
 }
 
 }  // namespace

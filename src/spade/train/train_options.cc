@@ -13,6 +13,7 @@
 #include <sstream>
 #include <type_traits>
 
+#include "spade/nn/inference_options.h"
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
 #include "spade/util/string_util.h"
@@ -83,7 +84,8 @@ void TrainOptions::Check() const {
   SPADE_CHECK(prefetch_batches >= 1 && prefetch_batches <= kMaxPrefetchBatches,
               "TrainOptions.prefetch_batches must be in 1..", kMaxPrefetchBatches,
               " (finished batches waiting in memory), got ", prefetch_batches);
-  SPADE_CHECK(num_threads >= 0, "TrainOptions.num_threads must be >= 0");
+  SPADE_CHECK(num_threads >= 0 && num_threads <= kMaxCpuThreads, "TrainOptions.num_threads must be in 0..",
+              kMaxCpuThreads, " (0 = LibTorch's default), got ", num_threads);
   SPADE_CHECK(lr_schedule == "paper" || lr_schedule == "one-cycle" || lr_schedule == "constant",
               "TrainOptions.lr_schedule must be paper, one-cycle or constant, got '", lr_schedule, "'");
   SPADE_CHECK(lr > 0 && std::isfinite(lr), "TrainOptions.lr must be > 0");
@@ -262,7 +264,11 @@ class Fields {
   const json* Find(const char* key) {
     used_.push_back(key);
     auto it = j_.find(key);
-    return it == j_.end() || it->is_null() ? nullptr : &*it;
+    if (it == j_.end()) return nullptr;
+    // "lr:" with the value forgotten is YAML's null: an error, not the default in silence.
+    SPADE_CHECK(!it->is_null(), source_, ": ", Name(key), " has no value: write one, or remove the key for the "
+                "default");
+    return &*it;
   }
   [[noreturn]] void Bad(const char* key, const char* expected, const json& v) const {
     // A YAML string may hold bytes that are not UTF-8: dump them replaced, not throwing (found by the fuzzer).
@@ -306,7 +312,7 @@ class Fields {
         int h = 0, w = 0;
         char x = 0;
         std::istringstream in(v->get<std::string>());
-        if (!(in >> h >> x >> w) || x != 'x') Bad(key, "[height, width] or \"HxW\"", *v);
+        if (!(in >> h >> x >> w) || x != 'x' || !(in >> std::ws).eof()) Bad(key, "[height, width] or \"HxW\"", *v);
         *out = {h, w};
       } else {
         Bad(key, "[height, width] or \"HxW\"", *v);

@@ -138,7 +138,8 @@ std::string TrainOptionsToJson(const TrainOptions& options);
 // num_workers, prefetch_batches and num_threads.
 std::string GroupConfigJson(const TrainOptions& options);
 
-// The learning rate at `step` (0-based) of a run of total_steps with batches_per_epoch.
+// The learning rate at `step` (0-based) of a schedule of total_steps (epochs x batches_per_epoch: max_steps stops
+// a run early without changing its schedule, so a short run is the start of the full one) with batches_per_epoch.
 double LearningRateAt(const TrainOptions& options, std::int64_t step, std::int64_t batches_per_epoch,
                       std::int64_t total_steps);
 

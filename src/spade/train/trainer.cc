@@ -28,6 +28,7 @@
 #include "spade/train/communicator.h"
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
+#include "spade/util/string_util.h"
 
 namespace spade {
 
@@ -51,7 +52,7 @@ typename StateMap::key_type OptimizerStateKey(const StateMap& /*state*/, const a
   }
 }
 
-std::unique_ptr<Dataset> MakeDataset(const DataOptions& d) {
+std::unique_ptr<Dataset> MakeDataset(const DataOptions& d, const TrainOptions& options) {
   if (d.type == "synthetic") {
     SyntheticSceneOptions s;
     s.size = d.size;
@@ -70,6 +71,8 @@ std::unique_ptr<Dataset> MakeDataset(const DataOptions& d) {
     l.root = d.root;
     l.sparse = d.sparse;
     if (!d.points_frame.Empty()) l.points_frame = d.points_frame;
+    l.gt_min_m = options.gt_min_m;
+    l.gt_max_m = options.gt_max_m;
     return std::make_unique<FrameListDataset>(d.list, l);
   }
   return nullptr;
@@ -117,7 +120,8 @@ struct Trainer::Impl {
   std::map<std::string, CachedBackbone> cache;
   std::int64_t step = 0;
   std::int64_t batches_per_epoch = 0;
-  std::int64_t total_steps = 0;
+  std::int64_t total_steps = 0;      // steps this run trains: max_steps, or all epochs
+  std::int64_t scheduled_steps = 0;  // the schedule's length, epochs x batches_per_epoch (max_steps only stops)
 
   bool Writer() const { return rank == 0; }  // only rank 0 writes files
   void Message(const std::string& m) const {
@@ -259,8 +263,8 @@ Trainer::Trainer(const TrainOptions& options, TrainCallbacks callbacks, std::sha
     m.Message("data-parallel: " + m.comm->Describe());
   }
 
-  m.train_data = MakeDataset(options.train_data);
-  if (options.val_data.type != "none") m.val_data = MakeDataset(options.val_data);
+  m.train_data = MakeDataset(options.train_data, options);
+  if (options.val_data.type != "none") m.val_data = MakeDataset(options.val_data, options);
   m.Message("training data: " + m.train_data->Describe());
   if (m.val_data) m.Message("validation data: " + m.val_data->Describe());
 
@@ -275,7 +279,8 @@ Trainer::Trainer(const TrainOptions& options, TrainCallbacks callbacks, std::sha
   m.loader.gt_min_m = options.gt_min_m;
   m.loader.gt_max_m = options.gt_max_m;
   m.batches_per_epoch = BatchesPerEpoch(m.train_data->Size(), options.batch_size * m.loader.chunks_per_step);
-  m.total_steps = options.max_steps > 0 ? options.max_steps : options.epochs * m.batches_per_epoch;
+  m.scheduled_steps = options.epochs * m.batches_per_epoch;
+  m.total_steps = options.max_steps > 0 ? options.max_steps : m.scheduled_steps;
 }
 
 Trainer::~Trainer() = default;
@@ -283,6 +288,7 @@ Trainer::~Trainer() = default;
 RefinementNetImpl& Trainer::refinement() { return *impl_->refinement; }
 std::int64_t Trainer::step() const { return impl_->step; }
 std::int64_t Trainer::batches_per_epoch() const { return impl_->batches_per_epoch; }
+std::int64_t Trainer::total_steps() const { return impl_->total_steps; }
 const TrainOptions& Trainer::options() const { return impl_->options; }
 
 StepStats Trainer::TrainStep(const TrainBatch& batch) { return TrainStep(std::vector<TrainBatch>{batch}); }
@@ -292,7 +298,7 @@ StepStats Trainer::TrainStep(const std::vector<TrainBatch>& micro_batches) {
   SPADE_CHECK(!micro_batches.empty(), "TrainStep: no batch");
   const auto start = std::chrono::steady_clock::now();
   StepStats s;
-  s.lr = LearningRateAt(m.options, m.step, m.batches_per_epoch, m.total_steps);
+  s.lr = LearningRateAt(m.options, m.step, m.batches_per_epoch, m.scheduled_steps);
   for (auto& group : m.optimizer->param_groups())
     static_cast<torch::optim::AdamWOptions&>(group.options()).lr(s.lr);
   m.refinement->train();
@@ -446,7 +452,8 @@ void Trainer::SaveCheckpoint(const std::string& path) {
   d.Add("trainer.batches_per_epoch", ScalarI64(m.batches_per_epoch));
   d.Add("trainer.seed", ScalarI64(seed_bits));
   d.Add("trainer.world_size", ScalarI64(m.world_size));
-  d.Add("trainer.lr", at::full({}, LearningRateAt(m.options, m.step, m.batches_per_epoch, m.total_steps), at::kDouble));
+  d.Add("trainer.lr",
+        at::full({}, LearningRateAt(m.options, m.step, m.batches_per_epoch, m.scheduled_steps), at::kDouble));
   d.Add("trainer.torch_rng_state", rng);
   for (int r = 1; r < m.world_size; ++r) d.Add(StrCat("trainer.torch_rng_state.", r), all_rng[r].clone());
   SaveTorchCheckpoint(path, d);
@@ -561,6 +568,30 @@ json ValidationJson(const ValidationStats& v) {
           {"jbf_rmse", v.jbf_rmse}, {"jbf_abs_rel", v.jbf_abs_rel}};
 }
 
+// The options that decide what a run computes and differ between the run's options.json and `now`, e.g.
+// "lr 0.0002 -> 0.0005, grad_clip_norm 0.1 -> 0"; "" when none (or no readable options.json). Settings that only
+// change how or how often it reports, stops or loads data are left out.
+std::string ChangedTrainingOptions(const std::string& options_json, const TrainOptions& now) {
+  json before, after;
+  try {
+    before = json::parse(ReadFileToString(options_json));
+    after = json::parse(TrainOptionsToJson(now));
+  } catch (const std::exception&) {
+    return "";
+  }
+  static const char* const kNotDecisive[] = {"out_dir", "resume", "max_steps", "num_workers", "prefetch_batches",
+                                             "num_threads", "log_every", "checkpoint_every", "val_every"};
+  std::string changes;
+  for (auto it = after.begin(); it != after.end(); ++it) {
+    if (std::find(std::begin(kNotDecisive), std::end(kNotDecisive), it.key()) != std::end(kNotDecisive)) continue;
+    const auto old = before.find(it.key());
+    if (old != before.end() && *old == it.value()) continue;
+    changes += StrCat(changes.empty() ? "" : ", ", it.key(), " ", old == before.end() ? "(absent)" : old->dump(),
+                      " -> ", it.value().dump());
+  }
+  return changes;
+}
+
 // Keeps the lines of metrics.jsonl up to `step` (a resumed run rewrites what came after its checkpoint).
 void TruncateMetrics(const std::string& path, std::int64_t step) {
   std::ifstream in(path);
@@ -588,15 +619,43 @@ TrainResult Trainer::Run(std::int64_t stop_after) {
   r.weights_path = o.out_dir + "/weights_final.pt";
   r.plot_path = o.out_dir + "/loss_curve.png";
   const std::string metrics = o.out_dir + "/metrics.jsonl";
-  if (writer) WriteBytesAtomically(o.out_dir + "/options.json", TrainOptionsToJson(o));
+  if (writer) {
+    // A fresh run would replace the folder's checkpoint and metrics: an earlier run's work, lost silently.
+    SPADE_CHECK(o.resume || !FileExists(r.checkpoint_path), o.out_dir, " already holds a training run (",
+                r.checkpoint_path, "): continue it with --resume (resume: true), or give another output folder "
+                "(--out / out_dir), or delete that one");
+    // Temporary files of a writer that was killed mid-write (SIGKILL during a checkpoint): nobody else removes them.
+    for (const char* name : {"checkpoint_last.pt", "weights_last.pt", "weights_final.pt", "metrics.jsonl",
+                             "options.json", "loss_curve.png"}) {
+      RemoveStaleTemporaries(o.out_dir + "/" + name);
+    }
+  }
   if (o.resume) {
     LoadCheckpoint(r.checkpoint_path);
     r.resumed_from = m.step;
+    if (m.step >= m.total_steps) {  // finished before: nothing to train, and the metrics stay as they are
+      m.Message(StrCat(r.checkpoint_path, " is at step ", m.step, ", the run has ", m.total_steps,
+                       " steps: already finished, nothing to do (weights: ", r.weights_path, ")"));
+      r.steps = m.step;
+      return r;
+    }
     if (writer) TruncateMetrics(metrics, m.step);
     m.Message(StrCat("resumed from ", r.checkpoint_path, " at step ", m.step, " of ", m.total_steps));
+    if (writer) {
+      // Allowed (a lower learning rate after a divergence is a real need), but the run then is not the one its
+      // first options.json described, nor what an uninterrupted run would give: said, and the old file kept.
+      const std::string changed = ChangedTrainingOptions(o.out_dir + "/options.json", o);
+      if (!changed.empty()) {
+        m.Warning(StrCat("resumed with changed options (from step ", m.step, " on): ", changed,
+                         "; the earlier options are kept in options_before_step_", m.step, ".json"));
+        WriteBytesAtomically(StrCat(o.out_dir, "/options_before_step_", m.step, ".json"),
+                             ReadFileToString(o.out_dir + "/options.json"));
+      }
+    }
   } else if (writer) {
     WriteBytesAtomically(metrics, "");
   }
+  if (writer) WriteBytesAtomically(o.out_dir + "/options.json", TrainOptionsToJson(o));
   std::int64_t done = 0, last_checkpoint = -1, last_validation = -1;
   bool stopped = false;
   const int k = o.micro_batches;

@@ -120,6 +120,7 @@ class Trainer {
   RefinementNetImpl& refinement();
   std::int64_t step() const;
   std::int64_t batches_per_epoch() const;
+  std::int64_t total_steps() const;  // the step Run trains to: max_steps, or epochs x batches_per_epoch
   const TrainOptions& options() const;
 
  private:

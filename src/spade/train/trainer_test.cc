@@ -14,6 +14,7 @@
 #include "spade/train/test_config.h"
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
+#include "spade/util/string_util.h"
 
 namespace spade {
 namespace {
@@ -135,6 +136,66 @@ TEST(Trainer, ResumeFromAKilledRunGivesTheSameWeights) {
   Trainer longer(other);
   longer.Run();
   EXPECT_GT(MaxAbsDiff(full.refinement(), longer.refinement()), 1e-7);
+}
+
+// A fresh run into a finished run's folder would replace its checkpoint and metrics: refused. Resuming a finished
+// run trains nothing and leaves its metrics alone (it appended a second final validation); a temporary file of a
+// writer killed mid-checkpoint is cleaned up.
+TEST(Trainer, AFinishedRunIsNeitherOverwrittenNorRetrained) {
+  TrainOptions o = Tiny(testing::TempDir(), 2, 2);
+  o.max_steps = 2;
+  o.val_data.type = "synthetic";
+  o.val_data.size = {42, 56};
+  o.val_data.count = 1;
+  {
+    Trainer first(o);
+    first.Run();
+  }
+  const std::string metrics = o.out_dir + "/metrics.jsonl";
+  const std::string before = ReadFileToString(metrics);
+  const std::string stale = o.out_dir + "/.checkpoint_last.pt.tmp99999999_0";  // no process has that pid
+  WriteBytesAtomically(stale, "cut short by SIGKILL");
+  testing::ExpectErrorContaining([&] {
+    Trainer again(o);
+    again.Run();
+  }, {"already holds a training run", "--resume"});
+  EXPECT_EQ(ReadFileToString(metrics), before);
+  TrainOptions r = o;
+  r.resume = true;
+  Trainer resumed(r);
+  const TrainResult result = resumed.Run();
+  EXPECT_EQ(result.resumed_from, 2);
+  EXPECT_EQ(result.steps, 2);
+  EXPECT_EQ(ReadFileToString(metrics), before);
+  EXPECT_FALSE(FileExists(stale));
+}
+
+// Resuming with changed options is allowed but said, naming each change, and the first options are kept.
+TEST(Trainer, ResumeWithChangedOptionsSaysWhatChanged) {
+  TrainOptions o = Tiny(testing::TempDir(), 2, 2);
+  o.max_steps = 2;
+  o.checkpoint_every = 1;
+  {
+    Trainer first(o);
+    first.Run(/*stop_after=*/1);
+  }
+  TrainOptions r = o;
+  r.resume = true;
+  r.lr = 2 * o.lr;
+  r.log_every = 7;  // reporting only: not worth a word
+  std::vector<std::string> warnings;
+  TrainCallbacks callbacks;
+  callbacks.on_warning = [&](const std::string& w) { warnings.push_back(w); };
+  Trainer resumed(r, callbacks);
+  resumed.Run();
+  // The other warning is the random-init backbone's.
+  const auto changed = std::find_if(warnings.begin(), warnings.end(), [](const std::string& w) {
+    return w.find("resumed with changed options") != std::string::npos;
+  });
+  ASSERT_NE(changed, warnings.end());
+  EXPECT_EQ(changed->find("resumed with changed options (from step 1 on): lr 0.001 -> 0.002;"), 0u) << *changed;
+  EXPECT_EQ(changed->find("log_every"), std::string::npos) << *changed;
+  EXPECT_NE(ReadFileToString(o.out_dir + "/options_before_step_1.json").find("\"lr\""), std::string::npos);
 }
 
 TEST(Trainer, CheckpointAndWeightsHaveTheDocumentedKeys) {

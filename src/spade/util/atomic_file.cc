@@ -1,10 +1,12 @@
 #include "spade/util/atomic_file.h"
 
+#include <signal.h>
 #include <unistd.h>
 
 #include <atomic>
 #include <cerrno>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -47,6 +49,30 @@ void WriteFileAtomically(const std::string& path,
   }
 }
 
+int RemoveStaleTemporaries(const std::string& path) {
+  const std::filesystem::path p(path);
+  const std::filesystem::path folder = p.parent_path().empty() ? std::filesystem::path(".") : p.parent_path();
+  const std::string prefix = "." + p.filename().string() + ".tmp";
+  std::error_code error;
+  int removed = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(folder, error)) {
+    const std::string name = entry.path().filename().string();
+    if (name.compare(0, prefix.size(), prefix) != 0) continue;
+    const std::string rest = name.substr(prefix.size());  // "<pid>_<n>"
+    const size_t underscore = rest.find('_');
+    if (underscore == 0 || underscore == std::string::npos) continue;
+    if (rest.find_first_not_of("0123456789_") != std::string::npos) continue;
+    const long pid = std::strtol(rest.substr(0, underscore).c_str(), nullptr, 10);
+    // kill(pid, 0) probes without signalling: ESRCH = no such process. A live one (or EPERM: another user's)
+    // may still be writing.
+    const bool gone = pid > 0 && ::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH;
+    if (!gone) continue;
+    std::error_code remove_error;
+    if (std::filesystem::remove(entry.path(), remove_error)) ++removed;
+  }
+  return removed;
+}
+
 void WriteBytesAtomically(const std::string& path, const std::string& bytes) {
   WriteFileAtomically(path, [&](const std::string& temp) {
     std::ofstream out(temp, std::ios::binary | std::ios::trunc);
@@ -84,8 +110,12 @@ void CheckOutputFile(const std::string& path) {
 
 std::string SameFileKey(const std::string& path) {
   std::error_code error;
-  const std::filesystem::path canonical = std::filesystem::weakly_canonical(path, error);
-  return error ? std::filesystem::absolute(path).lexically_normal().string() : canonical.string();
+  // Absolute first: weakly_canonical leaves a relative path none of whose parts exists as it is ("d.npy" and
+  // "./d.npy" and "/work/d.npy" would be three files until the first run created one).
+  const std::filesystem::path absolute = std::filesystem::absolute(path, error);
+  if (error) return std::filesystem::path(path).lexically_normal().string();
+  const std::filesystem::path canonical = std::filesystem::weakly_canonical(absolute, error);
+  return error ? absolute.lexically_normal().string() : canonical.lexically_normal().string();
 }
 
 void CheckDistinctPaths(const std::vector<NamedPath>& outputs, const std::vector<NamedPath>& inputs) {

@@ -13,6 +13,11 @@ namespace spade {
 // must exist.
 void WriteFileAtomically(const std::string& path, const std::function<void(const std::string& temp_path)>& write);
 
+// Removes the temporary files WriteFileAtomically left for `path` (".<name>.tmp<pid>_<n>" in its folder) when
+// their process no longer runs: a writer killed mid-write (SIGKILL, power loss) cannot remove its own. Files of
+// running processes are kept. Returns how many were removed.
+int RemoveStaleTemporaries(const std::string& path);
+
 // Writes bytes to path atomically.
 void WriteBytesAtomically(const std::string& path, const std::string& bytes);
 

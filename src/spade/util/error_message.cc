@@ -62,6 +62,36 @@ std::string ShortenOpenCv(const std::string& text) {
   return "OpenCV: " + text.substr(error + 9);
 }
 
+// Whether `inner` (the text between brackets) is a source location "path/file.cc:598".
+bool IsSourceLocation(std::string_view inner) {
+  const size_t colon = inner.rfind(':');
+  if (colon == std::string_view::npos || colon + 1 == inner.size() || inner.find(' ') != std::string_view::npos)
+    return false;
+  for (size_t i = colon + 1; i < inner.size(); ++i) {
+    if (inner[i] < '0' || inner[i] > '9') return false;
+  }
+  const std::string_view file = inner.substr(0, colon);
+  for (const std::string_view ext : {".cc", ".cpp", ".cxx", ".c", ".h", ".hpp", ".cu"}) {
+    if (file.size() > ext.size() && file.substr(file.size() - ext.size()) == ext) return true;
+  }
+  return false;
+}
+
+// Drops bracketed source locations of the libraries' own code, as Gloo writes them ("[./gloo/transport/tcp/
+// pair.cc:598] Connection closed by peer" → "Connection closed by peer").
+std::string WithoutSourceLocations(std::string text) {
+  for (size_t open = text.find('['); open != std::string::npos; open = text.find('[', open)) {
+    const size_t close = text.find(']', open);
+    if (close == std::string::npos) break;
+    if (IsSourceLocation(std::string_view(text).substr(open + 1, close - open - 1))) {
+      text.erase(open, close - open + 1 + (close + 1 < text.size() && text[close + 1] == ' ' ? 1 : 0));
+    } else {
+      open = close;
+    }
+  }
+  return text;
+}
+
 std::string HumanBytes(double bytes) {
   const char* units[] = {"bytes", "KiB", "MiB", "GiB", "TiB"};
   int u = 0;
@@ -117,7 +147,7 @@ std::string OneLineErrorMessage(const std::exception& e, const std::string& what
     const size_t close = text.find("] ");
     if (close != std::string::npos) text = text.substr(close + 2);
   }
-  return AbbreviateMiddle(FoldToOneLine(ShortenOpenCv(text)), kMaxErrorMessageChars);
+  return AbbreviateMiddle(FoldToOneLine(WithoutSourceLocations(ShortenOpenCv(text))), kMaxErrorMessageChars);
 }
 
 std::string FullErrorMessage(const std::exception& e) { return WhatOf(e); }

@@ -44,6 +44,11 @@ TEST(ErrorMessage, OpenCvSourcePathIsDroppedAndLinesFolded) {
   EXPECT_EQ(OneLineErrorMessage(cv_error), "OpenCV: (-215:Assertion failed) !ssize.empty() in function 'resize'");
   EXPECT_EQ(OneLineErrorMessage(Error("first line\nsecond line\n\n")), "first line; second line");
   EXPECT_EQ(OneLineErrorMessage(std::runtime_error("")), "unknown error");
+  // Gloo's bracketed source locations (distributed training) go too; other brackets stay.
+  EXPECT_EQ(OneLineErrorMessage(std::runtime_error(
+                "rank 1: within the 20 s timeout: [./gloo/transport/tcp/pair.cc:598] Connection closed by peer")),
+            "rank 1: within the 20 s timeout: Connection closed by peer");
+  EXPECT_EQ(OneLineErrorMessage(Error("shape [1, 3] vs [2:3] in a.cc")), "shape [1, 3] vs [2:3] in a.cc");
 }
 
 }  // namespace

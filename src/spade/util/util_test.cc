@@ -1,4 +1,5 @@
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <cstdlib>
@@ -72,6 +73,36 @@ TEST(AtomicFile, DistinctPathsRefuseAnOutputOnAnInputOrAnotherOutput) {
             std::string::npos);  // through a symbolic link
   EXPECT_EQ(refused({{"--out", dir + "/a.csv"}, {"--overlay", dir + "/./a.csv"}}, {}),
             "--overlay and --out name the same file " + dir + "/./a.csv: give each output its own path");
+  // Files that do not exist yet, named relative to the working folder in several spellings: one file (the
+  // second output overwrote the first on a first run, and was refused only on the next).
+  const std::filesystem::path cwd = std::filesystem::current_path();
+  std::filesystem::current_path(dir);
+  const std::string fresh = "never_written.npy";
+  EXPECT_NE(refused({{"--out", fresh}, {"--net-out", dir + "/" + fresh}}, {}).find("name the same file"),
+            std::string::npos);
+  EXPECT_NE(refused({{"--out", fresh}, {"--confidence", "./" + fresh}}, {}).find("name the same file"),
+            std::string::npos);
+  EXPECT_NE(refused({{"--out", "new_sub/" + fresh}, {"--color", "new_sub/../new_sub/" + fresh}}, {})
+                .find("name the same file"),
+            std::string::npos);
+  EXPECT_EQ(refused({{"--out", fresh}, {"--net-out", "other.npy"}}, {}), "");
+  std::filesystem::current_path(cwd);
+}
+
+// A writer killed mid-write leaves ".<name>.tmp<pid>_<n>": removed once its process is gone, kept while it runs.
+TEST(AtomicFile, StaleTemporariesOfDeadWritersAreRemoved) {
+  const std::string dir = testing::TempDir();
+  const std::string target = dir + "/checkpoint_last.pt";
+  const std::string mine = dir + "/.checkpoint_last.pt.tmp" + std::to_string(::getpid()) + "_3";
+  // A pid above the kernel's limit (pid_max <= 2^22) belongs to no process.
+  const std::string dead = dir + "/.checkpoint_last.pt.tmp99999999_0";
+  const std::string other_file = dir + "/.weights_last.pt.tmp99999999_0";
+  for (const std::string& f : {mine, dead, other_file}) WriteBytesAtomically(f, "partial");
+  EXPECT_EQ(RemoveStaleTemporaries(target), 1);
+  EXPECT_FALSE(FileExists(dead));
+  EXPECT_TRUE(FileExists(mine));        // this process is alive: it may still be writing
+  EXPECT_TRUE(FileExists(other_file));  // another file's
+  EXPECT_EQ(RemoveStaleTemporaries(target), 0);
 }
 
 TEST(Statistics, MedianIsNumpys) {

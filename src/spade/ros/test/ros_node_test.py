@@ -667,6 +667,37 @@ class RosNodeTest(unittest.TestCase):
         self.assertEqual(msg.header.frame_id, "motorcycle_left")
         self.assertTrue(np.array_equal(as_array(msg), motorcycle()[3], equal_nan=True))
 
+    def test_bad_parameters(self):
+        # A parameter of the wrong type or out of range stops the node at start-up with a message naming it,
+        # instead of roscpp's NodeHandle::param() silently taking the default.
+        cases = [
+            (["_threads:=four"], "~threads must be a whole number, got four (a string)"),
+            (["_stereo_subpixel:=1"], "~stereo_subpixel must be true or false, got 1 (an integer)"),
+            (["_threads:=100000"], "~threads must be in 0..1024"),
+            (["_weight_free:=yes_please"], "~weight_free must be true or false"),
+            (["_precision:=16"], "~precision must be a string"),
+        ]
+        # As a YAML file or `rosparam set` would give it: a quoted number is a string.
+        rospy.set_param("/badparam_yaml/queue_size", "4")
+        cases.append((["__name:=badparam_yaml"], "~queue_size must be a whole number, got 4 (a string)"))
+        for i, (args, expected) in enumerate(cases):
+            log = "bad_param_%d.log" % i
+            name = [] if any(a.startswith("__name:=") for a in args) else ["__name:=badparam_%d" % i]
+            mode = [] if args[0].startswith("_weight_free") else ["_weight_free:=true"]
+            proc = start([NODE] + name + mode + args, log)
+            self.addCleanup(_stop, proc)
+            try:
+                proc.wait(60)
+            except subprocess.TimeoutExpired:
+                self.fail("%s: the node kept running; log: %s" % (args, read_log(log)[-2000:]))
+            self.assertNotEqual(proc.returncode, 0, "%s: %s" % (args, read_log(log)))
+            self.assertIn(expected, read_log(log), args)
+        # The same node with well-typed parameters starts (a double parameter also takes an integer).
+        proc, log = self.start_node("/goodparam", {"stereo_min_depth": 1, "stereo_subpixel": "false"})
+        time.sleep(3.0)
+        self.assertIsNone(proc.poll(), read_log(log))
+
+
 
 def rss_mb(pid):
     try:
