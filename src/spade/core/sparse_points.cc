@@ -16,6 +16,7 @@ SparsePoints SparsePoints::ScaledTo(ImageSize target) const {
   const double su = static_cast<double>(target.width) / frame.width;
   SparsePoints out;
   out.frame = target;
+  out.own_frame = own_frame;
   out.points.reserve(points.size());
   for (const auto& p : points) {
     out.points.push_back({static_cast<float>(p.u * su), static_cast<float>(p.v * sv), p.depth_m});
@@ -39,6 +40,7 @@ SparsePoints CleanSparsePoints(const SparsePoints& points, SparseRejections* rej
   SparseRejections local;
   SparsePoints out;
   out.frame = points.frame;
+  out.own_frame = points.own_frame;
   std::set<std::tuple<float, float, float>> seen;
   for (const auto& p : points.points) {
     if (!std::isfinite(p.u) || !std::isfinite(p.v) || !std::isfinite(p.depth_m)) {

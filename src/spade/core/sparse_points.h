@@ -23,6 +23,9 @@ struct SparsePoint {
 struct SparsePoints {
   ImageSize frame;  // the image size the coordinates refer to
   std::vector<SparsePoint> points;
+  // true: the points are the non-empty pixels of a sparse depth map of size `frame` (its own frame, read from an
+  // image file or array), not coordinates measured in a frame someone named: no coordinate-frame warnings.
+  bool own_frame = false;
 
   size_t size() const { return points.size(); }
   // The same points expressed in a frame of another size (pure scaling of u and v).

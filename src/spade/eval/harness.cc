@@ -306,6 +306,8 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
             run.frames.push_back(std::move(metrics));
             run.confidence.push_back(std::move(confidence));
             run.frame_points.push_back(static_cast<long long>(sampled.size()));
+          } catch (const FrameNotApplicable& e) {
+            run.skipped.push_back({entry.id, e.what()});
           } catch (const std::exception& e) {
             run.failed.push_back({entry.id, OneLineErrorMessage(e, "frame " + entry.id)});
           }

@@ -31,6 +31,14 @@ struct EvalFrame {
   bool laser = false;    // the two points are laser-scaler spots: methods that align use the laser formula
 };
 
+// Thrown by a method for a frame it cannot be scored on by its nature (a network method given no sparse point
+// inside its alignment's range): the harness counts the frame as skipped for that method, with the message as the
+// reason, not as failed.
+class FrameNotApplicable : public Error {
+ public:
+  using Error::Error;
+};
+
 class DepthMethod {
  public:
   virtual ~DepthMethod() = default;

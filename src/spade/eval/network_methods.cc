@@ -31,10 +31,22 @@ class NetworkMethod : public DepthMethod {
     SPADE_CHECK(!frame.rgb.Empty(), "method ", Name(), ": frame ", frame.id, " has no RGB image");
     FrameOptions options;
     options.output_size = frame.gt.size;
-    if (frame.laser) {
+    const DepthEstimatorOptions& o = estimator_.options();
+    // The weight-free completion takes the two spots as points (it has no relative depth to scale).
+    if (frame.laser && !o.weight_free) {
       SPADE_CHECK(frame.intrinsics.has_value(), "method ", Name(), ": frame ", frame.id,
                   " has laser spots but no camera intrinsics");
       options.laser_camera = *frame.intrinsics;
+    } else {
+      // The harness keeps frames with a point in its own range (up to 18 m); the estimator uses only those in the
+      // alignment's (0.1, 12) m and refuses a frame without one: not scorable for this method, not a failure.
+      long long usable = 0;
+      for (const SparsePoint& p : frame.sparse.points) usable += o.alignment.InValidRange(p.depth_m);
+      if (usable == 0) {
+        throw FrameNotApplicable(StrCat("no sparse point in (", o.alignment.min_depth_m, ", ",
+                                        o.alignment.max_depth_m, ") m, the alignment's range (of ",
+                                        frame.sparse.size(), ")"));
+      }
     }
     DepthEstimate e = estimator_.Estimate(frame.rgb, frame.sparse, options);
     *sigma_m = std::move(e.sigma);

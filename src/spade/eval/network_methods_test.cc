@@ -123,9 +123,38 @@ TEST(NetworkMethods, LaserPatternUsesTheLaserAlignment) {
   for (const auto& s : run.skipped) EXPECT_FALSE(s.reason.empty());
   for (long long n : run.frame_points) EXPECT_EQ(n, 2);
   std::printf("laser pattern: %zu frames used, %zu skipped\n", run.frames.size(), run.skipped.size());
+  // The weight-free method in the same sweep completes the two spots (it has nothing to scale by the laser
+  // formula): the same frames are scored, none failed.
+  MethodOptions edge;
+  edge.name = "edge-aware";
+  o.methods = {m, edge};
+  const EvalResult both = RunEvaluation(o);
+  ASSERT_EQ(both.runs.size(), 2u);
+  EXPECT_TRUE(both.runs[1].failed.empty()) << both.runs[1].failed.front().reason;
+  EXPECT_EQ(both.runs[1].frames.size(), run.frames.size());
   // Without intrinsics every frame would be skipped: refused before any frame is read, naming the option.
   o.intrinsics_path.clear();
   testing::ExpectErrorContaining([&] { RunEvaluation(o); }, {"laser pattern", "--intrinsics"});
+}
+
+// Points only beyond the alignment's 12 m (but inside the harness's 18 m): the network methods cannot scale the
+// frame; it is skipped for them with that reason, not counted as their failure (the run would exit 3).
+TEST(NetworkMethods, FramesWithoutAPointInTheAlignmentRangeAreSkippedNotFailed) {
+  SPADE_REQUIRE_SHARED();
+  const std::string dir = testing::TempDir();
+  const std::string flsea = testing::FlseaDir();
+  std::string csv = "row,column,depth\n";
+  for (int i = 0; i < 30; ++i) csv += StrCat(8 * i + 4, ",", 10 * i + 5, ",", 13.0 + 0.1 * i, "\n");
+  WriteBytesAtomically(dir + "/far.csv", csv);
+  WriteBytesAtomically(dir + "/list.txt", flsea + "/rgb/" + kFrame + ".tiff " + flsea + "/gt_depth/" + kFrame +
+                                              "_SeaErra_abs_depth.tif " + dir + "/far.csv\n");
+  EvalOptions o = Options("ga", SharedSetup().weights);
+  o.list = dir + "/list.txt";
+  const EvalResult r = RunEvaluation(o);
+  ASSERT_EQ(r.runs.size(), 1u);
+  EXPECT_TRUE(r.runs[0].failed.empty()) << r.runs[0].failed.front().reason;
+  ASSERT_EQ(r.runs[0].skipped.size(), 1u);
+  EXPECT_EQ(r.runs[0].skipped[0].reason, "no sparse point in (0.1, 12) m, the alignment's range (of 30)");
 }
 
 }  // namespace

@@ -2,6 +2,7 @@
 // precision with float32.
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
 #include <cstdio>
 #include <string>
 #include <thread>
@@ -39,7 +40,7 @@ int RunBench(int argc, char** argv) {
       "(median |d - d_fp32| / d_fp32) is reported."};
   BenchmarkOptions o;
   auto& est = o.estimator;
-  est.num_threads = static_cast<int>(std::thread::hardware_concurrency());
+  est.num_threads = std::min(static_cast<int>(std::thread::hardware_concurrency()), kMaxCpuThreads);
   std::string precision = "fp32", size = "336x448", frame = "608x968", json_out, left, right, models_dir;
   double focal = 0, baseline = 0;
   bool no_stereo = false, no_compare = false;

@@ -53,7 +53,7 @@ int RunStream(int argc, char** argv) {
   std::string left_dir, right_dir, out_dir, calib, precision = "fp32", policy = "block", models_dir;
   double focal = 0, baseline = 0, cx = -1, cy = -1, doffs = 0, t_unit = 1.0, fps = 0;
   DepthEstimatorOptions est;
-  est.num_threads = static_cast<int>(std::thread::hardware_concurrency());
+  est.num_threads = std::min(static_cast<int>(std::thread::hardware_concurrency()), kMaxCpuThreads);
   StreamingOptions so;
   bool no_write = false;
   app.add_option("--left-dir", left_dir, "folder of left rectified images")->required();

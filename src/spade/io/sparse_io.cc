@@ -84,6 +84,7 @@ SparsePoints ReadSparseImage(const std::string& path, const SparseReadOptions& o
   const DepthMap depth = ReadDepth(path, options.image, &depth_report);
   SparsePoints points;
   points.frame = depth.size;
+  points.own_frame = true;
   for (int r = 0; r < depth.size.height; ++r)
     for (int c = 0; c < depth.size.width; ++c)
       if (depth.IsValid(r, c)) points.points.push_back({c + 0.5f, r + 0.5f, depth.at(r, c)});

@@ -132,7 +132,9 @@ std::string DepthEstimator::WeightsSummary() const {
 }
 
 std::string DepthEstimator::CudaGraphStatus() const {
-  return impl_->options.cuda_graphs ? impl_->model->CudaGraphStatus() : std::string();
+  if (!impl_->options.cuda_graphs) return std::string();
+  const std::lock_guard<std::mutex> one_network_call(impl_->network_mutex);  // the graphs change under a call
+  return impl_->model->CudaGraphStatus();
 }
 
 DepthEstimate DepthEstimator::Estimate(const ImageU8& rgb, const SparsePoints& sparse, const FrameOptions& frame) {
@@ -221,10 +223,13 @@ std::vector<std::vector<std::string>> CheckInputs(const std::vector<ImageU8>& rg
     SPADE_CHECK(!laser || !options.weight_free, where, ": FrameOptions.laser_camera needs the networks (the laser "
                 "formula scales Depth Anything's relative depth); the weight-free mode runs none");
     InMemoryPointsCheck check =
-        CheckPointsForImage(sparse[i], rgb[i].size, SparseReadReport::HintSyntax::kCpp, /*own_frame=*/false,
+        CheckPointsForImage(sparse[i], rgb[i].size, SparseReadReport::HintSyntax::kCpp, sparse[i].own_frame,
                             options.alignment.min_depth_m, options.alignment.max_depth_m);
     SPADE_CHECK(check.fit == FrameFit::kFits || check.fit == FrameFit::kStretched, where, ": SparsePoints.frame: ",
-                check.fit_message, "; set it to {height, width} of the frame the points were measured in");
+                check.fit_message,
+                sparse[i].own_frame ? "; a sparse depth map must cover the image (its height and width, or their "
+                                      "aspect ratio)"
+                                    : "; set it to {height, width} of the frame the points were measured in");
     if (laser) {  // two spots: only the frame's fit says something (their depths do not enter the formula)
       if (check.fit == FrameFit::kStretched) warnings[i].push_back(check.fit_message);
     } else {

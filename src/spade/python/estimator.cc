@@ -22,8 +22,9 @@ namespace spade::python {
 
 namespace {
 
-// One estimator; calls on it are serialised (the C++ object is not documented as thread-safe), with the GIL
-// released, so other Python threads (and other estimators) run meanwhile.
+// One estimator; calls on it are serialised here (the C++ estimator would let weight-free calls overlap, but the
+// arrays handed back are built one call at a time), with the GIL released, so other Python threads (and other
+// estimators) run meanwhile.
 struct PyDepthEstimator {
   std::unique_ptr<DepthEstimator> estimator;
   std::mutex mutex;

@@ -170,6 +170,7 @@ SparsePoints PointsFromArray(py::handle obj, const char* name, const std::option
       FloatMapFromArray(obj, StrCat(name, " (sparse depth map)").c_str(), &size);  // checks contiguity
   SparsePoints points;
   points.frame = size;
+  points.own_frame = true;
   for (int r = 0; r < size.height; ++r)
     for (int c = 0; c < size.width; ++c) {
       const float d = values[static_cast<size_t>(r) * size.width + c];

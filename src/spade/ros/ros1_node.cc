@@ -12,6 +12,7 @@
 #include <sensor_msgs/PointCloud2.h>
 #include <sensor_msgs/point_cloud2_iterator.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <exception>
@@ -203,7 +204,8 @@ class SpadeRosNode {
       throw spade::Error("~threads must be in 0.." + std::to_string(spade::kMaxCpuThreads) +
                          " (0 = all cores), got " + std::to_string(threads));
     }
-    o.estimator.num_threads = threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency());
+    o.estimator.num_threads =
+        threads > 0 ? threads : std::min(static_cast<int>(std::thread::hardware_concurrency()), spade::kMaxCpuThreads);
     o.estimator.retain_freed_memory = true;
     o.streaming.queue_capacity = 4;
     ReadParam(pnh_, "queue_size", &o.streaming.queue_capacity);

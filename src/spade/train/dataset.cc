@@ -165,19 +165,19 @@ FrameListDataset::FrameListDataset(const std::string& list_path, const FrameList
       FindMissingListFiles(impl->frames, list_path, options.root, ListField::kRequired, ListField::kRequired);
   SPADE_CHECK(missing.frames == 0, missing.message, " (training needs every frame's rgb, gt and sparse files)");
   const size_t probed = std::min(impl->frames.size(), FrameListOptions::kFramesCheckedAtStart);
-  std::string points_warning;
-  size_t misplaced = 0;
+  std::string points_warning, gt_warning;
+  size_t misplaced = 0, without_gt = 0;
   for (size_t i = 0; i < probed; ++i) {
     const FrameEntry& e = impl->frames[i];
-    const ImageHeader header = ReadImageFileHeader(e.rgb);
-    const ImageSize image{static_cast<int>(header.height), static_cast<int>(header.width)};
+    const ImageSize image = ReadRgbImage(e.rgb).size;  // decoded: EXIF orientation applied, as Get() reads it
     const DepthMap gt = ReadDepth(e.gt);
+    // Transposed against its own image: this frame is unusable whatever the others are.
     CheckFrameFits(gt.size, image, "ground truth", StrCat(list_path, ": line ", e.line, ": ", e.gt));
     long long usable = 0;
     for (size_t p = 0; p < gt.depth_m.size(); ++p) {
       usable += gt.valid[p] && gt.depth_m[p] > options.gt_min_m && gt.depth_m[p] < options.gt_max_m;
     }
-    if (usable == 0) {
+    if (usable == 0 && ++without_gt == 1) {
       std::vector<float> valid;
       for (size_t p = 0; p < gt.depth_m.size(); ++p) {
         if (gt.valid[p]) valid.push_back(gt.depth_m[p]);
@@ -187,9 +187,7 @@ FrameListDataset::FrameListDataset(const std::string& list_path, const FrameList
         std::nth_element(valid.begin(), valid.begin() + valid.size() / 2, valid.end());
         median = StrCat("median ", valid[valid.size() / 2], " m");
       }
-      SPADE_THROW(list_path, ": line ", e.line, ": ", e.gt, ": no ground-truth depth in (", options.gt_min_m, ", ",
-                  options.gt_max_m, ") m (", median, "): the loss would see no pixel. Millimetres? The ground truth "
-                  "must be metres (or raise gt_max_m)");
+      gt_warning = StrCat("line ", e.line, ": ", e.gt, ": ", median);
     }
     SparseReadOptions read;
     read.image_size = image;
@@ -202,6 +200,10 @@ FrameListDataset::FrameListDataset(const std::string& list_path, const FrameList
       if (points_warning.empty()) points_warning = StrCat(e.sparse, ": ", w);
     }
   }
+  // Every checked frame without usable ground truth (one far or empty frame trains as a zero loss, harmlessly).
+  SPADE_CHECK(without_gt < probed, list_path, ": none of the first ", probed, " frames has ground-truth depth in (",
+              options.gt_min_m, ", ", options.gt_max_m, ") m (first: ", gt_warning, "): the loss would see no pixel. ",
+              "Millimetres? The ground truth must be metres (or raise gt_max_m)");
   // Every checked frame's points look like another frame's: points_frame is wrong for this list (one odd frame
   // is not reason enough to stop).
   SPADE_CHECK(misplaced == 0 || misplaced < probed, list_path, ": the first ", probed, " frames' points do not fit ",

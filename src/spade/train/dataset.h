@@ -82,8 +82,9 @@ class TartanAirDataset : public Dataset {
 
 // A frame list ("rgb gt sparse" lines, io/frame_list.h), e.g. FLSea; every frame needs all three files.
 // The constructor checks every line's files exist, and reads the first kFramesCheckedAtStart frames in full:
-// mistakes that concern every frame (points in another frame than points_frame, ground truth in millimetres or
-// transposed) are errors there, in seconds, instead of a training run on misplaced points or an empty loss.
+// mistakes that concern every frame are errors there, in seconds, instead of a training run on misplaced points
+// or an empty loss: points that fit no checked frame's points_frame, no checked frame with ground truth inside
+// (gt_min_m, gt_max_m) (millimetres), and ground truth transposed against its image (that frame is unusable).
 struct FrameListOptions {
   std::string root;                  // resolves relative paths ("" = the list's folder)
   ImageSize points_frame{240, 320};  // frame of text sparse files (FLSea: 240x320)

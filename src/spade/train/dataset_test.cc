@@ -325,7 +325,12 @@ TEST(FrameList, MistakesThatConcernEveryFrameFailAtTheStart) {
   WriteDepth(dir + "/mm.npy", mm);
   testing::ExpectErrorContaining([&] {
     FrameListDataset(write_list("mm.txt", {first_rgb + " " + dir + "/mm.npy " + sparse}), o);
-  }, {"mm.npy: no ground-truth depth in (0.1, 20) m (median 3000 m)", "Millimetres?"});
+  }, {"none of the first 1 frames has ground-truth depth in (0.1, 20) m (first: line 1: ", "mm.npy: median 3000 m",
+       "Millimetres?"});
+  // One such frame among good ones trains (its loss is zero): not refused.
+  std::vector<std::string> one_far = lines;
+  one_far[0] = first_rgb + " " + dir + "/mm.npy " + sparse;
+  EXPECT_EQ(FrameListDataset(write_list("one_far.txt", one_far), o).Size(), 5u);
   DepthMap transposed(ImageSize{rgb.size.width, rgb.size.height});
   std::fill(transposed.depth_m.begin(), transposed.depth_m.end(), 3.0f);
   std::fill(transposed.valid.begin(), transposed.valid.end(), 1);

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <type_traits>
 
@@ -261,6 +262,8 @@ class Fields {
     SPADE_CHECK(j.is_object(), source_, ": ", where_.empty() ? "the top level" : where_, " must be a mapping");
   }
   std::string Name(const char* key) const { return where_.empty() ? key : where_ + "." + key; }
+  bool Given(const char* key) const { return j_.contains(key); }
+  const std::string& Source() const { return source_; }
   const json* Find(const char* key) {
     used_.push_back(key);
     auto it = j_.find(key);
@@ -353,6 +356,23 @@ class Fields {
 
 void ReadData(Fields f, DataOptions* d) {
   f.Get("type", &d->type);
+  // A key of another data type would be ignored in silence (a list: for type synthetic trains on scenes).
+  static const std::map<std::string, std::vector<std::string>> kKeysOfType = {
+      {"synthetic", {"count", "seed", "size", "max_point_depth_m", "max_points", "keep_fraction"}},
+      {"tartanair", {"root", "points_frame", "min_points", "max_point_depth_m", "max_points", "keep_fraction"}},
+      {"list", {"list", "root", "points_frame", "max_point_depth_m", "max_points", "keep_fraction"}},
+      {"none", {}}};
+  if (const auto type = kKeysOfType.find(d->type); type != kKeysOfType.end()) {
+    for (const char* key : {"root", "list", "count", "seed", "size", "points_frame", "min_points",
+                            "max_point_depth_m", "max_points", "keep_fraction"}) {
+      const auto& keys = type->second;
+      if (!f.Given(key) || std::find(keys.begin(), keys.end(), key) != keys.end()) continue;
+      std::string takes;
+      for (const std::string& k : keys) takes += (takes.empty() ? "" : ", ") + k;
+      SPADE_THROW(f.Source(), ": ", f.Name(key), " does not apply to type ", d->type,
+                  keys.empty() ? std::string(" (it takes no other key)") : ", which takes: " + takes);
+    }
+  }
   f.Get("root", &d->root);
   f.Get("list", &d->list);
   f.Get("count", &d->count);

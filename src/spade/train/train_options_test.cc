@@ -64,6 +64,26 @@ TEST(TrainOptions, UnknownKeySuggestsTheNearestKnownKey) {
 }
 
 // num_workers: 100000 made thread creation fail mid-way and std::terminate the run (SIGABRT after 45 s, 4.3 GB).
+// Values that would be dropped or half read in silence: a key without a value, a size with more after it, a data
+// key of another data type, a thread count no machine has.
+TEST(TrainOptions, IgnoredOrHalfReadValuesAreErrors) {
+  const auto parse = [](const std::string& text) { return ParseTrainOptions(text, true, "c.yaml"); };
+  testing::ExpectErrorContaining([&] { parse("backbone: hashinit\nlr:\n"); },
+                                 {"c.yaml: lr has no value: write one, or remove the key for the default"});
+  testing::ExpectErrorContaining([&] { parse("backbone: hashinit\nnetwork_size: 42x56x3\n"); },
+                                 {"network_size: expected [height, width] or \"HxW\", got \"42x56x3\""});
+  testing::ExpectErrorContaining([&] { parse("backbone: hashinit\ntrain_data: {type: synthetic, list: a.txt}\n"); },
+                                 {"c.yaml: train_data.list does not apply to type synthetic, which takes: count"});
+  testing::ExpectErrorContaining([&] { parse("backbone: hashinit\nval_data: {type: none, count: 3}\n"); },
+                                 {"val_data.count does not apply to type none (it takes no other key)"});
+  testing::ExpectErrorContaining([&] { parse("backbone: hashinit\nnum_threads: 100000\n"); },
+                                 {"TrainOptions.num_threads must be in 0..1024", "100000"});
+  EXPECT_EQ(parse("backbone: hashinit\nnetwork_size: \"42x56\"\n").network_size, (ImageSize{42, 56}));
+  EXPECT_EQ(parse("backbone: hashinit\ntrain_data: {type: list, list: a.txt, points_frame: [480, 640]}\n")
+                .train_data.points_frame,
+            (ImageSize{480, 640}));
+}
+
 TEST(TrainOptions, NumWorkersHasAnUpperBound) {
   auto workers = [](int n) { return "backbone: hashinit\nnum_workers: " + std::to_string(n) + "\n"; };
   testing::ExpectErrorContaining([&] { ParseTrainOptions(workers(100000), true, "w.yaml"); },

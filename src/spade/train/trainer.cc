@@ -196,6 +196,11 @@ Trainer::Trainer(const TrainOptions& options, TrainCallbacks callbacks, std::sha
   m.callbacks = std::move(callbacks);
   m.comm = std::move(comm);
   if (m.comm) m.rank = m.comm->rank(), m.world_size = m.comm->world_size();
+  // A fresh run would replace the folder's checkpoint and metrics, an earlier run's work lost in silence: refused
+  // before anything is loaded.
+  SPADE_CHECK(!m.Writer() || options.resume || !FileExists(options.out_dir + "/checkpoint_last.pt"), options.out_dir,
+              " already holds a training run (", options.out_dir, "/checkpoint_last.pt): continue it with --resume "
+              "(resume: true), or give another output folder (--out / out_dir), or delete that one");
   if (options.num_threads > 0) at::set_num_threads(options.num_threads);
   torch::manual_seed(options.seed);  // a random-init backbone and the SPEC §5 init follow the seed
 
@@ -279,8 +284,10 @@ Trainer::Trainer(const TrainOptions& options, TrainCallbacks callbacks, std::sha
   m.loader.gt_min_m = options.gt_min_m;
   m.loader.gt_max_m = options.gt_max_m;
   m.batches_per_epoch = BatchesPerEpoch(m.train_data->Size(), options.batch_size * m.loader.chunks_per_step);
-  m.scheduled_steps = options.epochs * m.batches_per_epoch;
-  m.total_steps = options.max_steps > 0 ? options.max_steps : m.scheduled_steps;
+  m.total_steps = options.max_steps > 0 ? options.max_steps : options.epochs * m.batches_per_epoch;
+  // max_steps below the epochs' steps stops early on the same schedule; above them it lengthens the schedule
+  // (else the extra steps would all run at the schedule's final rate).
+  m.scheduled_steps = std::max(options.epochs * m.batches_per_epoch, m.total_steps);
 }
 
 Trainer::~Trainer() = default;
@@ -499,6 +506,16 @@ void Trainer::LoadCheckpoint(const std::string& path) {
         state[OptimizerStateKey(state, p)] = std::move(s);
       }
       m.step = ReadI64(d, "trainer.step", path);
+      // The schedule the checkpoint was made on: another (lr, epochs, schedule, or a max_steps past the epochs)
+      // bends the rest of the run's learning-rate curve, which no resume-bit-for-bit claim then covers.
+      if (const at::Tensor* saved_lr = d.Find("trainer.lr")) {
+        const double saved = saved_lr->item<double>();
+        const double now = LearningRateAt(m.options, m.step, m.batches_per_epoch, m.scheduled_steps);
+        if (std::abs(saved - now) > 1e-9 * std::max(std::abs(saved), std::abs(now))) {
+          m.Warning(StrCat("the learning rate at step ", m.step, " was ", saved, " when ", path, " was saved; ",
+                           "these options give ", now, ": the run goes on with the new schedule"));
+        }
+      }
       rng_states[0].copy_(d.At("trainer.torch_rng_state").to(at::kInt));
       for (int r = 1; r < m.world_size; ++r)
         rng_states[r].copy_(d.At(StrCat("trainer.torch_rng_state.", r)).to(at::kInt));
@@ -620,10 +637,6 @@ TrainResult Trainer::Run(std::int64_t stop_after) {
   r.plot_path = o.out_dir + "/loss_curve.png";
   const std::string metrics = o.out_dir + "/metrics.jsonl";
   if (writer) {
-    // A fresh run would replace the folder's checkpoint and metrics: an earlier run's work, lost silently.
-    SPADE_CHECK(o.resume || !FileExists(r.checkpoint_path), o.out_dir, " already holds a training run (",
-                r.checkpoint_path, "): continue it with --resume (resume: true), or give another output folder "
-                "(--out / out_dir), or delete that one");
     // Temporary files of a writer that was killed mid-write (SIGKILL during a checkpoint): nobody else removes them.
     for (const char* name : {"checkpoint_last.pt", "weights_last.pt", "weights_final.pt", "metrics.jsonl",
                              "options.json", "loss_curve.png"}) {
@@ -633,7 +646,9 @@ TrainResult Trainer::Run(std::int64_t stop_after) {
   if (o.resume) {
     LoadCheckpoint(r.checkpoint_path);
     r.resumed_from = m.step;
-    if (m.step >= m.total_steps) {  // finished before: nothing to train, and the metrics stay as they are
+    // Finished before: nothing to train, and the metrics stay as they are. (A run killed after its last checkpoint
+    // but before weights_final.pt goes on below and writes it.)
+    if (m.step >= m.total_steps && FileExists(r.weights_path)) {
       m.Message(StrCat(r.checkpoint_path, " is at step ", m.step, ", the run has ", m.total_steps,
                        " steps: already finished, nothing to do (weights: ", r.weights_path, ")"));
       r.steps = m.step;

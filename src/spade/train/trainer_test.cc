@@ -4,6 +4,7 @@
 #include <torch/torch.h>
 
 #include <algorithm>
+#include <filesystem>
 #include <fstream>
 #include <numeric>
 #include <string>
@@ -168,6 +169,11 @@ TEST(Trainer, AFinishedRunIsNeitherOverwrittenNorRetrained) {
   EXPECT_EQ(result.steps, 2);
   EXPECT_EQ(ReadFileToString(metrics), before);
   EXPECT_FALSE(FileExists(stale));
+  // Killed after the last checkpoint but before weights_final.pt: the resume writes them (no training).
+  std::filesystem::remove(result.weights_path);
+  Trainer finishing(r);
+  EXPECT_EQ(finishing.Run().steps, 2);
+  EXPECT_TRUE(FileExists(result.weights_path));
 }
 
 // Resuming with changed options is allowed but said, naming each change, and the first options are kept.
