@@ -7,6 +7,7 @@
 #include <condition_variable>
 #include <exception>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <thread>
@@ -339,7 +340,8 @@ struct BatchLoader::Impl {
   std::int64_t next_to_start = 0;    // next batch index a worker will claim
   std::int64_t next_to_return = 0;   // next batch index Next() hands out
   std::map<std::int64_t, TrainBatch> ready;
-  std::exception_ptr error;
+  std::exception_ptr error;        // of the earliest batch that failed, error_batch
+  std::int64_t error_batch = std::numeric_limits<std::int64_t>::max();
   bool stop = false;
   std::vector<std::thread> workers;
 
@@ -389,7 +391,10 @@ struct BatchLoader::Impl {
         ready.emplace(k, std::move(b));
       } catch (...) {
         std::lock_guard<std::mutex> lock(mutex);
-        if (!error) error = std::current_exception();
+        if (k < error_batch) {  // the earlier batches were claimed before k: they still come, in order
+          error = std::current_exception();
+          error_batch = k;
+        }
       }
       cv.notify_all();
     }
@@ -429,7 +434,11 @@ std::int64_t BatchLoader::NumBatches() const { return impl_->num_batches; }
 bool BatchLoader::Next(TrainBatch* batch) {
   std::unique_lock<std::mutex> lock(impl_->mutex);
   if (impl_->next_to_return >= impl_->num_batches) return false;
-  impl_->cv.wait(lock, [&] { return impl_->error || impl_->ready.count(impl_->next_to_return) > 0; });
+  // A failed batch is reported when its turn comes: the batches before it (already claimed by workers) first.
+  impl_->cv.wait(lock, [&] {
+    return impl_->ready.count(impl_->next_to_return) > 0 ||
+           (impl_->error && impl_->next_to_return >= impl_->error_batch);
+  });
   if (impl_->ready.count(impl_->next_to_return) == 0) std::rethrow_exception(impl_->error);
   auto it = impl_->ready.find(impl_->next_to_return);
   *batch = std::move(it->second);

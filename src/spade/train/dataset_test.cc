@@ -6,6 +6,8 @@
 #include <sys/resource.h>
 #include <unistd.h>
 
+#include <chrono>
+#include <thread>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -210,6 +212,9 @@ class ThrowingDataset : public Dataset {
  public:
   size_t Size() const override { return 4; }
   TrainSample Get(size_t index, TrainRng&) const override {
+    // Sample 0 is slow, so the other worker fails on sample 2 first: the error must still wait for its turn
+    // (it was thrown at batch 0 on a loaded machine).
+    if (index == 0) std::this_thread::sleep_for(std::chrono::milliseconds(200));
     if (index == 2) SPADE_THROW("broken sample file /data/x.png");
     TrainSample s;
     s.image = ImageU8({8, 8}, 3, 0);
