@@ -54,6 +54,18 @@ std::string FrameHint(const SparseReadReport& report, ImageSize frame) {
   return "--sparse-frame " + frame.ToString();
 }
 
+// Adds a point's coordinates to the report's extent (finite ones only): count, largest and smallest row and
+// column, rows with a negative coordinate.
+void NoteCoordinates(const SparsePoint& p, SparseReadReport* report) {
+  if (!std::isfinite(p.u) || !std::isfinite(p.v)) return;
+  ++report->finite_coordinates;
+  report->max_v = std::max(report->max_v, p.v);
+  report->max_u = std::max(report->max_u, p.u);
+  report->min_v = std::min(report->min_v, p.v);
+  report->min_u = std::min(report->min_u, p.u);
+  report->negative_coordinates += p.v < 0 || p.u < 0;
+}
+
 // strtod on the whole (trimmed) field; accepts nan/inf so they are counted as non-finite, not unparsable.
 bool ParseField(const std::string& field, float* value) {
   const std::string t = Trim(field);
@@ -193,14 +205,7 @@ SparsePoints ReadSparsePoints(const std::string& path, ImageSize frame, const Sp
       continue;
     }
     p.depth_m *= depth_factor;
-    if (std::isfinite(p.u) && std::isfinite(p.v)) {
-      ++local.finite_coordinates;
-      local.max_v = std::max(local.max_v, p.v);
-      local.max_u = std::max(local.max_u, p.u);
-      local.min_v = std::min(local.min_v, p.v);
-      local.min_u = std::min(local.min_u, p.u);
-      local.negative_coordinates += p.v < 0 || p.u < 0;
-    }
+    NoteCoordinates(p, &local);
     raw.points.push_back(p);
   }
   local.format = std::string(comma ? "csv" : "whitespace text") + (header ? " with header" : " without header");
@@ -335,15 +340,7 @@ InMemoryPointsCheck CheckPointsForImage(const SparsePoints& sparse, ImageSize im
   report.text = !own_frame;  // coordinates in a frame the caller names (a sparse depth map's are its own)
   report.frame = sparse.frame;
   report.kept = static_cast<long long>(sparse.size());
-  for (const SparsePoint& p : sparse.points) {
-    if (!std::isfinite(p.u) || !std::isfinite(p.v)) continue;
-    ++report.finite_coordinates;
-    report.max_u = std::max(report.max_u, p.u);
-    report.max_v = std::max(report.max_v, p.v);
-    report.min_u = std::min(report.min_u, p.u);
-    report.min_v = std::min(report.min_v, p.v);
-    report.negative_coordinates += p.u < 0 || p.v < 0;
-  }
+  for (const SparsePoint& p : sparse.points) NoteCoordinates(p, &report);
   SparseRejections rejections;  // outside_frame counted as the file readers count it
   CleanSparsePoints(sparse, &rejections);
   InMemoryPointsCheck c;

@@ -318,7 +318,7 @@ std::vector<DepthEstimate> DepthEstimator::EstimateBatch(const std::vector<Image
     const ImageSize o = frames[i].output_size;
     if (o.height == 0 && o.width == 0) continue;  // the image's size
     SPADE_CHECK(!o.Empty() && o.NumPixels() <= FrameOptions::kMaxOutputPixels, "DepthEstimator: output size ",
-                o.ToString(), rgb.size() > 1 ? StrCat(" (batch element ", i, ")") : std::string(),
+                o.ToString(), ElementSuffix(i, rgb.size()),
                 " must be positive and at most ", FrameOptions::kMaxOutputPixels, " pixels");
   }
   std::vector<std::vector<std::string>> warnings = CheckInputs(rgb, sparse, frames, impl_->options);

@@ -165,10 +165,14 @@ void ReadParam(ros::NodeHandle& pnh, const std::string& name, T* value) {
                      XmlRpcTypeName(raw.getType()) + ")");
 }
 
-std::string Param(ros::NodeHandle& pnh, const std::string& name, const std::string& fallback) {
-  std::string v = fallback;
-  ReadParam(pnh, name, &v);
-  return v;
+// ~name's value, or `fallback` when it is not set (ReadParam's type rules).
+template <typename T>
+T Param(ros::NodeHandle& pnh, const std::string& name, T fallback) {
+  ReadParam(pnh, name, &fallback);
+  return fallback;
+}
+std::string Param(ros::NodeHandle& pnh, const std::string& name, const char* fallback) {
+  return Param(pnh, name, std::string(fallback));
 }
 
 class SpadeRosNode {
@@ -194,12 +198,9 @@ class SpadeRosNode {
     o.models_dir = Param(pnh_, "models_dir", "");
     o.estimator.device = Param(pnh_, "device", "cpu");
     o.estimator.precision = spade::ParsePrecision(Param(pnh_, "precision", "fp32"));
-    o.estimator.weight_free = false;
-    ReadParam(pnh_, "weight_free", &o.estimator.weight_free);
-    o.fallback_to_weight_free = true;
-    ReadParam(pnh_, "fallback_to_weight_free", &o.fallback_to_weight_free);
-    int threads = 0;
-    ReadParam(pnh_, "threads", &threads);
+    o.estimator.weight_free = Param(pnh_, "weight_free", false);
+    o.fallback_to_weight_free = Param(pnh_, "fallback_to_weight_free", true);
+    const int threads = Param(pnh_, "threads", 0);
     if (threads < 0 || threads > spade::kMaxCpuThreads) {
       throw spade::Error("~threads must be in 0.." + std::to_string(spade::kMaxCpuThreads) +
                          " (0 = all cores), got " + std::to_string(threads));
@@ -207,21 +208,17 @@ class SpadeRosNode {
     o.estimator.num_threads =
         threads > 0 ? threads : std::min(static_cast<int>(std::thread::hardware_concurrency()), spade::kMaxCpuThreads);
     o.estimator.retain_freed_memory = true;
-    o.streaming.queue_capacity = 4;
-    ReadParam(pnh_, "queue_size", &o.streaming.queue_capacity);
+    o.streaming.queue_capacity = Param(pnh_, "queue_size", 4);
     o.streaming.policy = spade::ParseOverflowPolicy(Param(pnh_, "policy", "drop-oldest"));
-    o.streaming.stereo_threads = 1;
-    ReadParam(pnh_, "stereo_threads", &o.streaming.stereo_threads);
+    o.streaming.stereo_threads = Param(pnh_, "stereo_threads", 1);
     // Defaults: the library's (stereo/stereo_sparse.h), as `spade stereo` and `spade stream`.
     o.stereo.detector = spade::ParseStereoDetector(
         Param(pnh_, "stereo_detector", spade::StereoDetectorName(o.stereo.detector)));
     ReadParam(pnh_, "stereo_subpixel", &o.stereo.subpixel);
     ReadParam(pnh_, "stereo_min_depth", &o.stereo.min_depth_m);
     ReadParam(pnh_, "stereo_max_depth", &o.stereo.max_depth_m);
-    o.max_stamp_difference_s = 0.005;
-    ReadParam(pnh_, "max_stamp_difference", &o.max_stamp_difference_s);
-    o.max_sparse_stamp_difference_s = 0.25;
-    ReadParam(pnh_, "max_sparse_stamp_difference", &o.max_sparse_stamp_difference_s);
+    o.max_stamp_difference_s = Param(pnh_, "max_stamp_difference", 0.005);
+    o.max_sparse_stamp_difference_s = Param(pnh_, "max_sparse_stamp_difference", 0.25);
     ReadParam(pnh_, "approximate_sync", &approximate_sync_);
     ReadParam(pnh_, "sync_queue_size", &sync_queue_size_);
     ReadParam(pnh_, "cloud_decimation", &cloud_decimation_);

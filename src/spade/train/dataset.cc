@@ -11,6 +11,7 @@
 #include <map>
 #include <mutex>
 #include <thread>
+#include <utility>
 
 #include "spade/geometry/random.h"
 #include "spade/geometry/sparse_raster.h"
@@ -20,6 +21,7 @@
 #include "spade/io/image_io.h"
 #include "spade/io/sparse_io.h"
 #include "spade/util/check.h"
+#include "spade/util/statistics.h"
 #include "spade/util/string_util.h"
 
 namespace spade {
@@ -179,16 +181,12 @@ FrameListDataset::FrameListDataset(const std::string& list_path, const FrameList
       usable += gt.valid[p] && gt.depth_m[p] > options.gt_min_m && gt.depth_m[p] < options.gt_max_m;
     }
     if (usable == 0 && ++without_gt == 1) {
-      std::vector<float> valid;
+      std::vector<double> valid;
       for (size_t p = 0; p < gt.depth_m.size(); ++p) {
         if (gt.valid[p]) valid.push_back(gt.depth_m[p]);
       }
-      std::string median = "no valid pixel";
-      if (!valid.empty()) {
-        std::nth_element(valid.begin(), valid.begin() + valid.size() / 2, valid.end());
-        median = StrCat("median ", valid[valid.size() / 2], " m");
-      }
-      gt_warning = StrCat("line ", e.line, ": ", e.gt, ": ", median);
+      gt_warning = StrCat("line ", e.line, ": ", e.gt, ": ",
+                          valid.empty() ? std::string("no valid pixel") : StrCat("median ", Median(std::move(valid)), " m"));
     }
     SparseReadOptions read;
     read.image_size = image;

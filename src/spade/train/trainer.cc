@@ -585,13 +585,13 @@ json ValidationJson(const ValidationStats& v) {
           {"jbf_rmse", v.jbf_rmse}, {"jbf_abs_rel", v.jbf_abs_rel}};
 }
 
-// The options that decide what a run computes and differ between the run's options.json and `now`, e.g.
-// "lr 0.0002 -> 0.0005, grad_clip_norm 0.1 -> 0"; "" when none (or no readable options.json). Settings that only
+// The options that decide what a run computes and differ between the run's options.json (its text) and `now`,
+// e.g. "lr 0.0002 -> 0.0005, grad_clip_norm 0.1 -> 0"; "" when none (or the text is no JSON). Settings that only
 // change how or how often it reports, stops or loads data are left out.
-std::string ChangedTrainingOptions(const std::string& options_json, const TrainOptions& now) {
+std::string ChangedTrainingOptions(const std::string& options_json_text, const TrainOptions& now) {
   json before, after;
   try {
-    before = json::parse(ReadFileToString(options_json));
+    before = json::parse(options_json_text);
     after = json::parse(TrainOptionsToJson(now));
   } catch (const std::exception&) {
     return "";
@@ -656,15 +656,15 @@ TrainResult Trainer::Run(std::int64_t stop_after) {
     }
     if (writer) TruncateMetrics(metrics, m.step);
     m.Message(StrCat("resumed from ", r.checkpoint_path, " at step ", m.step, " of ", m.total_steps));
-    if (writer) {
+    if (writer && FileExists(o.out_dir + "/options.json")) {
       // Allowed (a lower learning rate after a divergence is a real need), but the run then is not the one its
       // first options.json described, nor what an uninterrupted run would give: said, and the old file kept.
-      const std::string changed = ChangedTrainingOptions(o.out_dir + "/options.json", o);
+      const std::string previous = ReadFileToString(o.out_dir + "/options.json");
+      const std::string changed = ChangedTrainingOptions(previous, o);
       if (!changed.empty()) {
         m.Warning(StrCat("resumed with changed options (from step ", m.step, " on): ", changed,
                          "; the earlier options are kept in options_before_step_", m.step, ".json"));
-        WriteBytesAtomically(StrCat(o.out_dir, "/options_before_step_", m.step, ".json"),
-                             ReadFileToString(o.out_dir + "/options.json"));
+        WriteBytesAtomically(StrCat(o.out_dir, "/options_before_step_", m.step, ".json"), previous);
       }
     }
   } else if (writer) {
