@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
 #include "spade/core/depth_map.h"
 #include "spade/core/intrinsics.h"
@@ -32,6 +33,20 @@ TEST(SparsePoints, CleanCountsEveryRejection) {
   EXPECT_EQ(r.non_positive, 2);
   EXPECT_EQ(r.outside_frame, 2);
   EXPECT_NE(r.Summary(p.frame).find("outside the 10x10 frame"), std::string::npos);
+}
+
+// A duplicate is the same (u, v, depth) again; the first occurrences are kept, in their order.
+TEST(SparsePoints, CleanKeepsTheFirstOfEachDuplicateInOrder) {
+  SparsePoints p;
+  p.frame = {10, 10};
+  p.points = {{5, 5, 2}, {1, 1, 3}, {5, 5, 2}, {5, 5, 4}, {1, 1, 3}, {0, 9, 1}, {5, 5, 2}};
+  SparseRejections r;
+  const auto c = CleanSparsePoints(p, &r);
+  ASSERT_EQ(c.size(), 4u);
+  EXPECT_EQ(r.duplicates, 3);
+  const std::vector<float> depths{c.points[0].depth_m, c.points[1].depth_m, c.points[2].depth_m, c.points[3].depth_m};
+  EXPECT_EQ(depths, (std::vector<float>{2, 3, 4, 1}));  // same pixel, other depth: not a duplicate
+  EXPECT_FLOAT_EQ(c.points[3].v, 9.0f);
 }
 
 TEST(SparsePoints, FrameFitToTheImage) {

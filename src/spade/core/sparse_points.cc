@@ -3,9 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <iomanip>
-#include <set>
 #include <sstream>
-#include <tuple>
+#include <vector>
 
 namespace spade {
 
@@ -38,21 +37,48 @@ std::string SparseRejections::Summary(ImageSize frame) const {
 
 SparsePoints CleanSparsePoints(const SparsePoints& points, SparseRejections* rejections) {
   SparseRejections local;
-  SparsePoints out;
-  out.frame = points.frame;
-  out.own_frame = points.own_frame;
-  std::set<std::tuple<float, float, float>> seen;
-  for (const auto& p : points.points) {
+  const std::vector<SparsePoint>& in = points.points;
+  std::vector<size_t> usable;  // finite, depth > 0, inside the frame
+  usable.reserve(in.size());
+  for (size_t i = 0; i < in.size(); ++i) {
+    const SparsePoint& p = in[i];
     if (!std::isfinite(p.u) || !std::isfinite(p.v) || !std::isfinite(p.depth_m)) {
       ++local.non_finite;
     } else if (p.depth_m <= 0.0f) {
       ++local.non_positive;
     } else if (p.u < 0 || p.v < 0 || p.u >= points.frame.width || p.v >= points.frame.height) {
       ++local.outside_frame;
-    } else if (!seen.insert({p.u, p.v, p.depth_m}).second) {
+    } else {
+      usable.push_back(i);
+    }
+  }
+  // Duplicates (same u, v and depth) keep their first occurrence. Sorting indices, not a std::set of tuples: a
+  // dense map handed over as millions of rows took seconds in the tree's allocations.
+  std::vector<size_t> by_key = usable;
+  const auto key_less = [&](size_t a, size_t b) {
+    const SparsePoint& p = in[a];
+    const SparsePoint& q = in[b];
+    if (p.u != q.u) return p.u < q.u;
+    if (p.v != q.v) return p.v < q.v;
+    if (p.depth_m != q.depth_m) return p.depth_m < q.depth_m;
+    return a < b;
+  };
+  std::sort(by_key.begin(), by_key.end(), key_less);
+  std::vector<bool> duplicate(in.size(), false);
+  for (size_t k = 1; k < by_key.size(); ++k) {
+    const SparsePoint& p = in[by_key[k - 1]];
+    const SparsePoint& q = in[by_key[k]];
+    if (p.u == q.u && p.v == q.v && p.depth_m == q.depth_m) duplicate[by_key[k]] = true;
+  }
+  SparsePoints out;
+  out.frame = points.frame;
+  out.own_frame = points.own_frame;
+  out.points.reserve(usable.size());
+  for (size_t i : usable) {
+    if (duplicate[i]) {
       ++local.duplicates;
     } else {
-      out.points.push_back(p);
+      out.points.push_back(in[i]);
     }
   }
   if (rejections != nullptr) *rejections = local;
@@ -89,7 +115,9 @@ FrameFit FitFrameToImage(ImageSize frame, ImageSize image, std::string* message,
   } else if (factor > 1.25) {
     fit = FrameFit::kStretched;
     text = seen + ": aspect ratios " + ThreeDigits(frame_aspect) + " and " + ThreeDigits(image_aspect) +
-           " (height / width) differ " + ThreeDigits(factor) + "x, so the points are stretched unevenly";
+           " (height / width) differ " + ThreeDigits(factor) + "x, so " +
+           (what == "ground truth" || what == "prediction" ? "the " + what + " is" : std::string("the points are")) +
+           " stretched unevenly";
   }
   if (message != nullptr) *message = text;
   return fit;

@@ -198,6 +198,8 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
   };
   std::string frame_warning;  // the first frame's sparse-frame warning
   long long frame_warnings = 0;
+  std::string stretched_gt;   // the first ground truth 1.25-2x off its image's aspect (scored, stretched)
+  long long stretched_gts = 0;
   std::vector<std::vector<double>> unit_ratios(result.runs.size());  // per run: MedianDepthRatio per frame ("files")
 
   long long done = 0;
@@ -214,18 +216,22 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
     try {
       DepthReadOptions gt_read;
       gt_read.max_pixels = options.image_read.max_pixels;
+      gt_read.encoding = options.gt_encoding;
       frame.gt = ReadDepth(entry.gt, gt_read);
     } catch (const std::exception& e) {  // not only spade::Error: std::bad_alloc, ... skip the frame too
       skip_reason = std::string("ground truth unusable: ") + e.what();
     }
+    std::string stretched;  // FitFrameToImage's message for a ground truth 1.25-2x off the image's aspect
     if (skip_reason.empty()) {  // scored after resizing to the ground truth: a transposed map would score wrongly
       std::string seen;
       const FrameFit fit = FitFrameToImage(frame.gt.size, frame.rgb.size, &seen, "ground truth");
       if (fit == FrameFit::kTransposed || fit == FrameFit::kIncompatible) skip_reason = "ground truth unusable: " + seen;
+      if (fit == FrameFit::kStretched) stretched = seen;
     }
     if (skip_reason.empty() && CountGtInRange(frame.gt, options.gt_min_m, options.gt_max_m) == 0) {
       skip_reason = "no ground truth in " + Range(options.gt_min_m, options.gt_max_m);
     }
+    if (skip_reason.empty() && !stretched.empty() && stretched_gts++ == 0) stretched_gt = entry.gt + ": " + stretched;
     const ImageSize sparse_frame = options.sparse_frame.Empty() ? frame.rgb.size : options.sparse_frame;
     SparsePoints file_points;
     file_points.frame = sparse_frame;
@@ -321,6 +327,12 @@ EvalResult RunEvaluation(const EvalOptions& options, const EvalProgressCallback&
     result.warnings.push_back(frame_warnings == 1 ? frame_warning
                                                   : StrCat(frame_warning, " (and the same on ", frame_warnings - 1,
                                                            " more of the ", entries.size(), " frames)"));
+  }
+  if (stretched_gts > 0) {
+    const std::string more = stretched_gts == 1 ? std::string()
+                                                : StrCat(" (and ", stretched_gts - 1, " more of the ", entries.size(),
+                                                         " frames)");
+    result.warnings.push_back(StrCat(stretched_gt, more, ": scored anyway; is it a crop of the image's ground truth?"));
   }
   // Once per method: every sampling of a sweep reads the same prediction files.
   std::vector<bool> unit_warned(methods.size(), false);

@@ -20,6 +20,7 @@
 #include "spade/eval/confidence_metrics.h"
 #include "spade/eval/methods.h"
 #include "spade/eval/metrics.h"
+#include "spade/io/depth_io.h"
 #include "spade/io/image_header.h"
 
 namespace spade {
@@ -37,6 +38,8 @@ struct EvalOptions {
   std::string list;                      // frame list, one "rgb gt sparse" line per frame
   std::string root;                      // folder the list's relative paths refer to ("" = the list's folder)
   ImageReadOptions image_read;           // size limit of every image, ground truth and sparse depth image read
+  DepthEncoding gt_encoding = DepthEncoding::kAuto;  // unit of integer ground-truth files (mm, kitti, m16);
+                                                     //   float files are metres (auto)
   ImageSize sparse_frame;                // pixel frame of the sparse text files (height x width; FLSea: 240x320);
                                          //   0x0 = each image's size, as `spade infer`
   std::vector<MethodOptions> methods;    // methods to run, in order (results keep this order)
@@ -90,7 +93,8 @@ struct EvalRun {
 struct EvalResult {
   long long frames_listed = 0;            // frames read from the list (after max_frames)
   // Inputs that look wrong but were used, once per kind: sparse coordinates that do not fit their frame
-  // (SparseFrameWarning: the first frame's message and how many frames had it); "files" predictions not in metres
+  // (SparseFrameWarning: the first frame's message and how many frames had it); ground truth whose aspect ratio is
+  // 1.25-2x off its image's (scored stretched: the first and how many); "files" predictions not in metres
   // (once per method: the median over its evaluated frames of median prediction / median ground truth, valid
   // pixels of each, is above 100 or below 0.01, e.g. millimetres read as metres).
   std::vector<std::string> warnings;

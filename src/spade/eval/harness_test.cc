@@ -69,6 +69,16 @@ void RegisterTestMethods(const std::string& record_dir) {
                       [record_dir](const MethodOptions&) { return std::make_unique<Recording>(record_dir); });
 }
 
+// The FLSea frame of the fixtures: image, ground truth, sparse CSV (240x320 frame).
+struct FlseaFiles {
+  std::string rgb, gt, csv;
+};
+FlseaFiles FixtureFrameFiles() {
+  const std::string id = "16233044541765633", dir = testing::FlseaDir();
+  return {dir + "/rgb/" + id + ".tiff", dir + "/gt_depth/" + id + "_SeaErra_abs_depth.tif",
+          dir + "/sparse_csv/" + id + "_features.csv"};
+}
+
 EvalOptions FlseaOptions(const std::string& method) {
   EvalOptions o;
   o.list = testing::FlseaDir() + "/list.txt";
@@ -223,10 +233,8 @@ TEST(Harness, SkippedFramesRecordTheirReason) {
   SPADE_REQUIRE_SHARED();
   const std::string tmp = testing::TempDir();
   RegisterTestMethods(tmp);
-  const std::string id = "16233044541765633";
-  const std::string rgb = testing::FlseaDir() + "/rgb/" + id + ".tiff";
-  const std::string gt = testing::FlseaDir() + "/gt_depth/" + id + "_SeaErra_abs_depth.tif";
-  const std::string csv = testing::FlseaDir() + "/sparse_csv/" + id + "_features.csv";
+  const FlseaFiles f = FixtureFrameFiles();
+  const std::string &rgb = f.rgb, &gt = f.gt, &csv = f.csv;
   // Sparse points all deeper than 18 m; ground truth all 30 m; ground truth all zero (unreadable).
   WriteBytesAtomically(tmp + "/deep.csv", "row,column,depth\n10,10,25\n20,30,40\n");
   WriteDepth(tmp + "/far.npy", DepthMap::FromMetres(ImageSize{4, 4}, std::vector<float>(16, 30.0f)));
@@ -239,22 +247,34 @@ TEST(Harness, SkippedFramesRecordTheirReason) {
   std::filesystem::copy_file(rgb, tmp + "/b/far_gt.tiff");
   std::filesystem::copy_file(rgb, tmp + "/c/zero_gt.tiff");
   std::filesystem::copy_file(rgb, tmp + "/d/transposed_gt.tiff");
+  std::filesystem::create_directories(tmp + "/e");
+  std::filesystem::copy_file(rgb, tmp + "/e/stretched_gt.tiff");
+  // A square crop of the ground truth (1.59x off the image's aspect): scored stretched, and said once.
+  WriteDepth(tmp + "/square.npy", DepthMap::FromMetres(ImageSize{400, 400}, std::vector<float>(400 * 400, 2.0f)));
   // Ground truth of the image's size transposed: resized onto the image it scored 0.42 m MAE, silently.
   WriteDepth(tmp + "/transposed.npy", DepthMap::FromMetres(ImageSize{968, 608}, std::vector<float>(968 * 608, 2.0f)));
   WriteBytesAtomically(tmp + "/list.txt", rgb + " " + gt + " " + csv + "\n" +                         //
                                               "a/deep_sparse.tiff " + gt + " deep.csv\n" +              //
                                               "b/far_gt.tiff far.npy " + csv + "\n" +                   //
                                               "c/zero_gt.tiff zero.npy " + csv + "\n" +                 //
-                                              "d/transposed_gt.tiff transposed.npy " + csv + "\n");
+                                              "d/transposed_gt.tiff transposed.npy " + csv + "\n" +    //
+                                              "e/stretched_gt.tiff square.npy " + csv + "\n");
   EvalOptions o;
   o.list = tmp + "/list.txt";
+  o.sparse_frame = {240, 320};  // FLSea's CSVs
   MethodOptions m;
   m.name = "test_nn";
   o.methods = {m};
   o.out_dir = tmp + "/out";
   const EvalResult r = RunEvaluation(o);
-  ASSERT_EQ(r.runs[0].frames.size(), 1u);
+  ASSERT_EQ(r.runs[0].frames.size(), 2u);
   ASSERT_EQ(r.runs[0].skipped.size(), 4u);
+  // The 4x4 far.npy is as far off, but skipped: not counted.
+  ASSERT_EQ(r.warnings.size(), 1u);
+  EXPECT_EQ(r.warnings[0], tmp + "/square.npy: the 400x400 ground truth on the 608x968 image: aspect ratios 1 and "
+                                 "0.628 (height / width) differ 1.59x, so the ground truth is stretched unevenly: "
+                                 "scored anyway; is it a crop of the image's ground truth?")
+      << r.warnings[0];
   EXPECT_EQ(r.runs[0].skipped[0].id, "deep_sparse");
   EXPECT_NE(r.runs[0].skipped[0].reason.find("no sparse point in [0.1, 18] m (of 2)"), std::string::npos)
       << r.runs[0].skipped[0].reason;
@@ -269,9 +289,41 @@ TEST(Harness, SkippedFramesRecordTheirReason) {
       << r.runs[0].skipped[3].reason;
   std::ifstream in(o.out_dir + "/metrics.json");
   const nlohmann::json j = nlohmann::json::parse(in);
-  EXPECT_EQ(j.at("runs").at(0).at("frames_used"), 1);
+  EXPECT_EQ(j.at("runs").at(0).at("frames_used"), 2);
   EXPECT_EQ(j.at("runs").at(0).at("frames_skipped").size(), 4u);
   EXPECT_EQ(j.at("runs").at(0).at("frames_skipped").at(1).at("id"), "far_gt");
+}
+
+// Ground truth as 16-bit millimetres: skipped without its unit (the reader refuses to guess), scored with it as
+// the float file (to the millimetre rounding).
+TEST(Harness, IntegerGroundTruthIsReadInTheGivenUnit) {
+  SPADE_REQUIRE_SHARED();
+  const std::string tmp = testing::TempDir();
+  RegisterTestMethods(tmp);
+  const FlseaFiles f = FixtureFrameFiles();
+  const std::string &rgb = f.rgb, &gt = f.gt, &csv = f.csv;
+  WriteDepth(tmp + "/gt_mm.png", ReadDepth(gt), DepthEncoding::kMillimetresU16);
+  WriteBytesAtomically(tmp + "/float.txt", rgb + " " + gt + " " + csv + "\n");
+  WriteBytesAtomically(tmp + "/mm.txt", rgb + " gt_mm.png " + csv + "\n");
+  EvalOptions o;
+  o.sparse_frame = {240, 320};
+  MethodOptions m;
+  m.name = "test_nn";
+  o.methods = {m};
+  o.list = tmp + "/float.txt";
+  const EvalResult reference = RunEvaluation(o);
+  ASSERT_EQ(reference.runs[0].frames.size(), 1u);
+  o.list = tmp + "/mm.txt";
+  const EvalResult unknown = RunEvaluation(o);
+  ASSERT_EQ(unknown.runs[0].skipped.size(), 1u);
+  EXPECT_NE(unknown.runs[0].skipped[0].reason.find("gt_mm.png"), std::string::npos)
+      << unknown.runs[0].skipped[0].reason;
+  o.gt_encoding = DepthEncoding::kMillimetresU16;
+  const EvalResult mm = RunEvaluation(o);
+  ASSERT_EQ(mm.runs[0].frames.size(), 1u);
+  const double mae = mm.runs[0].frames[0].ranges.at(0).errors.mae;
+  const double want = reference.runs[0].frames[0].ranges.at(0).errors.mae;
+  EXPECT_NEAR(mae, want, 1e-3) << "float GT " << want;
 }
 
 TEST(Harness, PointSweepSubsetsAreSeededAndPlotted) {

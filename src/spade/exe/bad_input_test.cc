@@ -313,7 +313,11 @@ TEST(BadInput, Relative) {
   ExpectCleanFailure(args(in.image, in.truncated_backbone, out), {in.truncated_backbone, "truncated"}, o);
   ExpectCleanFailure(args(in.image, in.backbone, in.regular + "/rel.npy"), {in.regular + "/rel.npy"}, o);
   ExpectCleanFailure(args(in.image, in.backbone, out, "--size 0x448"), {"--size", "0x448"}, o);
-  ExpectCleanFailure(args(in.image, in.backbone, out, "--input-size -5"), {"official_input_size must be positive"}, o);
+  ExpectCleanFailure(args(in.image, in.backbone, out, "--input-size -5"),
+                     {"official_input_size (--input-size) must be in 1..2044, got -5"}, o);
+  // A typo of a size would run for hours (5000: a 5000x6664 network input, 4 GB and rising after 90 s).
+  ExpectCleanFailure(args(in.image, in.backbone, out, "--input-size 5000"),
+                     {"official_input_size (--input-size) must be in 1..2044, got 5000"}, o);
 }
 
 // --- eval ------------------------------------------------------------------------------------------------------
@@ -411,6 +415,9 @@ TEST(BadInput, Stereo) {
   ExpectCleanFailure("stereo --left-dir " + Quote(twins) + " --right-dir " + Quote(twins) + " --out-dir " +
                          Quote(o + "/csv") + " --overlay " + Quote(o + "/ov.png") + " --focal 500 --baseline 0.1",
                      {"--overlay is for one pair"}, o);
+  ExpectCleanFailure("stream --weight-free --left-dir " + Quote(twins) + " --right-dir " + Quote(twins) +
+                         " --out-dir " + Quote(o + "/npy") + " --focal 500 --baseline 0.1",
+                     {twins + ": a.jpg and a.png would both write a.npy"}, o);
   fs::remove_all(twins);
   // .bmp is read but not written: refused before the matching, not after.
   ExpectCleanFailure(pair(in.image, in.image_copy, out, "--focal 500 --baseline 0.1 --overlay " + Quote(o + "/o.bmp")),
@@ -513,9 +520,18 @@ TEST(BadInput, StereoSwappedPairAndBaselineInMillimetres) {
                       "are probably swapped",
                       out + " not written"},
                      o);
-  // The left image as both: no point at all, even with --min-matches 0. A failed run (exit 2), no empty file that
+  // The left image as both: refused, whatever --min-matches says (with --subpixel, half of the zero disparities
+  // came out positive: a plane at f·B/doffs).
+  for (const char* extra : {" --min-matches 0", " --subpixel"}) {
+    ExpectCleanFailure(MotorcycleArgs(left, left, out) + extra,
+                       {"spade stereo: error: the left and right images are identical: no disparity, no depth",
+                        out + " not written"},
+                       o);
+  }
+  // No point at all (no depth in the range), even with --min-matches 0: a failed run (exit 2), no empty file that
   // every reader would refuse.
-  const RunResult none = RunSpade(MotorcycleArgs(left, left, out) + " --min-matches 0");
+  const RunResult none =
+      RunSpade(MotorcycleArgs(left, right, out) + " --min-matches 0 --min-depth 100 --max-depth 101");
   EXPECT_EQ(none.exit_code, 2) << none.output;
   EXPECT_NE(none.output.find("no point; " + out + " not written"), std::string::npos) << none.output;
   EXPECT_FALSE(fs::exists(out));

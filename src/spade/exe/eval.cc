@@ -66,6 +66,11 @@ int RunEval(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--pred-scale", method.pred_read.scale, "method files: multiplies the read depths")
       ->capture_default_str();
+  std::string gt_encoding = "auto";
+  app.add_option("--gt-unit", gt_encoding,
+                 "unit of integer ground-truth files (16-bit PNG/TIFF/npy): mm, kitti (1/256 m), m16 (whole m); "
+                 "float files are metres")
+      ->capture_default_str();
   app.add_option("--ranges", ranges_text, "range caps in metres, comma-separated (valid GT: 0.01 < d < cap)")
       ->capture_default_str();
   auto* points = app.add_option("--points", options.sampling.points,
@@ -101,6 +106,11 @@ int RunEval(int argc, char** argv) {
     method.pred_read.encoding = ParseDepthEncoding(pred_encoding);
   } catch (const Error& e) {
     SPADE_THROW("--pred-unit: ", e.what());
+  }
+  try {
+    options.gt_encoding = ParseDepthEncoding(gt_encoding);
+  } catch (const Error& e) {
+    SPADE_THROW("--gt-unit: ", e.what());
   }
   method.precision = ParsePrecision(precision);
   method.pred_read.keep_positive_infinity = true;  // a +inf prediction scores as the range cap (SPEC §7)

@@ -167,6 +167,8 @@ int RunInfer(int argc, char** argv) {
     if (!job.confidence_out.empty()) CheckOutputFile(ConfidenceColorPath(job.confidence_out));
     inputs = ReadFrameInputs(job);
   } else {
+    SPADE_CHECK(job.image_path.empty() && job.sparse_path.empty(), "--list reads each frame's image and points from ",
+                "the list: drop --image/--sparse (or --list)");
     SPADE_CHECK(!out_dir.empty(), "--list needs --out-dir");
     SPADE_CHECK(IsDepthFileExtension(depth_ext), "--out-ext '", depth_ext,
                 "': use .npy, .tiff, .tif, .png, .pfm or .exr (with the dot)");
@@ -179,13 +181,20 @@ int RunInfer(int argc, char** argv) {
     SPADE_CHECK(!missing.All(), missing.message);
     if (missing.frames > 0) LogWarning(missing.message, "; those frames fail");
     // Outputs are named by id (<id>_depth<ext>): two different images with one file name (left/0001.png,
-    // right/0001.png) would overwrite each other's outputs. The same image listed twice is harmless.
+    // right/0001.png) would overwrite each other's outputs, and so would one image listed with two point files
+    // (the second result replaced the first). The same line twice is harmless.
     std::map<std::string, const FrameEntry*> by_id;
     for (const FrameEntry& e : frames) {
       const auto [it, inserted] = by_id.emplace(e.id, &e);
-      SPADE_CHECK(inserted || it->second->rgb == e.rgb, list, ": lines ", it->second->line, " and ", e.line,
-                  " are different images with one name (", it->second->rgb, ", ", e.rgb, "): their outputs in ",
-                  out_dir, " would both be ", e.id, "_depth", depth_ext, "; rename one");
+      if (inserted) continue;
+      const FrameEntry& first = *it->second;
+      SPADE_CHECK(first.rgb == e.rgb, list, ": lines ", first.line, " and ", e.line, " are different images with one ",
+                  "name (", first.rgb, ", ", e.rgb, "): their outputs in ", out_dir, " would both be ", e.id,
+                  "_depth", depth_ext, "; rename one");
+      SPADE_CHECK(first.sparse == e.sparse, list, ": lines ", first.line, " and ", e.line, " give the image ", e.rgb,
+                  " with two point files (", first.sparse, ", ", e.sparse, "): both results would be ", out_dir, "/",
+                  e.id, "_depth", depth_ext, ", the second replacing the first; use one list per point source "
+                  "(and --out-dir)");
     }
     if (!job.sparse_frame.Empty()) {
       for (const FrameEntry& e : frames) {

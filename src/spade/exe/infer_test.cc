@@ -132,6 +132,17 @@ TEST(InferCommand, ListModeWritesOneFilePerFrame) {
                                    "--out-dir " + out + "/twins");
   EXPECT_NE(twins.exit_code, 0) << twins.output;
   EXPECT_NE(twins.output.find("lines 1 and 2 are different images with one name"), std::string::npos) << twins.output;
+  // One image with two point files: the second result replaced the first, silently.
+  const std::string other_csv = out + "/other/points.csv";
+  WriteBytesAtomically(other_csv, ReadFileToString(f.csv));
+  WriteBytesAtomically(out + "/two_sources.txt", f.image + " " + f.gt + " " + f.csv + "\n" + f.image + " " + f.gt +
+                                                     " " + other_csv + "\n");
+  const RunResult sources = RunSpade("infer --list " + out + "/two_sources.txt --sparse-frame 240x320 --weight-free " +
+                                     "--out-dir " + out + "/sources");
+  EXPECT_EQ(sources.exit_code, 2) << sources.output;
+  EXPECT_NE(sources.output.find("lines 1 and 2 give the image " + f.image + " with two point files"),
+            std::string::npos) << sources.output;
+  EXPECT_FALSE(FileExists(out + "/sources/" + kFrame + "_depth.npy"));
   // Outputs whose format the list mode would not honour: refused, not written as something else.
   const std::string list_run = "infer --list " + out + "/list.txt --sparse-frame 240x320 --weight-free --out-dir " +
                                out + "/formats ";

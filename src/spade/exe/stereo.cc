@@ -12,11 +12,11 @@
 
 #ifdef SPADE_HAVE_OPENCV
 #include <filesystem>
-#include <map>
 #include <vector>
 
 #include "spade/io/image_io.h"
 #include "spade/io/image_pairs.h"
+#include "spade/io/intrinsics_io.h"
 #include "spade/io/sparse_io.h"
 #include "spade/stereo/sparse_overlay.h"
 #include "spade/stereo/stereo_calibration.h"
@@ -24,6 +24,7 @@
 #include "spade/util/atomic_file.h"
 #include "spade/util/batch.h"
 #include "spade/util/progress.h"
+#include "spade/util/string_util.h"
 #endif
 
 namespace spade {
@@ -45,10 +46,19 @@ void PrintResult(const std::string& name, const StereoSparseResult& r) {
 
 // The library checks the sizes too, but only the command knows the files.
 void CheckPairSizes(const std::string& left_path, const ImageU8& left, const std::string& right_path,
-                    const ImageU8& right) {
+                    const ImageU8& right, const StereoRectifier& rig, const std::string& calib_path) {
   SPADE_CHECK(left.size == right.size, "the left image ", left_path, " is ", left.size.ToString(),
               " but the right image ", right_path, " is ", right.size.ToString(),
               ": a rectified pair has one size");
+  const ImageSize calibrated = rig.rectified().size;
+  if (calib_path.empty()) {  // a --focal/--baseline rig takes the first left image's size
+    SPADE_CHECK(left.size == calibrated, "the images ", left_path, " and ", right_path, " are ", left.size.ToString(),
+                ", the first pair (and so the --focal/--cx/--cy rig) ", calibrated.ToString(),
+                ": a folder run needs one image size");
+  }
+  SPADE_CHECK(left.size == calibrated, "the images ", left_path, " and ", right_path, " are ", left.size.ToString(),
+              ", the calibration ", calib_path, " is for ", calibrated.ToString(),
+              ": calibrate the rig at the size of its images");
 }
 
 }  // namespace
@@ -84,6 +94,13 @@ int RunStereo(int argc, char** argv) {
                  "also write the points coloured by depth (turbo) over the left image, with a depth legend in metres "
                  "(format by the extension: .png, .jpg, .tif, .ppm)");
   app.add_option("--overlay-dir", overlay_dir, "folder mode: overlays as <name>.png");
+  std::string rectified_left, rectified_intrinsics;
+  app.add_option("--rectified-left", rectified_left,
+                 "also write the left image in the points' frame: rectified (raw calibrations; else the input "
+                 "itself), for infer --image (.png, .jpg, .tif, .ppm)");
+  app.add_option("--rectified-intrinsics", rectified_intrinsics,
+                 "also write that image's camera (OpenCV YAML: fx = fy = f, cx, cy, size), for infer --ply with "
+                 "--intrinsics");
   app.add_option("--min-depth", o.min_depth_m, "keep depths >= this, metres")->capture_default_str();
   app.add_option("--max-depth", o.max_depth_m, "keep depths <= this, metres")->capture_default_str();
   app.add_option("--ratio", o.ratio,
@@ -141,6 +158,8 @@ int RunStereo(int argc, char** argv) {
                 "folder mode needs --left-dir, --right-dir and --out-dir");
     SPADE_CHECK(left.empty() && right.empty() && out.empty(), "use either --left/--right/--out or the folder options");
     SPADE_CHECK(overlay.empty(), "--overlay is for one pair (--left/--right); in folder mode use --overlay-dir");
+    SPADE_CHECK(rectified_left.empty() && rectified_intrinsics.empty(),
+                "--rectified-left / --rectified-intrinsics are for one pair (--left/--right)");
   } else {
     SPADE_CHECK(overlay_dir.empty(), "--overlay-dir is for folder mode (--left-dir/--right-dir); for one pair use "
                 "--overlay");
@@ -156,29 +175,31 @@ int RunStereo(int argc, char** argv) {
   if (folder) {
     CheckDistinctPaths({{"--overlay-dir", overlay_dir}}, {{"--left-dir", left_dir}, {"--right-dir", right_dir}});
   } else {
-    CheckDistinctPaths({{"--out", out}, {"--overlay", overlay}},
+    CheckDistinctPaths({{"--out", out}, {"--overlay", overlay}, {"--rectified-left", rectified_left},
+                        {"--rectified-intrinsics", rectified_intrinsics}},
                        {{"--left", left}, {"--right", right}, {"--calib", calib}});
     CheckSparseTextPath(out);
     CheckOutputFile(out);  // its folder exists and is writable: found before the matching, not after
-    if (!overlay.empty()) {
-      CheckWritableImagePath(overlay);
-      CheckOutputFile(overlay);
+    for (const std::string* image_out : {&overlay, &rectified_left}) {
+      if (image_out->empty()) continue;
+      CheckWritableImagePath(*image_out);
+      CheckOutputFile(*image_out);
+    }
+    if (!rectified_intrinsics.empty()) {
+      const std::string ext = FileExtension(rectified_intrinsics);
+      SPADE_CHECK(ext == ".yaml" || ext == ".yml", rectified_intrinsics,
+                  ": --rectified-intrinsics is written as OpenCV YAML (.yaml / .yml)");
+      CheckOutputFile(rectified_intrinsics);
     }
   }
 
   // The image size is needed for a rectified rig given on the command line: take it from the first left image.
   std::vector<ImagePair> pairs;
-  std::vector<std::string> unpaired;  // left images without a right one: counted, not an error
+  std::vector<std::string> unpaired;  // left images without a right one: named, no CSV, exit 3
   if (folder) {
     pairs = ListStereoPairs(left_dir, right_dir, &unpaired);
     // Outputs are named <stem>.csv / <stem>.png: a.png and a.jpg would overwrite each other's, silently.
-    std::map<std::string, std::string> by_stem;
-    for (const ImagePair& p : pairs) {
-      const std::string stem = std::filesystem::path(p.name).stem().string();
-      const auto [it, fresh] = by_stem.emplace(stem, p.name);
-      SPADE_CHECK(fresh, left_dir, ": ", it->second, " and ", p.name, " would both write ", stem,
-                  ".csv: rename one (outputs are named by the file name without its extension)");
-    }
+    CheckDistinctOutputNames(pairs, left_dir, ".csv");
     CreateDirectories(out_dir);
     if (!overlay_dir.empty()) CreateDirectories(overlay_dir);
   }
@@ -197,7 +218,7 @@ int RunStereo(int argc, char** argv) {
 
   if (!folder) {
     const ImageU8 left_image = ReadRgbImage(left, image_read), right_image = ReadRgbImage(right, image_read);
-    CheckPairSizes(left, left_image, right, right_image);
+    CheckPairSizes(left, left_image, right, right_image, rig, calib);
     const StereoSparseResult r = ComputeStereoSparse(left_image, right_image, rig, o);
     PrintResult(left, r);
     // No point at all (--min-matches 0): a file every reader refuses is not written either. A failed run: exit 2
@@ -210,11 +231,26 @@ int RunStereo(int argc, char** argv) {
     WriteSparsePointsCsv(out, r.points);
     std::printf("wrote %s (%zu points, frame %s)\n", out.c_str(), r.points.size(),
                 r.points.frame.ToString().c_str());
+    ImageU8 rectified, rectified_right;
+    if (!overlay.empty() || !rectified_left.empty()) rig.Rectify(left_image, right_image, &rectified, &rectified_right);
     if (!overlay.empty()) {
-      ImageU8 l, rr;
-      rig.Rectify(left_image, right_image, &l, &rr);
-      WriteRgbImage(overlay, DrawSparseOverlay(l, r.points));
+      WriteRgbImage(overlay, DrawSparseOverlay(rectified, r.points));
       std::printf("wrote %s\n", overlay.c_str());
+    }
+    if (!rectified_left.empty()) {
+      WriteRgbImage(rectified_left, rectified);
+      std::printf("wrote %s (the left image in the points' frame)\n", rectified_left.c_str());
+    }
+    if (!rectified_intrinsics.empty()) {
+      WriteIntrinsicsYaml(rectified_intrinsics, rig.rectified().LeftIntrinsics());
+      std::printf("wrote %s (its camera)\n", rectified_intrinsics.c_str());
+    }
+    // A raw calibration was rectified: the points do not refer to the input left image's pixels (used with it,
+    // 86 % of Motorcycle's points were within 5 % of the ground truth instead of 96 %).
+    if (rig.needs_remap() && rectified_left.empty()) {
+      std::printf("note: the points are in the rectified left frame, not %s's: --rectified-left writes that image "
+                  "(and --rectified-intrinsics its camera) for spade infer\n",
+                  left.c_str());
     }
     return 0;
   }
@@ -223,6 +259,10 @@ int RunStereo(int argc, char** argv) {
   const size_t total = pairs.size() + unpaired.size();
   long long skipped = 0, failed = 0, points = 0;
   bool noticed = false;
+  // Every left image that gets no CSV is named, with its reason (a later `infer --list` would miss its points).
+  for (const std::string& name : unpaired)
+    std::fprintf(stderr, "spade stereo: %s: no right image of that name in %s: skipped\n", name.c_str(),
+                 right_dir.c_str());
   ProgressBar bar("stereo", static_cast<long long>(total), "pair");
   if (missing > 0) bar.Advance(missing);
   for (const ImagePair& pair : pairs) {
@@ -234,7 +274,7 @@ int RunStereo(int argc, char** argv) {
         [&] {
           const ImageU8 li = ReadRgbImage(pair.left_path, image_read);
           const ImageU8 ri = ReadRgbImage(pair.right_path, image_read);
-          CheckPairSizes(pair.left_path, li, pair.right_path, ri);
+          CheckPairSizes(pair.left_path, li, pair.right_path, ri, rig, calib);
           const StereoSparseResult res = ComputeStereoSparse(li, ri, rig, o);
           if (!res.notice.empty() && !noticed) {  // the rig's pairs share one size: said once
             std::fprintf(stderr, "\n%s\n", res.notice.c_str());
@@ -242,6 +282,8 @@ int RunStereo(int argc, char** argv) {
           }
           if (res.too_few_matches || res.points.points.empty()) {
             ++skipped;
+            std::fprintf(stderr, "\nspade stereo: %s: %s\n", name.c_str(),
+                         res.too_few_matches ? res.message.c_str() : "no point: frame skipped");
           } else {
             WriteSparsePointsCsv(out_dir + "/" + stem + ".csv", res.points);
             points += static_cast<long long>(res.points.size());
@@ -258,11 +300,11 @@ int RunStereo(int argc, char** argv) {
     bar.Advance();
   }
   bar.Finish();
-  std::printf("%zu pairs: %lld written to %s (%lld points), %lld skipped with too few matches, %lld without a right "
-              "image, %lld failed\n",
+  std::printf("%zu pairs: %lld written to %s (%lld points), %lld skipped (too few matches or the same image twice), "
+              "%lld without a right image, %lld failed\n",
               total, static_cast<long long>(total) - skipped - missing - failed, out_dir.c_str(), points,
               skipped, missing, failed);
-  return failed > 0 ? kExitSomeFailed : kExitSuccess;
+  return failed + skipped + missing > 0 ? kExitSomeFailed : kExitSuccess;
 }
 #endif
 

@@ -110,8 +110,13 @@ int RunStream(int argc, char** argv) {
   so.Check();
   SPADE_CHECK(calib.empty() != (focal == 0 && baseline == 0), "give either --calib or --focal and --baseline");
   SPADE_CHECK(fps >= 0, "--fps must be >= 0");
-  std::vector<std::string> unpaired;  // left images without a right one are left out, as before
+  std::vector<std::string> unpaired;  // left images without a right one: named, left out, exit 3
   const std::vector<ImagePair> pairs = ListStereoPairs(left_dir, right_dir, &unpaired);
+  // <stem>.npy: a.png and a.jpg would overwrite each other's.
+  if (!no_write) CheckDistinctOutputNames(pairs, left_dir, ".npy");
+  for (const std::string& name : unpaired)
+    std::fprintf(stderr, "spade stream: %s: no right image of that name in %s: left out\n", name.c_str(),
+                 right_dir.c_str());
   SPADE_CHECK(static_cast<size_t>(warmup) < pairs.size(), "--warmup ", warmup, " leaves none of the ", pairs.size(),
               " pairs to time");
   CreateDirectories(out_dir);
@@ -236,10 +241,11 @@ int RunStream(int argc, char** argv) {
   const double throughput = seconds > 0 ? timed_completed / seconds : 0.0;
   const double stereo_median = SummariseSamples("", "", sparse_ms).median_ms;
   const double network_median = SummariseSamples("", "", network_ms).median_ms;
-  std::printf("%lld pairs pushed, %lld done, %lld failed, %lld dropped, %lld unreadable; %lld timed (after %d "
-              "warm-up) in %.2f s: %.2f frames/s\n",
-              c.pushed, c.completed, c.failed, c.dropped, unreadable, static_cast<long long>(timed_completed), warmup,
-              seconds, throughput);
+  const long long without_right = static_cast<long long>(unpaired.size());
+  std::printf("%lld pairs pushed, %lld done, %lld failed, %lld dropped, %lld unreadable, %lld without a right image; "
+              "%lld timed (after %d warm-up) in %.2f s: %.2f frames/s\n",
+              c.pushed, c.completed, c.failed, c.dropped, unreadable, without_right,
+              static_cast<long long>(timed_completed), warmup, seconds, throughput);
   std::printf("latency (push to result) ms: median %.1f, p10 %.1f, p90 %.1f, p95 %.1f, p99 %.1f; stereo median "
               "%.1f ms, network median %.1f ms\n",
               lat.median_ms, lat.p10_ms, lat.p90_ms, p95, p99, stereo_median, network_median);
@@ -248,6 +254,7 @@ int RunStream(int argc, char** argv) {
                             {"failed", c.failed},
                             {"dropped", c.dropped},
                             {"unreadable", unreadable},
+                            {"without_right_image", without_right},
                             {"camera_fps", fps},
                             {"warmup", warmup},
                             {"timed", timed_completed},
@@ -276,7 +283,7 @@ int RunStream(int argc, char** argv) {
                  static_cast<long long>(results), warmup, c.dropped, c.failed);
     return 3;
   }
-  return c.failed > 0 || unreadable > 0 ? kExitSomeFailed : kExitSuccess;
+  return c.failed > 0 || unreadable > 0 || without_right > 0 ? kExitSomeFailed : kExitSuccess;
 }
 #endif
 

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -60,7 +61,8 @@ class StreamCommand : public ::testing::Test {
 TEST_F(StreamCommand, WritesDepthPerPairAndTimesOnlyThePairsAfterTheWarmUp) {
   const auto r = Stream("--warmup 1 --stereo-threads 2");
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  EXPECT_NE(r.output.find("3 pairs pushed, 3 done, 0 failed, 0 dropped, 0 unreadable; 2 timed (after 1 warm-up)"),
+  EXPECT_NE(r.output.find("3 pairs pushed, 3 done, 0 failed, 0 dropped, 0 unreadable, 0 without a right image; 2 "
+                          "timed (after 1 warm-up)"),
             std::string::npos)
       << r.output;
   const nlohmann::json s = nlohmann::json::parse(ReadFileToString(dir_ + "/out/stream_summary.json"));
@@ -106,6 +108,20 @@ TEST_F(StreamCommand, SkipsAnUnreadablePairAndExitsThree) {
   EXPECT_EQ(s["frames"][0]["name"], "a.png");
   EXPECT_EQ(s["frames"][1]["name"], "c.ppm");  // names follow the pairs that were pushed
   EXPECT_TRUE(FileExists(dir_ + "/out/c.npy"));
+}
+
+// A left image without a right one is named and left out (it was left out silently); the exit code says so.
+TEST_F(StreamCommand, NamesALeftImageWithoutARightOne) {
+  std::filesystem::remove(dir_ + "/right/b.png");
+  const auto r = Stream("--stereo-threads 2");
+  EXPECT_EQ(r.exit_code, 3) << r.output;
+  EXPECT_NE(r.output.find("spade stream: b.png: no right image of that name in " + dir_ + "/right: left out"),
+            std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("2 pairs pushed, 2 done, 0 failed, 0 dropped, 0 unreadable, 1 without a right image"),
+            std::string::npos) << r.output;
+  const nlohmann::json s = nlohmann::json::parse(ReadFileToString(dir_ + "/out/stream_summary.json"));
+  EXPECT_EQ(s["without_right_image"], 1);
+  EXPECT_FALSE(FileExists(dir_ + "/out/b.npy"));
 }
 
 TEST_F(StreamCommand, RefusesTooManyStereoThreadsBeforeStarting) {

@@ -47,6 +47,13 @@ ColorRange ChooseRange(const std::vector<float>& values, const ColorizeOptions& 
     const std::vector<double> v(values.begin(), values.end());
     r.low = static_cast<float>(Percentile(v, o.low_percentile));
     r.high = static_cast<float>(Percentile(v, o.high_percentile));
+    // A (nearly) constant map, e.g. one sparse point's plane at 2.4999998..2.5000002 m: its float noise spread
+    // over the whole colour map was a speckle of clipped colours. At least 1e-4 of the value, centred.
+    const float mid = 0.5f * (r.low + r.high), min_span = std::fabs(mid) * 1e-4f;
+    if (r.high - r.low < min_span) {
+      r.low = mid - 0.5f * min_span;
+      r.high = mid + 0.5f * min_span;
+    }
   }
   if (!(r.high > r.low)) r.high = r.low + std::max(1e-6f, std::fabs(r.low) * 1e-6f);  // constant map
   return r;

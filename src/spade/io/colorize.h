@@ -53,7 +53,8 @@ struct ColorizeOptions {
   float min_value = 0.0f;       // fixed range lower end (metres for depth); used when max_value > min_value
   float max_value = 0.0f;       // fixed range upper end; 0 = automatic range from the percentiles below
   float low_percentile = 2.0f;  // automatic range: percentiles of the valid values, in % (util/statistics.h)
-  float high_percentile = 98.0f;
+  float high_percentile = 98.0f;  // (an automatic range spans at least 1e-4 of its centre: a constant map is one
+                                  // colour, not its float noise)
   bool colour_bar = false;      // append a colour bar with tick labels on the right (AppendColourBar)
   int colour_bar_width = 0;     // at least this many pixels added on the right; the bar widens to fit its labels
   // Valid values outside [low, high] take ColormapClipRgb's colours rather than the end colours, and the colour

@@ -69,6 +69,19 @@ TEST(Colorize, PercentileRangeIgnoresOutliers) {
   EXPECT_NEAR(range.high, 1.9702f, 1e-5);
 }
 
+// One sparse point's plane: 2.5 m with float noise. Its automatic range is widened to 1e-4 of the value, so every
+// pixel takes (nearly) the middle colour (the noise spread over the map gave a speckle of clip colours).
+TEST(Colorize, ANearlyConstantMapIsOneColour) {
+  DepthMap d({3, 3});
+  const float noisy[] = {2.4999998f, 2.5f, 2.5000002f};
+  for (int i = 0; i < 9; ++i) d.Set(i / 3, i % 3, noisy[i % 3]);
+  ColorRange range;
+  const ImageU8 image = ColorizeDepth(d, {}, &range);
+  EXPECT_NEAR(range.low, 2.5f - 1.25e-4f, 1e-6);
+  EXPECT_NEAR(range.high, 2.5f + 1.25e-4f, 1e-6);
+  for (size_t i = 3; i < image.data.size(); ++i) EXPECT_NEAR(image.data[i], image.data[i % 3], 2) << i;  // 1/625 apart
+}
+
 TEST(Colorize, InverseDepthLargerIsWarmAndColourBarWidens) {
   InverseDepthMap inv({2, 3}, false);
   inv.values = {0.1f, 0.2f, 0.3f, 0.4f, 0.5f, NAN};

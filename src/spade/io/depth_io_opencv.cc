@@ -7,6 +7,7 @@
 
 #include "spade/config.h"
 #include "spade/io/depth_io_internal.h"
+#include "spade/io/image_header.h"
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
 #include "spade/util/string_util.h"
@@ -26,6 +27,7 @@ constexpr size_t kMaxExrHeaderBytes = 1 << 20;
 }  // namespace
 
 RawDepth DecodeDepthImage(const std::string& path, const std::string& bytes) {
+  CheckPngChunks(bytes, path);  // before libpng, which would print its own line
   const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
   cv::Mat m = cv::imdecode(buffer, cv::IMREAD_UNCHANGED);
   SPADE_CHECK(!m.empty(), path, ": not a readable image (unknown format, corrupt or truncated)");

@@ -8,10 +8,16 @@
 #include <sstream>
 #include <vector>
 
+#include "spade/io/zip_archive.h"
 #include "spade/util/check.h"
 #include "spade/util/string_util.h"
 
 namespace spade {
+
+std::string MaxPixelsHint() {
+  return "raise it if the image is genuine: --max-image-pixels N on the command line, ImageReadOptions / "
+         "DepthReadOptions::max_pixels in C++, max_pixels= in Python";
+}
 namespace {
 
 // Largest decoded/compressed ratios the codecs can reach; a file smaller than raw / ratio cannot hold the
@@ -92,10 +98,10 @@ void CheckDimensions(int64_t width, int64_t height, const std::string& path, con
               format, " header declares ", width, "x", height, what, ": a side above ",
               std::numeric_limits<int>::max(), " pixels is not supported");
   // Divided, not multiplied: with max_pixels up to 2^40 the product of two sides could overflow int64.
-  SPADE_CHECK(width <= options.max_pixels / height,
-              path, ": ", format, " header declares ", width, "x", height, what, " (", Megapixels(static_cast<double>(width) * static_cast<double>(height)),
-              "), above the ", Megapixels(static_cast<double>(options.max_pixels)), " limit (--max-image-pixels ", options.max_pixels,
-              "; raise it, or ImageReadOptions::max_pixels, if the image is genuine)");
+  SPADE_CHECK(width <= options.max_pixels / height, path, ": ", format, " header declares ", width, "x", height, what,
+              " (", Megapixels(static_cast<double>(width) * static_cast<double>(height)), "), above the ",
+              Megapixels(static_cast<double>(options.max_pixels)), " limit (", options.max_pixels, " pixels; ",
+              MaxPixelsHint(), ")");
 }
 
 void CheckSamples(const ImageHeader& h, const std::string& path) {
@@ -493,7 +499,8 @@ ImageHeader ParsePfm(std::string_view bytes, const std::string& path, const Imag
 
 void ImageReadOptions::Check() const {
   SPADE_CHECK(max_pixels > 0 && max_pixels <= kMaxSupportedImagePixels,
-              "max_pixels (--max-image-pixels) must be in 1..", kMaxSupportedImagePixels, ", got ", max_pixels);
+              "max_pixels (--max-image-pixels, Python max_pixels=) must be in 1..", kMaxSupportedImagePixels,
+              ", got ", max_pixels);
 }
 
 int64_t ImageHeader::DecodedBytes() const {
@@ -589,6 +596,40 @@ PnmLayout ParsePnmLayout(std::string_view bytes, const std::string& path, const 
 
 ImageHeader ReadImageFileHeader(const std::string& path, const ImageReadOptions& options) {
   return ReadImageHeader(ReadFileToString(path), path, options);
+}
+
+namespace {
+
+uint32_t PngU32(const std::string& bytes, size_t at) {
+  return static_cast<uint32_t>(static_cast<unsigned char>(bytes[at])) << 24 |
+         static_cast<uint32_t>(static_cast<unsigned char>(bytes[at + 1])) << 16 |
+         static_cast<uint32_t>(static_cast<unsigned char>(bytes[at + 2])) << 8 |
+         static_cast<uint32_t>(static_cast<unsigned char>(bytes[at + 3]));
+}
+
+}  // namespace
+
+void CheckPngChunks(const std::string& bytes, const std::string& path) {
+  if (bytes.size() < 8 || bytes.compare(0, 8, "\x89PNG\r\n\x1a\n") != 0) return;  // not a PNG
+  size_t at = 8;
+  for (;;) {
+    SPADE_CHECK(at + 12 <= bytes.size(), path, ": not a readable image (truncated PNG: it ends at byte ", bytes.size(),
+                " before its IEND chunk)");
+    const uint32_t length = PngU32(bytes, at);
+    const std::string type = bytes.substr(at + 4, 4);
+    SPADE_CHECK(length <= bytes.size() - at - 12, path, ": not a readable image (truncated PNG: its ", type,
+                " chunk at byte ", at, " declares ", length, " data bytes, the file holds ", bytes.size() - at - 8,
+                " more)");
+    const bool critical = (static_cast<unsigned char>(type[0]) & 0x20) == 0;
+    if (critical) {
+      const uint32_t stored = PngU32(bytes, at + 8 + length);
+      SPADE_CHECK(Crc32(std::string_view(bytes).substr(at + 4, 4 + length)) == stored, path,
+                  ": not a readable image (corrupt PNG: the CRC of its ", type, " chunk at byte ", at,
+                  " does not match)");
+    }
+    if (type == "IEND") return;
+    at += 12 + static_cast<size_t>(length);
+  }
 }
 
 }  // namespace spade

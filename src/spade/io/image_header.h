@@ -19,6 +19,11 @@ inline constexpr int64_t kDefaultMaxImagePixels = 50'000'000;
 // The largest limit accepted (2^40 pixels), so that sizes derived from a checked header cannot overflow int64.
 inline constexpr int64_t kMaxSupportedImagePixels = int64_t{1} << 40;
 
+// How to raise the limit, for the refusals of a larger header: every interface's name for it ("raise it if the
+// image is genuine: --max-image-pixels N on the command line, ImageReadOptions / DepthReadOptions::max_pixels in
+// C++, max_pixels= in Python").
+std::string MaxPixelsHint();
+
 // Limits every image and depth-image reader applies to the declared header before decoding.
 struct ImageReadOptions {
   int64_t max_pixels = kDefaultMaxImagePixels;  // width x height of the largest image (page, tile) accepted
@@ -68,5 +73,11 @@ PnmLayout ParsePnmLayout(std::string_view bytes, const std::string& path, const 
 // The same for a file (read whole: PNG's data length is the sum of its chunks). For checking inputs before
 // anything expensive (loading a model) happens; the readers check again when they decode.
 ImageHeader ReadImageFileHeader(const std::string& path, const ImageReadOptions& options = {});
+
+// For a PNG (else nothing): what libpng would stop on, found before it runs, whose default handler prints
+// "libpng error: ..." on stderr beside the one-line error. Every chunk must fit the file, critical chunks (first
+// letter upper case: IHDR, PLTE, IDAT, IEND) must match their CRC-32 (libpng only warns about ancillary ones),
+// and IEND must come. Throws spade::Error naming the file, the chunk and its byte offset.
+void CheckPngChunks(const std::string& bytes, const std::string& path);
 
 }  // namespace spade

@@ -43,6 +43,7 @@ ImageU8 ReadRgbImage(const std::string& path, const ImageReadOptions& options) {
   if (header.format == "PNM" && (bytes[1] == '5' || bytes[1] == '6')) return DecodePnmToRgb(bytes, path, options);
   const bool jpeg = IsJpeg(bytes);
   if (jpeg) SPADE_CHECK(JpegHasEndMarker(bytes), path, ": truncated JPEG (no end-of-image marker)");
+  CheckPngChunks(bytes, path);
   const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
   // JPEG through IMREAD_COLOR so EXIF orientation is applied; everything else unchanged so 16-bit and alpha
   // are handled here explicitly.

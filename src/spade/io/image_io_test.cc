@@ -146,7 +146,20 @@ TEST(ImageIo, RejectsBadFilesNamingFileAndProblem) {
   WriteRgbImage(dir + "/whole.png", image);
   const std::string png = ReadFileToString(dir + "/whole.png");
   WriteRaw(dir + "/cut.png", png.substr(0, png.size() / 2));
-  ExpectReadError(dir + "/cut.png", "not a readable image");
+  // Caught before libpng, which printed "libpng error: ..." on stderr beside the one-line error.
+  ::testing::internal::CaptureStderr();
+  ExpectReadError(dir + "/cut.png", "not a readable image (truncated PNG: its IDAT chunk at byte");
+  std::string corrupt = png;
+  const size_t idat = corrupt.find("IDAT");
+  ASSERT_NE(idat, std::string::npos);
+  corrupt[idat + 10] = static_cast<char>(corrupt[idat + 10] ^ 0x40);  // one bit of the compressed pixels
+  WriteRaw(dir + "/flipped.png", corrupt);
+  ExpectReadError(dir + "/flipped.png", "corrupt PNG: the CRC of its IDAT chunk at byte " + std::to_string(idat - 4));
+  WriteRaw(dir + "/no_end.png", png.substr(0, png.size() - 12));  // without IEND
+  ExpectReadError(dir + "/no_end.png", "before its IEND chunk");
+  EXPECT_EQ(::testing::internal::GetCapturedStderr(), "");
+  WriteRaw(dir + "/trailing.png", png + "padding");  // bytes after IEND: read as before
+  EXPECT_EQ(ReadRgbImage(dir + "/trailing.png").data, image.data);
 
   WriteRgbImage(dir + "/whole.jpg", image);
   const std::string jpg = ReadFileToString(dir + "/whole.jpg");

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <map>
 
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
@@ -44,6 +45,17 @@ std::vector<ImagePair> ListStereoPairs(const std::string& left_dir, const std::s
   }
   SPADE_CHECK(!pairs.empty(), left_dir, ": no image with a same-named pair in ", right_dir);
   return pairs;
+}
+
+void CheckDistinctOutputNames(const std::vector<ImagePair>& pairs, const std::string& left_dir,
+                              const std::string& output_suffix) {
+  std::map<std::string, std::string> by_output;
+  for (const ImagePair& p : pairs) {
+    const std::string output = std::filesystem::path(p.name).stem().string() + output_suffix;
+    const auto [it, fresh] = by_output.emplace(output, p.name);
+    SPADE_CHECK(fresh, left_dir, ": ", it->second, " and ", p.name, " would both write ", output,
+                ": rename one (outputs are named by the file name without its extension)");
+  }
 }
 
 }  // namespace spade

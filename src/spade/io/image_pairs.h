@@ -36,4 +36,9 @@ bool IsImageFileName(const std::string& path);
 std::vector<ImagePair> ListStereoPairs(const std::string& left_dir, const std::string& right_dir,
                                        std::vector<std::string>* unpaired = nullptr);
 
+// Outputs named <file name without its extension><output_suffix> ("a.png" → "a.csv"): throws spade::Error naming
+// left_dir and both files when two pairs would write one output (a.png and a.jpg would overwrite each other's).
+void CheckDistinctOutputNames(const std::vector<ImagePair>& pairs, const std::string& left_dir,
+                              const std::string& output_suffix);
+
 }  // namespace spade

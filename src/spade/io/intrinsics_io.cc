@@ -335,7 +335,10 @@ MiddleburyCalibration ReadMiddleburyCalibration(const std::string& path) {
   while (std::getline(lines, line)) {
     const size_t eq = line.find('=');
     if (eq == std::string::npos) continue;
-    kv[Trim(line.substr(0, eq))] = Trim(line.substr(eq + 1));
+    const std::string key = Trim(line.substr(0, eq));
+    // The last of two values won before: a pasted `baseline=200` under the real one made every depth 3.6 % off.
+    SPADE_CHECK(kv.emplace(key, Trim(line.substr(eq + 1))).second, path, ": Middlebury calibration gives `", key,
+                "` twice");
   }
   auto value = [&](const char* key) -> const std::string& {
     auto it = kv.find(key);
@@ -363,7 +366,23 @@ MiddleburyCalibration ReadMiddleburyCalibration(const std::string& path) {
   MiddleburyCalibration m;
   m.cam0 = matrix("cam0");
   m.cam1 = matrix("cam1");
+  // A rectified pair's cameras: [f 0 cx; 0 f cy; 0 0 1] with one f and one cy (only f, cx, cy are read: a skew or
+  // a second focal length would be dropped silently).
+  for (const char* key : {"cam0", "cam1"}) {
+    const std::array<double, 9>& k = key[3] == '0' ? m.cam0 : m.cam1;
+    Intrinsics pinhole;
+    SetFromMatrix(std::vector<double>(k.begin(), k.end()), StrCat(path, ": `", key, "`"), &pinhole);
+    SPADE_CHECK(std::abs(pinhole.fx - pinhole.fy) <= 1e-6 * std::abs(pinhole.fx), path, ": `", key, "` has fx ",
+                pinhole.fx, " and fy ", pinhole.fy, ": a rectified Middlebury camera has one focal length");
+  }
+  SPADE_CHECK(std::abs(m.cam0[0] - m.cam1[0]) <= 1e-6 * m.cam0[0] && std::abs(m.cam0[5] - m.cam1[5]) <= 1e-3, path,
+              ": cam0 and cam1 differ in focal length (", m.cam0[0], ", ", m.cam1[0], ") or cy (", m.cam0[5], ", ",
+              m.cam1[5], "): not a rectified pair");
   m.doffs_px = kv.count("doffs") ? number("doffs") : m.cam1[2] - m.cam0[2];
+  // doffs is cam1's cx − cam0's, given twice over: a contradiction is a wrong depth for every point (Z = B·f/(d +
+  // doffs)), never a rounding (Middlebury writes both to 3 decimals).
+  SPADE_CHECK(std::abs(m.doffs_px - (m.cam1[2] - m.cam0[2])) <= 0.01, path, ": `doffs` ", m.doffs_px,
+              " contradicts cam1's cx − cam0's = ", m.cam1[2] - m.cam0[2], " px");
   m.baseline_mm = number("baseline");
   m.size.width = pixels("width");
   m.size.height = pixels("height");

@@ -173,6 +173,21 @@ TEST(IntrinsicsIo, MiddleburyCalibTxtGivesTheLeftCamera) {
   WriteRaw(dir + "/skew.txt", "cam0=[10 1 4; 0 10 3; 0 0 1]\ncam1=[10 0 4; 0 10 3; 0 0 1]\nbaseline=50\n"
                               "width=8\nheight=6\n");
   ExpectError(dir + "/skew.txt", "`cam0`: camera matrix skew");
+  // What would have been read silently wrong: a field given twice (the last won), a doffs that contradicts the
+  // principal points (every depth off), cameras that are not a rectified pair.
+  const std::string cams = "cam0=[10 0 4; 0 10 3; 0 0 1]\ncam1=[10 0 6.5; 0 10 3; 0 0 1]\n";
+  WriteRaw(dir + "/twice.txt", cams + "baseline=50\nwidth=8\nheight=6\nbaseline=200\n");
+  ExpectError(dir + "/twice.txt", "Middlebury calibration gives `baseline` twice");
+  WriteRaw(dir + "/doffs.txt", cams + "doffs=30\nbaseline=50\nwidth=8\nheight=6\n");
+  ExpectError(dir + "/doffs.txt", "`doffs` 30 contradicts cam1's cx − cam0's = 2.5 px");
+  WriteRaw(dir + "/fy.txt", "cam0=[10 0 4; 0 5 3; 0 0 1]\ncam1=[10 0 6.5; 0 10 3; 0 0 1]\nbaseline=50\nwidth=8\n"
+                            "height=6\n");
+  ExpectError(dir + "/fy.txt", "`cam0` has fx 10 and fy 5: a rectified Middlebury camera has one focal length");
+  WriteRaw(dir + "/cy.txt", "cam0=[10 0 4; 0 10 3; 0 0 1]\ncam1=[10 0 6.5; 0 10 4; 0 0 1]\nbaseline=50\nwidth=8\n"
+                            "height=6\n");
+  ExpectError(dir + "/cy.txt", "cam0 and cam1 differ in focal length (10, 10) or cy (3, 4): not a rectified pair");
+  WriteRaw(dir + "/doffs_ok.txt", cams + "doffs=2.5\nbaseline=50\nwidth=8\nheight=6\n");
+  EXPECT_DOUBLE_EQ(ReadMiddleburyCalibration(dir + "/doffs_ok.txt").doffs_px, 2.5);
 }
 
 }  // namespace

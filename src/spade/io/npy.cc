@@ -8,6 +8,7 @@
 #include <limits>
 #include <sstream>
 
+#include "spade/io/image_header.h"
 #include "spade/util/atomic_file.h"
 #include "spade/util/check.h"
 
@@ -276,7 +277,7 @@ NpyArray ReadNpy(const std::string& path, int64_t max_elements) {
               "numpy.ascontiguousarray)");
   const int64_t n = CountElements(array.shape, what);
   SPADE_CHECK(n <= max_elements, what, "npy shape ", ShapeString(array.shape), " holds ", n,
-              " elements, above the limit of ", max_elements, " (--max-image-pixels)");
+              " elements, above the limit of ", max_elements, " (", MaxPixelsHint(), ")");
   SPADE_CHECK(static_cast<uint64_t>(n) <= std::numeric_limits<uint64_t>::max() / info.size, what,
               "shape is too large");
   const uint64_t expected = static_cast<uint64_t>(n) * info.size;

@@ -35,7 +35,10 @@ constexpr ImageSize kUsualFrames[] = {{120, 160},  {240, 320},  {480, 640},   {6
 constexpr long long kMinPointsForCornerTest = 20;
 // No frame is suggested for coordinates beyond this many pixels (not a camera frame; garbage or another unit).
 constexpr int kLargestSuggestedSide = 1 << 16;
-constexpr double kCornerFraction = 0.5;
+constexpr double kCornerFraction = 0.7;  // catches a 1.5x smaller frame (points reach 67 % of each side)
+// Points of a correct frame all lie in it: this share outside it (dropped) is worth a word even when most fit (row
+// and column swapped drops those beyond the shorter side); so is this share of depths <= 0 in memory.
+constexpr double kDroppedShareWarned = 0.05;
 // The UTF-8 byte-order mark Excel's "CSV UTF-8" and some Windows editors put before the first line.
 constexpr char kUtf8ByteOrderMark[] = "\xEF\xBB\xBF";
 
@@ -267,6 +270,12 @@ std::string SparseFrameWarning(const SparseReadReport& report, const SparseRejec
   if (!report.text || report.finite_coordinates == 0 || report.frame.Empty()) return "";
   const std::string frame = report.frame.ToString();
   const std::string extent = StrCat("rows reach ", Number(report.max_v), ", columns ", Number(report.max_u));
+  // Row and column swapped (x, y order): rows reach past the height but stay within the width, columns within
+  // the height.
+  const bool swapped_fits = report.max_v >= report.frame.height && report.max_v < report.frame.width &&
+                            report.max_u < report.frame.height && report.min_v >= 0 && report.min_u >= 0;
+  const char* swapped_hint = ": row and column swapped? the columns are row, column, depth (y before x); swapped, "
+                             "every point would fit";
   if (2 * rejections.outside_frame > report.finite_coordinates) {
     // Most of those outside are negative: no frame fits, the origin is not the top-left corner (one stray -0.3
     // among points of a larger frame keeps the frame advice below).
@@ -282,9 +291,18 @@ std::string SparseFrameWarning(const SparseReadReport& report, const SparseRejec
                     " frame they were read in (", extent, "), far beyond any camera frame: are the columns row, ",
                     "column, depth in pixels?");
     }
+    if (swapped_fits) {
+      return StrCat(rejections.outside_frame, " of ", report.finite_coordinates, " points lie outside the ", frame,
+                    " frame they were read in (", extent, ")", swapped_hint);
+    }
     return StrCat(rejections.outside_frame, " of ", report.finite_coordinates, " points lie outside the ", frame,
                   " frame they were read in (", extent, "): their coordinates refer to a larger frame; give it, ",
                   "e.g. ", FrameHint(report, SuggestSparseFrame(report.max_v, report.max_u, image)));
+  }
+  if (rejections.outside_frame > 0 &&
+      static_cast<double>(rejections.outside_frame) >= kDroppedShareWarned * report.finite_coordinates) {
+    return StrCat(rejections.outside_frame, " of ", report.finite_coordinates, " points lie outside the ", frame,
+                  " frame they were read in and are dropped (", extent, ")", swapped_fits ? swapped_hint : "");
   }
   if (report.finite_coordinates >= kMinPointsForCornerTest && report.max_v < kCornerFraction * report.frame.height &&
       report.max_u < kCornerFraction * report.frame.width) {
@@ -299,9 +317,23 @@ std::string SparseFrameWarning(const SparseReadReport& report, const SparseRejec
 
 namespace {
 
-// What a depth beyond one end of the valid range most likely means, given how the file was read.
-std::string UnitHint(const SparseReadReport& report, bool above) {
+// What a depth beyond one end of the valid range (min_m, max_m) most likely means, given how the file was read.
+// Too deep when read as metres: a median below min_m in millimetres (0.1 m: 100) is centimetres; up to max_m in
+// centimetres (12 m: 1200) either fits (following a millimetre-only hint gave a 10x error, silently).
+std::string UnitHint(const SparseReadReport& report, bool above, double median, double min_m, double max_m) {
   const DepthEncoding e = report.encoding;
+  const bool metres = e == DepthEncoding::kAuto || e == DepthEncoding::kMetresFloat;
+  if (above && metres && median < max_m * 100) {
+    const bool both = median >= min_m * 1000;
+    const std::string unit = both ? "millimetres or centimetres? " : "centimetres? ";
+    if (report.hints == SparseReadReport::HintSyntax::kPython)
+      return unit + (both ? "give metres (points[:, 2] / 1000 or / 100)" : "give metres (points[:, 2] / 100)");
+    if (report.hints == SparseReadReport::HintSyntax::kCpp) return unit + "SparsePoint.depth_m is metres";
+    if (report.text)
+      return unit + (both ? "give metres, or --sparse-encoding mm for millimetres (centimetres: the depths / 100)"
+                          : "give metres (the depths / 100; --sparse-encoding has no cm)");
+    return unit + "the file must hold metres";
+  }
   if (report.hints == SparseReadReport::HintSyntax::kPython)
     return above ? "millimetres? give metres (points[:, 2] / 1000)" : "the depths must be metres";
   if (report.hints == SparseReadReport::HintSyntax::kCpp)
@@ -346,6 +378,12 @@ InMemoryPointsCheck CheckPointsForImage(const SparsePoints& sparse, ImageSize im
   InMemoryPointsCheck c;
   c.fit = FitFrameToImage(sparse.frame, image, &c.fit_message, own_frame ? "map" : "frame");
   if (std::string w = SparseFrameWarning(report, rejections, image); !w.empty()) c.warnings.push_back(std::move(w));
+  // The file readers print what they dropped; points in memory had no such line.
+  if (!own_frame && rejections.non_positive > 0 &&
+      static_cast<double>(rejections.non_positive) >= kDroppedShareWarned * static_cast<double>(sparse.size())) {
+    c.warnings.push_back(StrCat(rejections.non_positive, " of ", sparse.size(), " points have a depth <= 0 and are "
+                                "dropped (a depth is metres in front of the camera)"));
+  }
   if (c.fit == FrameFit::kStretched) c.warnings.push_back(c.fit_message);
   const SparseRangeCheck depths = CheckSparseDepthRange(sparse, report, min_m, max_m);
   if (!depths.message.empty()) c.warnings.push_back(depths.message);
@@ -370,21 +408,24 @@ SparseRangeCheck CheckSparseDepthRange(const SparsePoints& points, const SparseR
   c.points = static_cast<long long>(depths.size());
   if (c.points == 0 || 2 * c.inside > c.points) return c;
   std::nth_element(depths.begin(), depths.begin() + depths.size() / 2, depths.end());
-  const std::string median = "median " + Number(depths[depths.size() / 2]) + " m";
+  const double median_m = depths[depths.size() / 2];
+  const std::string median = "median " + Number(median_m) + " m";
   const std::string range = "(" + Number(min_m) + ", " + Number(max_m) + ") m";
   const std::string above = "at or above " + Number(max_m) + " m", below = "at or below " + Number(min_m) + " m";
   if (c.above == c.points) {
-    c.message = StrCat("all ", c.points, " depths are ", above, " (", median, "): ", UnitHint(report, true));
+    c.message = StrCat("all ", c.points, " depths are ", above, " (", median, "): ",
+                       UnitHint(report, true, median_m, min_m, max_m));
   } else if (c.below == c.points) {
-    c.message = StrCat("all ", c.points, " depths are ", below, " (", median, "): ", UnitHint(report, false));
+    c.message = StrCat("all ", c.points, " depths are ", below, " (", median, "): ",
+                       UnitHint(report, false, median_m, min_m, max_m));
   } else if (c.inside == 0) {
     c.message = StrCat("none of the ", c.points, " depths is inside ", range, " (", c.above, " ", above, ", ",
                        c.below, " ", below, "; ", median, ")");
   } else if (c.below == 0 || c.above == 0) {
     const bool high = c.above > 0;
     c.message = StrCat(high ? c.above : c.below, " of ", c.points, " depths are ", high ? above : below, " (",
-                       median, "): ", UnitHint(report, high), "; only the ", c.inside, " inside ", range,
-                       " are used");
+                       median, "): ", UnitHint(report, high, median_m, min_m, max_m), "; only the ", c.inside,
+                       " inside ", range, " are used");
   } else {
     c.message = StrCat(c.above, " of ", c.points, " depths are ", above, " and ", c.below, " ", below, " (", median,
                        "); only the ", c.inside, " inside ", range, " are used");

@@ -78,17 +78,19 @@ bool IsSparseDepthImagePath(const std::string& path);
 // within it and differs from it; else their extent rounded up to a multiple of 16.
 ImageSize SuggestSparseFrame(float max_v, float max_u, ImageSize image = {}, ImageSize within = {});
 
-// A warning, or "", when text coordinates do not look like pixels of report.frame: most points fall outside it,
-// or (with at least 20 points) all lie inside its top-left quarter, as FLSea's 240x320 CSVs read against their
-// 608x968 images. Names the frame that would fit (SuggestSparseFrame; `image` is the RGB image's size). Depth
-// images never warn: their points are in their own frame.
+// A warning, or "", when text coordinates do not look like pixels of report.frame: most points fall outside it;
+// 5 % or more do (with a hint when row and column look swapped); or (with at least 20 points) all lie inside its
+// top-left 70 % x 70 %, as FLSea's 240x320 CSVs read against their 608x968 images, or against a 1.5x resize.
+// Names the frame that would fit (SuggestSparseFrame; `image` is the RGB image's size). Depth images never warn:
+// their points are in their own frame.
 std::string SparseFrameWarning(const SparseReadReport& report, const SparseRejections& rejections,
                                ImageSize image = {});
 
 // The checks the readers apply to a file, for points handed over in memory (DepthEstimator, the Python module):
 // `fit` / `fit_message` compare sparse.frame with the image (FitFrameToImage; the caller refuses kTransposed and
 // kIncompatible in its own words), `warnings` holds SparseFrameWarning's message (coordinates that do not look
-// like pixels of sparse.frame; not for points of a sparse depth map, `own_frame`), a stretched frame's, and
+// like pixels of sparse.frame; not for points of a sparse depth map, `own_frame`), 5 % or more of the points with
+// a depth <= 0 (dropped), a stretched frame's, and
 // CheckSparseDepthRange's (depths against min_m < d < max_m, metres), in that order. Hints in `hints` syntax.
 struct InMemoryPointsCheck {
   FrameFit fit = FrameFit::kFits;

@@ -328,6 +328,26 @@ TEST(SparseIo, FrameWarningNamesTheFrameThatFitsThePoints) {
   // One stray negative among points of a larger frame: the frame advice, not the origin one.
   WriteRaw(path, "row,column,depth\n-0.3,5,2\n300,400,2\n350,450,2\n400,420,3\n");
   testing::ExpectErrorContaining([&] { ReadSparsePoints(path, kFrame); }, {path, "refer to a larger frame"});
+  // A 1.5x smaller frame (points reach 67 % of each side): still a corner.
+  WriteRaw(path, SpreadPointsCsv(239.5f, 319.5f));
+  ReadSparsePoints(path, {360, 480}, {}, &rejections, &report);
+  w = SparseFrameWarning(report, rejections, {360, 480});
+  EXPECT_NE(w.find("all 40 points lie in the top-left 67% x 67% of the 360x480 frame"), std::string::npos) << w;
+  // A few outside (here 4 of 40, 10 %): dropped, and said.
+  WriteRaw(path, SpreadPointsCsv(263.0f, 300.0f));
+  ReadSparsePoints(path, kFrame, {}, &rejections, &report);
+  w = SparseFrameWarning(report, rejections, {240, 320});
+  EXPECT_NE(w.find("4 of 40 points lie outside the 240x320 frame they were read in and are dropped (rows reach 263"),
+            std::string::npos) << w;
+  EXPECT_EQ(w.find("swapped"), std::string::npos) << w;
+  // (column, row) order: rows past the height but within the width, columns within the height.
+  WriteRaw(path, SpreadPointsCsv(319.5f, 239.5f));
+  ReadSparsePoints(path, kFrame, {}, &rejections, &report);
+  w = SparseFrameWarning(report, rejections, {240, 320});
+  EXPECT_NE(w.find("10 of 40 points lie outside the 240x320 frame they were read in and are dropped"),
+            std::string::npos) << w;
+  EXPECT_NE(w.find("row and column swapped? the columns are row, column, depth (y before x)"), std::string::npos)
+      << w;
   // Too few points to judge a corner; depth images are in their own frame.
   WriteRaw(path, "row,column,depth\n1,1,2\n5,5,3\n");
   ReadSparsePoints(path, {608, 968}, {}, &rejections, &report);
@@ -355,6 +375,15 @@ TEST(SparseIo, RangeCheckSaysWhatItSawAndTheLikelyUnit) {
   EXPECT_EQ(c.above, 3);
   EXPECT_EQ(c.message, "all 3 depths are at or above 12 m (median 2500 m): millimetres? give metres or "
                        "--sparse-encoding mm");
+  // Centimetres: a millimetre reading would be below 0.1 m; between 100 and 1200 either fits.
+  with_depths({21, 25, 78});
+  EXPECT_EQ(CheckSparseDepthRange(p, text, 0.1, 12).message,
+            "all 3 depths are at or above 12 m (median 25 m): centimetres? give metres (the depths / 100; "
+            "--sparse-encoding has no cm)");
+  with_depths({124, 245, 781});
+  EXPECT_NE(CheckSparseDepthRange(p, text, 0.1, 12).message.find("millimetres or centimetres? give metres, or "
+                                                                 "--sparse-encoding mm for millimetres"),
+            std::string::npos);
   with_depths({0.002f, 0.003f});
   c = CheckSparseDepthRange(p, text, 0.1, 12);
   EXPECT_TRUE(c.NoneInside());

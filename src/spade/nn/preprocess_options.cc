@@ -8,7 +8,11 @@
 namespace spade {
 
 void PreprocessOptions::Check() const {
-  SPADE_CHECK(official_input_size > 0, "PreprocessOptions.official_input_size must be positive");
+  // Both sides at least this: beyond the fixed mode's largest square the ViT's attention needs tens of GB (5000
+  // ran for hours at 4 GB and rising).
+  SPADE_CHECK(official_input_size > 0 && official_input_size <= kMaxOfficialInputSize,
+              "PreprocessOptions.official_input_size (--input-size) must be in 1..", kMaxOfficialInputSize, ", got ",
+              official_input_size, "; Depth Anything's is 518");
   SPADE_CHECK(multiple_of > 0, "PreprocessOptions.multiple_of must be positive");
   SPADE_CHECK(official_max_side_factor >= 1, "PreprocessOptions.official_max_side_factor must be >= 1");
   CheckNetworkSize(fixed_size, "PreprocessOptions.fixed_size (--size / network_size)");
@@ -51,7 +55,11 @@ ImageSize NetworkInputSize(ImageSize image, const PreprocessOptions& options) {
   SPADE_CHECK(longer <= longest, "a ", image.ToString(), " image would enter the network ", std::llround(longer),
               " pixels long (aspect kept, both sides >= ", options.official_input_size,
               "), beyond the longest side handled (", longest, " pixels): crop it, or use a fixed network size");
-  return OfficialNetworkSize(image, options.official_input_size, options.multiple_of);
+  const ImageSize size = OfficialNetworkSize(image, options.official_input_size, options.multiple_of);
+  SPADE_CHECK(size.NumPixels() <= PreprocessOptions::kMaxFixedPixels, "a ", image.ToString(), " image would enter ",
+              "the network at ", size.ToString(), " (aspect kept, both sides >= ", options.official_input_size, "), ",
+              "more than the ", PreprocessOptions::kMaxFixedPixels, " pixels handled: lower --input-size");
+  return size;
 }
 
 }  // namespace spade

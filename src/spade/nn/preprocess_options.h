@@ -31,6 +31,10 @@ struct PreprocessOptions {
   // 2048x2048, 28x SPADE's 336x448 area: the ViT's attention at that size already needs ~10 GB; larger sizes
   // are mistakes, refused before anything is allocated.
   static constexpr long long kMaxFixedPixels = 2048LL * 2048;
+  // The largest official_input_size: the largest multiple of 14 whose square fits kMaxFixedPixels (a square image
+  // enters at 2044x2044); other aspects are checked on the size they give (NetworkInputSize).
+  static constexpr int kMaxOfficialInputSize = 2044;
+  static_assert(2044LL * 2044 <= kMaxFixedPixels && 2058LL * 2058 > kMaxFixedPixels, "next multiple of 14 too big");
 
   void Check() const;
 };

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "spade/geometry/tensor_convert.h"
+#include "spade/testing/testing.h"
 #include "spade/util/check.h"
 
 namespace spade {
@@ -80,6 +81,22 @@ TEST(Preprocess, OfficialSizeRefusesExtremeAspectRatios) {
   }
   options.mode = PreprocessMode::kFixed;  // the fixed size takes any image
   EXPECT_EQ(NetworkInputSize({8, 2000}, options), options.fixed_size);
+}
+
+// --input-size 5000 ran for hours: the lower bound of both sides is capped, and so is the area it gives.
+TEST(Preprocess, OfficialInputSizeIsBounded) {
+  PreprocessOptions options;
+  options.mode = PreprocessMode::kOfficial;
+  options.official_input_size = PreprocessOptions::kMaxOfficialInputSize;
+  options.Check();
+  EXPECT_EQ(NetworkInputSize({500, 500}, options), (ImageSize{2044, 2044}));
+  testing::ExpectErrorContaining([&] { NetworkInputSize({608, 968}, options); },
+                                 {"a 608x968 image would enter the network at 2044x3248", "lower --input-size"});
+  options.official_input_size = 5000;
+  testing::ExpectErrorContaining([&] { options.Check(); },
+                                 {"official_input_size (--input-size) must be in 1..2044, got 5000"});
+  options.official_input_size = 0;
+  EXPECT_THROW(options.Check(), Error);
 }
 
 // The frame-size resize (its own row-parallel loop) gives LibTorch's bilinear align_corners result: up and down,

@@ -70,6 +70,11 @@ void FrameJob::CheckOptions() const {
   SPADE_CHECK((color_min_m == 0 && color_max_m == 0) ||
                   static_cast<float>(color_max_m) > static_cast<float>(color_min_m),
               "colour range: --color-max (", color_max_m, " m) must exceed --color-min (", color_min_m, " m)");
+  // Options that would be ignored in silence: the range is the --color view's, the intrinsics the cloud's.
+  SPADE_CHECK((color_min_m == 0 && color_max_m == 0) || !color_out.empty(),
+              "--color-min/--color-max set the range of the --color view: give --color too");
+  SPADE_CHECK(intrinsics_path.empty() || !ply_out.empty(),
+              "--intrinsics is for the point cloud: give --ply too (the depth itself needs no intrinsics)");
   sparse_read.Check();
 }
 

@@ -8,6 +8,7 @@
 
 #include "spade/util/check.h"
 #include "spade/util/error_message.h"
+#include "spade/util/string_util.h"
 
 namespace spade {
 namespace {
@@ -161,7 +162,8 @@ void Pipeline::StereoWorker() {
     try {
       slot->sparse = stereo_(slot->id, slot->image, slot->right);
     } catch (const std::exception& e) {
-      slot->error = "stereo: " + OneLineErrorMessage(e, "the stereo stage");
+      const std::string message = OneLineErrorMessage(e, "the stereo stage");
+      slot->error = StartsWith(message, "stereo") ? message : "stereo: " + message;  // not "stereo: stereo: ..."
     } catch (...) {  // a caller's function may throw anything; on a worker thread it would end the process
       slot->error = "stereo: the stereo function threw an exception that is not a std::exception";
     }

@@ -93,6 +93,16 @@ std::unique_ptr<PyDepthEstimator> MakeEstimator(const py::object& weights, const
         "DepthEstimator: no weights given: pass weights= (the SPADE checkpoint) and/or backbone= (Depth Anything V2 "
         "Small), hashinit_table= (deterministic test weights), or weight_free=True for the network-free "
         "edge-aware completion (docs/weight-free.md); the method is never chosen for you");
+  // The library's own refusal names its C++ fields (random_weights is not a keyword here).
+  const bool files = !o.weights_path.empty() || !o.backbone_path.empty();
+  if (static_cast<int>(files) + static_cast<int>(!o.hashinit_table.empty()) + static_cast<int>(weight_free) > 1) {
+    std::string given;
+    for (const auto& [name, on] : {std::pair<const char*, bool>{"weights=/backbone=", files},
+                                   {"hashinit_table=", !o.hashinit_table.empty()}, {"weight_free=True", weight_free}})
+      if (on) given += (given.empty() ? "" : " and ") + std::string(name);
+    throw py::value_error(StrCat("DepthEstimator: ", given, " choose different methods: give one of weight files "
+                                 "(weights=, backbone=), hashinit_table= or weight_free=True"));
+  }
   if (threads < 0 || threads > kMaxCpuThreads)
     throw py::value_error(StrCat("threads: expected 0..", kMaxCpuThreads, " (0 = leave LibTorch's setting), got ",
                                  threads));
@@ -300,7 +310,8 @@ Returns a spade.Estimate (depth and confidence in metres, NaN where invalid).)do
           "stage2", [](const PyDepthEstimator& self) { return Stage2Name(self.estimator->stage2()); },
           "the stage 2 every frame runs: 'spade', 'ga-scalemap', 'ga' or 'edge-aware'")
       .def_property_readonly(
-          "weights_summary", [](const PyDepthEstimator& self) { return self.estimator->WeightsSummary(); },
+          "weights_summary",
+          [](const PyDepthEstimator& self) { return TextWithPaths(self.estimator->WeightsSummary()); },
           "which file gave which part")
       .def_property_readonly(
           "has_refinement", [](const PyDepthEstimator& self) { return self.estimator->HasRefinement(); },

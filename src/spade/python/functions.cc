@@ -17,6 +17,7 @@
 #include "spade/eval/metrics.h"
 #include "spade/io/colorize.h"
 #include "spade/io/depth_io.h"
+#include "spade/io/image_header.h"
 #include "spade/io/image_io.h"
 #include "spade/io/sparse_io.h"
 #include "spade/python/bindings.h"
@@ -34,10 +35,12 @@ DepthEncoding EncodingArg(const std::optional<std::string>& encoding) {
   return encoding ? ParseDepthEncoding(*encoding) : DepthEncoding::kAuto;
 }
 
-py::object ReadDepthPy(const py::object& path, const std::optional<std::string>& encoding) {
+py::object ReadDepthPy(const py::object& path, const std::optional<std::string>& encoding, std::int64_t max_pixels) {
   const std::string file = PathArg(path, "path");
   DepthReadOptions options;
   options.encoding = EncodingArg(encoding);
+  options.max_pixels = max_pixels;
+  options.Check();
   DepthMap depth;
   {
     py::gil_scoped_release release;
@@ -63,11 +66,13 @@ void WriteDepthPy(const py::object& path, const py::object& depth, const std::st
 }
 
 py::array_t<float> ReadSparsePy(const py::object& path, const py::object& frame,
-                                const std::optional<std::string>& encoding) {
+                                const std::optional<std::string>& encoding, std::int64_t max_pixels) {
   const std::string file = PathArg(path, "path");
   const ImageSize size = SizeArg(frame, "frame").value_or(ImageSize{});
   SparseReadOptions options;
   options.image.encoding = EncodingArg(encoding);
+  options.image.max_pixels = max_pixels;
+  options.Check();
   SparsePoints points;
   {
     py::gil_scoped_release release;
@@ -81,17 +86,20 @@ void WriteSparseCsvPy(const py::object& path, const py::object& points) {
   const SparsePoints sparse = PointsFromRows(points, "points", ImageSize{});
   // read_sparse (like every reader of the project) refuses a file without a valid point: do not write one.
   if (sparse.points.empty())
-    throw py::value_error(StrCat("points: no point to write to ", file, " (a 0x3 array)"));
+    throw py::value_error(StrCat("points: no point to write to ", std::string(py::repr(path)), " (a 0x3 array)"));
   py::gil_scoped_release release;
   WriteSparsePointsCsv(file, sparse);
 }
 
-py::array_t<std::uint8_t> ReadImagePy(const py::object& path) {
+py::array_t<std::uint8_t> ReadImagePy(const py::object& path, std::int64_t max_pixels) {
   const std::string file = PathArg(path, "path");
+  ImageReadOptions options;
+  options.max_pixels = max_pixels;
+  options.Check();
   ImageU8 image;
   {
     py::gil_scoped_release release;
-    image = ReadRgbImage(file);
+    image = ReadRgbImage(file, options);
   }
   const ImageSize s = image.size;
   return VectorToArray(std::move(image.data), {s.height, s.width, 3});
@@ -283,29 +291,33 @@ py::tuple StereoSparsePy(const py::object& left, const py::object& right, double
 
 void BindFunctions(py::module_& m) {
   m.def("read_depth", &ReadDepthPy, py::arg("path"), py::arg("encoding") = py::none(),
+        py::arg("max_pixels") = kDefaultMaxImagePixels,
         R"doc(Reads a dense depth map (.tif/.tiff float, .png 16-bit, .npy, .pfm, .exr; docs/formats.md).
 
 encoding: None/'auto' or 'm' for float files (metres); 16-bit files need 'mm' (millimetres), 'kitti' (metres x 256)
-  or 'm16' (whole metres). Returns an HxW float32 array in metres, NaN where invalid (0, NaN, inf, negative).)doc");
+  or 'm16' (whole metres). Returns an HxW float32 array in metres, NaN where invalid (0, NaN, inf, negative).
+max_pixels: largest height x width accepted, checked on the file's header before decoding (default 50 MP).)doc");
   m.def("write_depth", &WriteDepthPy, py::arg("path"), py::arg("depth"), py::arg("png_unit") = "mm",
         R"doc(Writes an HxW float32 depth map (metres; NaN or <= 0 = invalid, written as 0), atomically.
 
 The format follows the extension: .tif/.tiff, .npy, .pfm, .exr (float32 metres) or .png (16-bit, in png_unit:
 'mm' = round(d*1000), 'kitti' = round(d*256), 'm16' = whole metres; clamped at 65535).)doc");
   m.def("read_sparse", &ReadSparsePy, py::arg("path"), py::arg("frame") = py::none(),
-        py::arg("encoding") = py::none(),
+        py::arg("encoding") = py::none(), py::arg("max_pixels") = kDefaultMaxImagePixels,
         R"doc(Reads sparse depth points: a row,column,depth CSV / text file or a sparse depth image (0 = empty).
 
 frame: (height, width) the text file's coordinates refer to (required for text files, e.g. the image's size or
   FLSea's (240, 320)); a depth image is its own frame (a point at each valid pixel's centre).
 encoding: None (metres), 'mm', 'kitti' or 'm16' (see read_depth).
+max_pixels: largest sparse depth image accepted (see read_depth).
 Bad rows (NaN, depth <= 0, outside the frame, exact duplicates) are dropped. Returns Nx3 float32 rows of
 (row, column, depth in metres).)doc");
   m.def("write_sparse_csv", &WriteSparseCsvPy, py::arg("path"), py::arg("points"),
         "Writes Nx3 (row, column, depth m) points as a row,column,depth CSV (9 significant digits), atomically.");
-  m.def("read_image", &ReadImagePy, py::arg("path"),
+  m.def("read_image", &ReadImagePy, py::arg("path"), py::arg("max_pixels") = kDefaultMaxImagePixels,
         "Reads a colour image (PNG, JPEG, TIFF incl. FLSea's, ...) as an HxWx3 uint8 RGB array (grey replicated, "
-        "alpha dropped, 16-bit scaled to 8-bit).");
+        "alpha dropped, 16-bit scaled to 8-bit). max_pixels: largest height x width accepted, checked on the "
+        "header before decoding (default 50 MP).");
   m.def("write_image", &WriteImagePy, py::arg("path"), py::arg("rgb"), py::arg("jpeg_quality") = 95,
         "Writes an HxWx3 (RGB) or HxW (grey) uint8 image; .png, .jpg/.jpeg or .tif/.tiff by extension.");
   m.def("write_color", &WriteColorPy, py::arg("path"), py::arg("depth"), py::arg("min") = py::none(),

@@ -5,6 +5,7 @@
 #include <exception>
 #include <new>
 #include <stdexcept>
+#include <string>
 
 #include "spade/config.h"
 #include "spade/python/bindings.h"
@@ -16,6 +17,19 @@
 #endif
 
 namespace py = pybind11;
+
+namespace {
+
+// Messages name files, and a file name need not be UTF-8 (PyErr_SetString would then raise UnicodeDecodeError
+// instead): undecodable bytes become surrogate escapes, as os.listdir gives them.
+void SetError(PyObject* type, const std::string& message) {
+  PyObject* text = PyUnicode_DecodeUTF8(message.data(), static_cast<Py_ssize_t>(message.size()), "surrogateescape");
+  if (text == nullptr) return;  // the decoder's own error is set
+  PyErr_SetObject(type, text);
+  Py_DECREF(text);
+}
+
+}  // namespace
 
 PYBIND11_MODULE(spade, m) {
   m.doc() =
@@ -46,19 +60,19 @@ PYBIND11_MODULE(spade, m) {
     try {
       std::rethrow_exception(p);
     } catch (const spade::Error& e) {
-      PyErr_SetString(error->ptr(), e.what());
+      SetError(error->ptr(), e.what());
     } catch (const py::builtin_exception&) {
       throw;  // pybind11's own (TypeError, ValueError, ... raised by the argument checks)
     } catch (const py::error_already_set&) {
       throw;
     } catch (const std::bad_alloc& e) {
-      PyErr_SetString(PyExc_MemoryError, spade::OneLineErrorMessage(e, "spade").c_str());
+      SetError(PyExc_MemoryError, spade::OneLineErrorMessage(e, "spade"));
     } catch (const std::logic_error&) {
       throw;  // std::invalid_argument, std::out_of_range, ...: pybind11's standard mapping
     } catch (const std::exception& e) {
       // LibTorch (c10::Error) and OpenCV messages without their backtraces / source paths.
       const std::string message = spade::OneLineErrorMessage(e, "spade");
-      PyErr_SetString(spade::IsOutOfMemory(e) ? PyExc_MemoryError : PyExc_RuntimeError, message.c_str());
+      SetError(spade::IsOutOfMemory(e) ? PyExc_MemoryError : PyExc_RuntimeError, message);
     }
   });
 

@@ -81,9 +81,13 @@ py::array CheckedArray(py::handle obj, const char* name, const std::string& expe
       throw py::value_error(StrCat(name, ": dimension ", i, " of ", DescribeObject(obj), " exceeds ",
                                    std::numeric_limits<int>::max(), ", the largest image side supported"));
   }
-  if (!CContiguousAligned(a))
+  if (!CContiguousAligned(a)) {
+    // ascontiguousarray returns a contiguous but unaligned array unchanged; np.require copies it aligned.
+    const bool contiguous = (a.flags() & py::array::c_style) != 0;
     throw py::value_error(StrCat(name, ": expected ", expected, ", got ", DescribeObject(obj),
-                                 " (numpy.ascontiguousarray makes a C-contiguous copy)"));
+                                 contiguous ? " (numpy.require(x, requirements=\"CA\") makes an aligned copy)"
+                                            : " (numpy.ascontiguousarray makes a C-contiguous copy)"));
+  }
   return a;
 }
 
@@ -193,21 +197,34 @@ std::optional<ImageSize> SizeArg(py::handle obj, const char* name) {
 std::string PathArg(py::handle obj, const char* name, bool allow_none) {
   if (obj.is_none()) {
     if (allow_none) return "";
-    throw py::type_error(StrCat(name, ": expected a path (str or os.PathLike), got None"));
+    throw py::type_error(StrCat(name, ": expected a path (str, bytes or os.PathLike), got None"));
   }
   py::object path;
   try {
     path = py::module_::import("os").attr("fspath")(obj);
   } catch (const py::error_already_set&) {
-    throw py::type_error(StrCat(name, ": expected a path (str or os.PathLike), got ", DescribeObject(obj)));
+    throw py::type_error(StrCat(name, ": expected a path (str, bytes or os.PathLike), got ", DescribeObject(obj)));
   }
-  if (!py::isinstance<py::str>(path))
-    throw py::type_error(StrCat(name, ": expected a str path, got ", DescribeObject(path)));
-  std::string text = path.cast<std::string>();
+  // os.fsencode gives the bytes the operating system knows the file by: a str from os.listdir of a folder with
+  // non-UTF-8 names holds surrogate escapes, which a plain UTF-8 conversion refuses.
+  std::string text;
+  if (py::isinstance<py::str>(path)) {
+    text = py::module_::import("os").attr("fsencode")(path).cast<std::string>();
+  } else if (py::isinstance<py::bytes>(path)) {
+    text = path.cast<std::string>();
+  } else {
+    throw py::type_error(StrCat(name, ": expected a str or bytes path, got ", DescribeObject(path)));
+  }
   // The operating system ends a path at its first NUL: "a.png\0b" would open a.png. Python's open() refuses it too.
   if (text.find('\0') != std::string::npos)
     throw py::value_error(StrCat(name, ": the path contains a NUL character (\\0): ", std::string(py::repr(path))));
   return text;
+}
+
+py::str TextWithPaths(const std::string& text) {
+  PyObject* str = PyUnicode_DecodeUTF8(text.data(), static_cast<Py_ssize_t>(text.size()), "surrogateescape");
+  if (str == nullptr) throw py::error_already_set();
+  return py::reinterpret_steal<py::str>(str);
 }
 
 py::object DepthToArray(DepthMap&& depth) {

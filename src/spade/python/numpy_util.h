@@ -47,8 +47,11 @@ SparsePoints PointsFromArray(py::handle obj, const char* name, const std::option
                              ImageSize image);
 // None → nullopt; a (height, width) pair of positive ints → the size; else TypeError/ValueError naming `name`.
 std::optional<ImageSize> SizeArg(py::handle obj, const char* name);
-// A str or os.PathLike (os.fspath) → the path; None → "" when allow_none; else TypeError naming `name`.
+// A str, bytes or os.PathLike (os.fspath; str through os.fsencode, so undecodable names work) → the path;
+// None → "" when allow_none; else TypeError naming `name`.
 std::string PathArg(py::handle obj, const char* name, bool allow_none = false);
+// Text that may hold file names → str; bytes that are not UTF-8 become surrogate escapes (as os.listdir gives them).
+py::str TextWithPaths(const std::string& text);
 
 // A C-contiguous array of `shape` over the moved vector, without copying: a capsule owns the vector.
 template <typename T>

@@ -398,7 +398,14 @@ struct Stage {
   std::vector<int> index;     // left keypoint of each point
   long long negative = 0;     // epipolar matches with d < 0: the right image's point is right of the left one's
   std::vector<double> depths;  // of every RANSAC survivor in front of the rig, for the hints
+  long long zero_disparity = 0;  // epipolar matches with |d| < kZeroDisparityPx before any refinement
 };
+
+// Matches of one image with itself lie at zero disparity (to the keypoint's precision); a real scene puts few
+// there (d = 0 is a point at infinity, or at f·B/doffs on a Middlebury crop). Above this share of the epipolar
+// matches the pair is taken for the same image twice.
+constexpr double kZeroDisparityPx = 0.25;
+constexpr double kZeroDisparityShare = 0.8;
 
 // Whether matches get the full-resolution ZNCC refinement: asked for, or features from a coarser level. The band's
 // margin (StereoFromFeaturePair) and the refinement itself (MatchAndFilter) must follow the same rule.
@@ -444,6 +451,8 @@ Stage MatchAndFilter(const cv::Mat& grey_l, const cv::Mat& grey_r, const SiftFea
     cand.push_back({pl, pl.x - pr.x, pr.y, m.distance, m.queryIdx});
   }
   n.epipolar = static_cast<long long>(cand.size());
+  stage.zero_disparity = std::count_if(cand.begin(), cand.end(),
+                                       [](const Candidate& c) { return std::abs(c.disparity) < kZeroDisparityPx; });
 
   if (refine && !cand.empty()) {
     std::vector<Candidate> refined;
@@ -555,7 +564,20 @@ StereoSparseResult StereoFromFeaturePair(const cv::Mat& grey_l, const cv::Mat& g
   const StereoFilterCounts& n = result.counts;
   if (left_index) *left_index = std::move(stage.index);
 
-  if (n.grid < options.min_matches) {
+  // The same image twice (one camera's topic or folder given for both): sub-pixel noise would turn half of the
+  // zero disparities positive, a plane at f·B/doffs.
+  const bool identical = grey_l.size() == grey_r.size() && cv::norm(grey_l, grey_r, cv::NORM_INF) == 0;
+  if (identical || (stage.zero_disparity >= std::max(options.min_matches, 1) &&
+                    static_cast<double>(stage.zero_disparity) >= kZeroDisparityShare * n.epipolar)) {
+    result.too_few_matches = true;
+    result.message = identical ? std::string("the left and right images are identical")
+                               : StrCat(stage.zero_disparity, " of ", n.epipolar, " epipolar matches have zero ",
+                                        "disparity (x_left = x_right)");
+    result.message += ": no disparity, no depth (the same camera given twice?): frame skipped";
+    result.points.points.clear();
+    result.disparity_px.clear();
+    if (left_index) left_index->clear();
+  } else if (n.grid < options.min_matches) {
     result.too_few_matches = true;
     result.message = "only " + std::to_string(n.grid) + " matches (< " + std::to_string(options.min_matches) +
                      "): frame skipped";
@@ -572,7 +594,14 @@ StereoSparseResult StereoFromFeaturePair(const cv::Mat& grey_l, const cv::Mat& g
     const StereoFilterCounts& dn = band ? diagnosis.result.counts : n;
     const long long negative = d.negative;
     std::vector<double> depths = d.depths;
-    // The likely causes the counts show. Swapped images: the matches exist but lie the wrong way round.
+    // The likely causes the counts show. The same image twice, when the band excluded d = 0 (doffs 0: d = 0 is
+    // infinitely far): the matches lie at zero disparity.
+    if (d.zero_disparity >= std::max(options.min_matches, 1) &&
+        static_cast<double>(d.zero_disparity) >= kZeroDisparityShare * dn.epipolar) {
+      result.message += StrCat("; ", d.zero_disparity, " of ", dn.epipolar, " epipolar matches have zero disparity ",
+                               "(x_left = x_right): the same camera given twice?");
+    }
+    // Swapped images: the matches exist but lie the wrong way round.
     if (negative >= std::max(options.min_matches, 1) && negative > dn.positive_disparity) {
       result.message += StrCat("; ", negative == dn.epipolar ? "all " : "", negative,
                                negative == dn.epipolar ? "" : StrCat(" of the ", dn.epipolar), " epipolar matches ",

@@ -163,11 +163,15 @@ struct StereoSparseResult {
   std::vector<float> disparity_px;   // d of each point (before adding doffs)
   StereoFilterCounts counts;
   StereoTimings timings;
-  bool too_few_matches = false;      // counts.grid < min_matches
+  // counts.grid < min_matches, or a pair that cannot give depth: the same image twice (identical, or most
+  // epipolar matches at zero disparity: 80 %), whose points would all sit at f·B/doffs.
+  bool too_few_matches = false;
   // "" or "only 7 matches (< 10): frame skipped", with a hint when the counts show the likely cause: every
   // match had a negative disparity (the images are swapped), or the depths lie beyond max_depth_m and would fit
   // with the baseline divided by 1000 (a baseline given in millimetres). With the band matcher these hints come
   // from a second search over every disparity of the row band (|d| <= image width), run only for such a frame.
+  // The same image twice: "the left and right images are identical ..." / "3950 of 4016 epipolar matches have
+  // zero disparity ...".
   std::string message;
   // "" or, when the pair was above max_working_pixels, what was done ("stereo: the pair is 2000x3000 (6.0 MP),
   // above the working size 4.0 MP (max_working_pixels): detecting on a 1633x2449 copy ...") for the caller to log.

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <fstream>
 #include <map>
@@ -710,6 +711,38 @@ TEST(StereoSparse, SwappedPairSaysSo) {
   const StereoSparseResult ok = ComputeStereoSparse(p.left, p.right, p.calibration, o);
   ASSERT_TRUE(ok.too_few_matches);
   EXPECT_EQ(ok.message, StrCat("only ", ok.counts.depth_range, " matches (< 100000): frame skipped")) << ok.message;
+}
+
+// One camera's image given as both views: with --subpixel, the sub-pixel noise of zero disparities made half of
+// them positive, a plane at f·B/doffs (exit 0). Refused, identical or nearly so (another encoding of one frame).
+TEST(StereoSparse, TheSameImageTwiceIsRefused) {
+  const SyntheticPair p = MakeSlantedPair(21.3, 0.0125, 30.0);
+  StereoSparseOptions o;
+  o.subpixel = true;
+  const StereoSparseResult same = ComputeStereoSparse(p.left, p.left, p.calibration, o);
+  ASSERT_TRUE(same.too_few_matches);
+  EXPECT_TRUE(same.points.points.empty());
+  EXPECT_EQ(same.message, "the left and right images are identical: no disparity, no depth (the same camera given "
+                          "twice?): frame skipped");
+  ImageU8 noisy = p.left;  // the same frame, a grey level off here and there
+  for (size_t i = 0; i < noisy.data.size(); i += 7) noisy.data[i] = static_cast<std::uint8_t>(noisy.data[i] ^ 1);
+  const StereoSparseResult near = ComputeStereoSparse(p.left, noisy, p.calibration, o);
+  std::printf("near-identical: %s; %s\n", near.counts.Summary().c_str(), near.message.c_str());
+  ASSERT_TRUE(near.too_few_matches);
+  EXPECT_NE(near.message.find(StrCat(" of ", near.counts.epipolar, " epipolar matches have zero disparity")),
+            std::string::npos) << near.message;
+  // A rig with doffs 0: the band (d >= f·B/12 m) excludes d = 0, so too few matches, and the hint comes from the
+  // search over every disparity.
+  SyntheticPair ordinary = MakeSlantedPair(21.3, 0.0125, 0.0);
+  const StereoSparseResult near0 = ComputeStereoSparse(ordinary.left, noisy, ordinary.calibration);
+  ASSERT_TRUE(near0.too_few_matches);
+  EXPECT_NE(near0.message.find(" epipolar matches have zero disparity (x_left = x_right): the same camera given "
+                               "twice?"),
+            std::string::npos) << near0.message;
+  // The real pair with the same options: points, no refusal.
+  const StereoSparseResult ok = ComputeStereoSparse(p.left, p.right, p.calibration, o);
+  EXPECT_FALSE(ok.too_few_matches) << ok.message;
+  EXPECT_GT(ok.points.size(), 100u);
 }
 
 TEST(StereoSparse, BaselineInMillimetresSaysSo) {

@@ -1,6 +1,7 @@
 #include "spade/util/atomic_file.h"
 
 #include <signal.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -27,22 +28,42 @@ std::string TempPathFor(const std::string& path) {
 
 }  // namespace
 
+std::string OutputFileBehindLinks(const std::string& path) {
+  namespace fs = std::filesystem;
+  constexpr int kMaxLinkHops = 40;  // the kernel's own limit (ELOOP)
+  std::string file = path;
+  std::error_code error;
+  for (int hops = 0; fs::is_symlink(file, error); ++hops) {
+    SPADE_CHECK(hops < kMaxLinkHops, path, ": cannot write (too many levels of symbolic links)");
+    const fs::path target = fs::read_symlink(file, error);
+    SPADE_CHECK(!error, path, ": cannot write (reading the symbolic link ", file, ": ", error.message(), ")");
+    file = (target.is_absolute() ? target : fs::path(file).parent_path() / target).string();
+  }
+  return file;
+}
+
 void WriteFileAtomically(const std::string& path,
                          const std::function<void(const std::string& temp_path)>& write) {
   SPADE_CHECK(!path.empty(), "output path is empty");
-  const std::filesystem::path parent = std::filesystem::path(path).parent_path();
+  namespace fs = std::filesystem;
+  const std::string destination = OutputFileBehindLinks(path);
+  const fs::path parent = fs::path(destination).parent_path();
   if (!parent.empty()) {
-    SPADE_CHECK(std::filesystem::is_directory(parent), path, ": cannot write, folder '", parent.string(),
-                "' does not exist");
+    SPADE_CHECK(fs::is_directory(parent), path, ": cannot write, '", parent.string(), "' ",
+                fs::exists(parent) ? "is not a folder" : "does not exist");
   }
-  const std::string temp = TempPathFor(path);
+  const std::string temp = TempPathFor(destination);
   try {
     write(temp);
+    // The file being replaced keeps its permission bits (a 0600 file stays private; not setuid/setgid/sticky, as
+    // cp drops them); a new one gets the umask's. A failed chmod leaves those: the content matters more.
+    struct stat existing{};
+    if (::stat(destination.c_str(), &existing) == 0) ::chmod(temp.c_str(), existing.st_mode & 0777);
   } catch (...) {
     std::remove(temp.c_str());
     throw;
   }
-  if (std::rename(temp.c_str(), path.c_str()) != 0) {
+  if (std::rename(temp.c_str(), destination.c_str()) != 0) {
     const std::string reason = std::strerror(errno);
     std::remove(temp.c_str());
     SPADE_THROW(path, ": cannot write (", reason, ")");
@@ -50,7 +71,7 @@ void WriteFileAtomically(const std::string& path,
 }
 
 int RemoveStaleTemporaries(const std::string& path) {
-  const std::filesystem::path p(path);
+  const std::filesystem::path p(OutputFileBehindLinks(path));  // where WriteFileAtomically puts them
   const std::filesystem::path folder = p.parent_path().empty() ? std::filesystem::path(".") : p.parent_path();
   const std::string prefix = "." + p.filename().string() + ".tmp";
   std::error_code error;
@@ -104,7 +125,8 @@ void CheckNotAFolder(const std::string& path) {
 
 void CheckOutputFile(const std::string& path) {
   CheckNotAFolder(path);
-  const std::string folder = std::filesystem::path(path).parent_path().string();
+  // The folder the file is written in: a link's target's (WriteFileAtomically writes through links).
+  const std::string folder = std::filesystem::path(OutputFileBehindLinks(path)).parent_path().string();
   CheckWritableFolder(folder.empty() ? "." : folder, path);
 }
 

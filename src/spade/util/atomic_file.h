@@ -8,9 +8,14 @@
 
 namespace spade {
 
+// The file an output path writes: `path` itself, or for a symbolic link (a chain of them) the file it names
+// (relative targets against the link's folder). Throws naming `path` for a loop (more than 40 links).
+std::string OutputFileBehindLinks(const std::string& path);
+
 // Calls write(temp_path) to produce the file, then renames temp_path to path. If write throws or the rename
 // fails, the temporary file is removed and spade::Error names `path` and the reason. The destination folder
-// must exist.
+// must exist. A symbolic link is written through (OutputFileBehindLinks: the temporary file goes beside its
+// target, which gets the content), and a replaced file keeps its permission bits (rwx; not setuid/setgid).
 void WriteFileAtomically(const std::string& path, const std::function<void(const std::string& temp_path)>& write);
 
 // Removes the temporary files WriteFileAtomically left for `path` (".<name>.tmp<pid>_<n>" in its folder) when

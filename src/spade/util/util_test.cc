@@ -148,13 +148,44 @@ TEST(AtomicFile, WritesAndLeavesNoTempOnFailure) {
   EXPECT_EQ(entries, 1);
 }
 
+// A link is written through (its target gets the content, the link stays a link) and a replaced file keeps its
+// permission bits, as np.save / cv2.imwrite do.
+TEST(AtomicFile, WritesThroughSymbolicLinksAndKeepsTheMode) {
+  const std::string dir = testing::TempDir();
+  std::filesystem::create_directories(dir + "/data");
+  const std::string target = dir + "/data/depth.bin";
+  WriteBytesAtomically(target, "old");
+  std::filesystem::create_symlink("data/depth.bin", dir + "/link.bin");  // relative to the link's folder
+  std::filesystem::create_symlink(dir + "/link.bin", dir + "/link2.bin");  // a chain
+  WriteBytesAtomically(dir + "/link2.bin", "new");
+  EXPECT_TRUE(std::filesystem::is_symlink(dir + "/link.bin"));
+  EXPECT_TRUE(std::filesystem::is_symlink(dir + "/link2.bin"));
+  EXPECT_EQ(ReadFileToString(target), "new");
+  std::filesystem::permissions(target, std::filesystem::perms::owner_read | std::filesystem::perms::owner_write);
+  WriteBytesAtomically(target, "private");
+  EXPECT_EQ(ReadFileToString(target), "private");
+  EXPECT_EQ(std::filesystem::status(target).permissions() & std::filesystem::perms::all,
+            std::filesystem::perms::owner_read | std::filesystem::perms::owner_write);
+  // A loop is an error, not a link replaced by a file.
+  std::filesystem::create_symlink(dir + "/loop_b", dir + "/loop_a");
+  std::filesystem::create_symlink(dir + "/loop_a", dir + "/loop_b");
+  testing::ExpectErrorContaining([&] { WriteBytesAtomically(dir + "/loop_a", "x"); },
+                                 {dir + "/loop_a: cannot write (too many levels of symbolic links)"});
+  EXPECT_TRUE(std::filesystem::is_symlink(dir + "/loop_a"));
+  EXPECT_TRUE(std::filesystem::is_symlink(dir + "/loop_b"));
+}
+
 TEST(AtomicFile, MissingFolderIsNamed) {
   try {
     WriteBytesAtomically("/nonexistent_folder_xyz/out.bin", "x");
     FAIL();
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("/nonexistent_folder_xyz"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("/nonexistent_folder_xyz' does not exist"), std::string::npos);
   }
+  const std::string file = testing::TempDir() + "/a.tif";  // a file where a folder was meant
+  WriteBytesAtomically(file, "x");
+  testing::ExpectErrorContaining([&] { WriteBytesAtomically(file + "/b.tif", "y"); },
+                                 {file + "/b.tif: cannot write, '" + file + "' is not a folder"});
 }
 
 TEST(Progress, RendersCountRateAndEta) {

@@ -22,10 +22,11 @@ def test_no_weights_and_not_weight_free_is_an_error():
         spade.DepthEstimator()
 
 
-def test_conflicting_weight_choices_raise_the_library_message():
-    with pytest.raises(spade.Error, match="not several") as info:
+def test_conflicting_weight_choices_name_the_keywords_given():
+    with pytest.raises(ValueError, match="hashinit_table= and weight_free=True choose different methods"):
         spade.DepthEstimator(weight_free=True, hashinit_table="keys.tsv")
-    assert isinstance(info.value, ValueError)
+    with pytest.raises(ValueError, match="weights=/backbone= and weight_free=True"):
+        spade.DepthEstimator(weight_free=True, weights="x.pt")
 
 
 def test_missing_weight_file_names_it():
@@ -225,6 +226,15 @@ def test_points_that_look_like_a_mistake_warn_as_the_command_line_does(flsea_fra
     with pytest.raises(ValueError, match=r"points: the 320x240 frame on the 608x968 image: .* not the image's frame "
                                          r"\(240x320 would fit: sizes are height x width\)"):
         est.estimate(rgb, points, frame=(w, h))
+    # (column, row) order: the points beyond the frame's height are dropped, and the warning says why.
+    with pytest.warns(UserWarning, match=r"points: \d+ of \d+ points lie outside the 240x320 frame .* and are "
+                                         r"dropped .*row and column swapped\?"):
+        est.estimate(rgb, points[:, [1, 0, 2]].copy(), frame=flsea_frame["frame"])
+    # Some depths <= 0: dropped, and said.
+    negative = points.copy()
+    negative[:40, 2] *= -1
+    with pytest.warns(UserWarning, match=r"points: 40 of \d+ points have a depth <= 0 and are dropped"):
+        est.estimate(rgb, negative, frame=flsea_frame["frame"])
     # Given correctly: no warning at all (the filter turns any into an error).
     with warnings.catch_warnings():
         warnings.simplefilter("error")

@@ -156,3 +156,29 @@ def test_a_path_with_a_nul_character_is_refused_not_cut(tmp_path):
         spade.read_depth(str(good) + "\0.npy")
     with pytest.raises(ValueError, match="NUL"):
         spade.write_depth(str(tmp_path / "b.tif") + "\0x", np.ones((2, 3), np.float32))
+
+
+def test_file_names_that_are_not_utf8_work(tmp_path):
+    # os.listdir gives such names (old Latin-1 data sets) as str with surrogate escapes; bytes paths work too.
+    raw = bytes(tmp_path) + b"/lat\xe9.tif"
+    spade.write_depth(raw, np.full((2, 3), 1.5, np.float32))
+    name = [n for n in __import__("os").listdir(tmp_path) if n.startswith("lat")][0]
+    assert name == "lat\udce9.tif"
+    np.testing.assert_array_equal(spade.read_depth(tmp_path / name), np.full((2, 3), 1.5, np.float32))
+    with pytest.raises(ValueError, match="lat\udce9-missing.tif"):  # the message carries the name back
+        spade.read_depth(tmp_path / "lat\udce9-missing.tif")
+
+
+def test_the_pixel_limit_can_be_raised_from_python(tmp_path):
+    path = tmp_path / "i.png"
+    spade.write_image(path, np.zeros((40, 50, 3), np.uint8))
+    with pytest.raises(spade.Error, match="above the .* limit .*max_pixels= in Python"):
+        spade.read_image(path, max_pixels=1999)
+    assert spade.read_image(path, max_pixels=2000).shape == (40, 50, 3)
+    depth = tmp_path / "d.npy"
+    spade.write_depth(depth, np.ones((40, 50), np.float32))
+    with pytest.raises(spade.Error, match="max_pixels= in Python"):
+        spade.read_depth(depth, max_pixels=100)
+    assert spade.read_depth(depth, max_pixels=2000).shape == (40, 50)
+    with pytest.raises(spade.Error, match="max_pixels"):
+        spade.read_image(path, max_pixels=0)
