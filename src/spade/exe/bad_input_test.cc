@@ -318,6 +318,7 @@ TEST(BadInput, Relative) {
   // A typo of a size would run for hours (5000: a 5000x6664 network input, 4 GB and rising after 90 s).
   ExpectCleanFailure(args(in.image, in.backbone, out, "--input-size 5000"),
                      {"official_input_size (--input-size) must be in 1..2044, got 5000"}, o);
+  ExpectCleanFailure(args(in.image, in.backbone, out, "--threads 100000"), {"--threads", "not in range 0 to 1024"}, o);
 }
 
 // --- eval ------------------------------------------------------------------------------------------------------

@@ -267,7 +267,7 @@ TEST(RelativeCommand, OfficialAndFixedPathsMatchTheReference) {
   const Files& f = SharedFiles();
   const std::string out = testing::TempDir();
   RunResult r = RunSpade("relative --image " + f.image + " --backbone " + f.backbone + " --out " + out +
-                         "/rel.npy --net-out " + out + "/rel_net.npy --color " + out + "/rel.png");
+                         "/rel.npy --net-out " + out + "/rel_net.npy --color " + out + "/rel.png --threads 2");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_LT(MaxRelativeError(ReadFloats(out + "/rel.npy"), ReadFloats(testing::FixturePath("dav2_rel_full.npy"))),
             1e-4);

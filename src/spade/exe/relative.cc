@@ -36,6 +36,10 @@ int RunRelative(int argc, char** argv) {
                  "it cyan (nearer) / magenta (farther); colour bar of the unitless values)");
   app.add_option("--device", options.device, "cpu, cuda or cuda:N")->capture_default_str();
   app.add_option("--precision", precision, "fp32, bf16, fp16 (CUDA)")->capture_default_str();
+  app.add_option("--threads", options.num_threads,
+                 "CPU threads for LibTorch, at most 1024 (0 = OMP_NUM_THREADS or all cores)")
+      ->check(CpuThreadCount())
+      ->capture_default_str();
   ImageReadOptions image_read;
   AddMaxImagePixelsOption(app, &image_read.max_pixels);
   SPADE_PARSE_COMMAND_LINE(app, argc, argv);

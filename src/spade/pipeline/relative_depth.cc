@@ -6,6 +6,7 @@
 #include "spade/geometry/tensor_convert.h"
 #include "spade/nn/dav2.h"
 #include "spade/nn/device.h"
+#include "spade/nn/inference_options.h"
 #include "spade/nn/preprocess.h"
 #include "spade/util/check.h"
 
@@ -15,6 +16,8 @@ void RelativeDepthOptions::Check() const {
   SPADE_CHECK(!backbone_path.empty(), "no Depth Anything V2 checkpoint given (--backbone)");
   preprocess.Check();
   ParseDevice(device);
+  SPADE_CHECK(num_threads >= 0 && num_threads <= kMaxCpuThreads, "RelativeDepthOptions.num_threads (--threads) must ",
+              "be in 0..", kMaxCpuThreads, " (0 = leave LibTorch's setting), got ", num_threads);
 }
 
 struct RelativeDepthEstimator::Impl {
@@ -28,6 +31,7 @@ RelativeDepthEstimator::RelativeDepthEstimator(const RelativeDepthOptions& optio
   options.Check();
   impl_->options = options;
   impl_->device = ParseDevice(options.device);
+  if (options.num_threads > 0) torch::set_num_threads(options.num_threads);
   LoadOptions load;
   load.source = options.backbone_path + " (as Depth Anything V2 Small)";
   LoadStrict(*impl_->model, LoadStateDict(options.backbone_path), load);

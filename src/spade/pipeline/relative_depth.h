@@ -16,6 +16,7 @@ struct RelativeDepthOptions {
   std::string device = "cpu";    // "cpu" or "cuda[:N]"
   Precision precision = Precision::kFloat32;
   PreprocessOptions preprocess;  // kOfficial (518, the default of `spade relative`) or kFixed (336x448)
+  int num_threads = 0;           // LibTorch CPU threads, at most kMaxCpuThreads (0 = leave LibTorch's setting)
   void Check() const;
 };
 
