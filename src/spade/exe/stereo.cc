@@ -51,14 +51,12 @@ void CheckPairSizes(const std::string& left_path, const ImageU8& left, const std
               " but the right image ", right_path, " is ", right.size.ToString(),
               ": a rectified pair has one size");
   const ImageSize calibrated = rig.rectified().size;
-  if (calib_path.empty()) {  // a --focal/--baseline rig takes the first left image's size
-    SPADE_CHECK(left.size == calibrated, "the images ", left_path, " and ", right_path, " are ", left.size.ToString(),
-                ", the first pair (and so the --focal/--cx/--cy rig) ", calibrated.ToString(),
-                ": a folder run needs one image size");
-  }
+  // A --focal/--baseline rig takes the first left image's size; a --calib rig the file's.
   SPADE_CHECK(left.size == calibrated, "the images ", left_path, " and ", right_path, " are ", left.size.ToString(),
-              ", the calibration ", calib_path, " is for ", calibrated.ToString(),
-              ": calibrate the rig at the size of its images");
+              calib_path.empty() ? StrCat(", the first pair (and so the --focal/--cx/--cy rig) ", calibrated.ToString(),
+                                          ": a folder run needs one image size")
+                                 : StrCat(", the calibration ", calib_path, " is for ", calibrated.ToString(),
+                                          ": calibrate the rig at the size of its images"));
 }
 
 }  // namespace

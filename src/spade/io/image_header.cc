@@ -598,31 +598,21 @@ ImageHeader ReadImageFileHeader(const std::string& path, const ImageReadOptions&
   return ReadImageHeader(ReadFileToString(path), path, options);
 }
 
-namespace {
-
-uint32_t PngU32(const std::string& bytes, size_t at) {
-  return static_cast<uint32_t>(static_cast<unsigned char>(bytes[at])) << 24 |
-         static_cast<uint32_t>(static_cast<unsigned char>(bytes[at + 1])) << 16 |
-         static_cast<uint32_t>(static_cast<unsigned char>(bytes[at + 2])) << 8 |
-         static_cast<uint32_t>(static_cast<unsigned char>(bytes[at + 3]));
-}
-
-}  // namespace
-
 void CheckPngChunks(const std::string& bytes, const std::string& path) {
   if (bytes.size() < 8 || bytes.compare(0, 8, "\x89PNG\r\n\x1a\n") != 0) return;  // not a PNG
+  const ByteReader r(bytes, path, "PNG", /*big_endian=*/true);
   size_t at = 8;
   for (;;) {
     SPADE_CHECK(at + 12 <= bytes.size(), path, ": not a readable image (truncated PNG: it ends at byte ", bytes.size(),
                 " before its IEND chunk)");
-    const uint32_t length = PngU32(bytes, at);
+    const uint64_t length = r.U32(at);
     const std::string type = bytes.substr(at + 4, 4);
     SPADE_CHECK(length <= bytes.size() - at - 12, path, ": not a readable image (truncated PNG: its ", type,
                 " chunk at byte ", at, " declares ", length, " data bytes, the file holds ", bytes.size() - at - 8,
                 " more)");
     const bool critical = (static_cast<unsigned char>(type[0]) & 0x20) == 0;
     if (critical) {
-      const uint32_t stored = PngU32(bytes, at + 8 + length);
+      const uint64_t stored = r.U32(at + 8 + length);
       SPADE_CHECK(Crc32(std::string_view(bytes).substr(at + 4, 4 + length)) == stored, path,
                   ": not a readable image (corrupt PNG: the CRC of its ", type, " chunk at byte ", at,
                   " does not match)");
